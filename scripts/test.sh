@@ -1,0 +1,7 @@
+#!/usr/bin/env bash
+# The test command of the README: installs what the tests need, then runs them all.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export CENTROIDAL_PYTHON="$(scripts/python-env.sh)"
+cargo build --release --locked --bins
+cargo test --release --locked --all-targets

@@ -1,0 +1,258 @@
+use super::{EXIT_BAD_INPUT, EXIT_NO_PLAN, EXIT_OK};
+use crate::interface::{convert, messages as msg, Scenario};
+use crate::model::settings::SettingValue;
+use crate::model::{CentroidalState, ContactPlan, PlanError, PlannerSettings};
+use crate::solve::{self, PlanStatus};
+use std::ops::ControlFlow;
+use std::path::Path;
+
+/// A scenario read, validated and with its settings overridden by `--set`.
+pub struct LoadedScenario {
+    pub scenario: Scenario,
+    pub settings: PlannerSettings,
+    pub model: Result<(ContactPlan, CentroidalState), PlanError>,
+}
+
+pub fn load(path: &Path, overrides: &[String]) -> Result<LoadedScenario, String> {
+    let scenario = Scenario::load(path).map_err(|e| e.to_string())?;
+    let mut settings = scenario.settings().map_err(|e| e.to_string())?;
+    for o in overrides {
+        let Some((name, value)) = o.split_once('=') else {
+            return Err(format!("--set {o}: expected NAME=VALUE"));
+        };
+        settings
+            .set(name.trim(), &SettingValue::parse(value))
+            .map_err(|e| format!("--set: {e}"))?;
+    }
+    let model = validate(&scenario);
+    Ok(LoadedScenario {
+        scenario,
+        settings,
+        model,
+    })
+}
+
+pub fn validate(scenario: &Scenario) -> Result<(ContactPlan, CentroidalState), PlanError> {
+    let g = scenario.gravity();
+    if !g.iter().all(|v| v.is_finite()) {
+        return Err(PlanError::new(
+            "gravity",
+            format!("{:?}", scenario.gravity),
+            "must be finite",
+        ));
+    }
+    let plan = convert::contact_plan_with_gravity(&scenario.plan, g)?;
+    let state = convert::centroidal_state(&scenario.state)?;
+    Ok((plan, state))
+}
+
+pub fn plan(
+    path: &Path,
+    output: Option<&Path>,
+    plot: Option<&Path>,
+    overrides: &[String],
+    all_iterates: bool,
+) -> i32 {
+    let loaded = match load(path, overrides) {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return EXIT_BAD_INPUT;
+        }
+    };
+    let header = msg::Header {
+        stamp: loaded.scenario.state.header.stamp,
+        frame_id: if loaded.scenario.plan.header.frame_id.is_empty() {
+            "world".into()
+        } else {
+            loaded.scenario.plan.header.frame_id.clone()
+        },
+    };
+    let plan_id = loaded.scenario.plan.plan_id.clone();
+    let (plan_model, state) = match loaded.model {
+        Ok(m) => m,
+        Err(e) => {
+            println!("status: INVALID_PLAN");
+            eprintln!("error: INVALID_PLAN: {e}");
+            if let Some(out) = output {
+                let m = convert::empty_trajectory_message(
+                    header,
+                    &plan_id,
+                    PlanStatus::InvalidPlan,
+                    &e.to_string(),
+                    0.0,
+                );
+                write_json(out, &serde_json::to_value(&m).unwrap());
+            }
+            return EXIT_BAD_INPUT;
+        }
+    };
+    let planner = match solve::Planner::new(plan_model, state, loaded.settings.clone()) {
+        Ok(p) => p,
+        Err(e) => {
+            println!("status: INVALID_PLAN");
+            eprintln!("error: INVALID_PLAN: {e}");
+            if let Some(out) = output {
+                let m = convert::empty_trajectory_message(
+                    header,
+                    &plan_id,
+                    PlanStatus::InvalidPlan,
+                    &e.to_string(),
+                    0.0,
+                );
+                write_json(out, &serde_json::to_value(&m).unwrap());
+            }
+            return EXIT_BAD_INPUT;
+        }
+    };
+    let size = planner.size();
+    println!(
+        "plan '{}': {} phases, {} knots, {} variables, {} equalities, {} inequalities (integrator {}, time_step {} s)",
+        plan_id,
+        planner.plan.phases.len(),
+        size.knots,
+        size.variables,
+        size.equalities,
+        size.inequalities,
+        loaded.settings.integrator.name(),
+        loaded.settings.time_step
+    );
+    println!(
+        "{:>4}  {:>14}  {:>10}  {:>8}  {:>7}  {:>10}",
+        "iter", "cost [sum|L|^2 dt]", "step [m]", "QP [ms]", "IPM it", "residual"
+    );
+    let result = planner.solve(|it| {
+        println!(
+            "{:>4}  {:>18.6e}  {:>10.3e}  {:>8.2}  {:>7}  {:>10.1e}",
+            it.iteration,
+            it.trajectory.angular_momentum_cost,
+            it.step,
+            it.qp_time * 1e3,
+            it.qp_iterations,
+            it.verification.max()
+        );
+        ControlFlow::Continue(())
+    });
+    println!("status: {}", result.status.name());
+    println!("message: {}", result.message);
+    println!(
+        "solve time: {:.1} ms (transcription {:.1} ms)",
+        result.solve_time * 1e3,
+        result.transcription_time * 1e3
+    );
+    if let Some(best) = result.best() {
+        let v = &best.verification;
+        println!(
+            "verification: dynamics {:.1e}, cones {:.1e}, boundary {:.1e}, CoM box {:.1e} (scaled)",
+            v.dynamics_residual, v.cone_violation, v.boundary_error, v.com_box_violation
+        );
+    }
+    if let Some(out) = output {
+        let message = match result.best() {
+            Some(best) => convert::trajectory_message(
+                &best.trajectory,
+                header.clone(),
+                &plan_id,
+                best.iteration,
+                result.status,
+                &result.message,
+                result.solve_time,
+            ),
+            None => convert::empty_trajectory_message(
+                header.clone(),
+                &plan_id,
+                result.status,
+                &result.message,
+                result.solve_time,
+            ),
+        };
+        let mut value = serde_json::to_value(&message).unwrap();
+        if all_iterates {
+            let iterates: Vec<_> = result
+                .iterates
+                .iter()
+                .map(|it| {
+                    let status = if it.converged {
+                        PlanStatus::Converged
+                    } else {
+                        PlanStatus::IterationLimit
+                    };
+                    convert::trajectory_message(
+                        &it.trajectory,
+                        header.clone(),
+                        &plan_id,
+                        it.iteration,
+                        status,
+                        "",
+                        0.0,
+                    )
+                })
+                .collect();
+            value["iterates"] = serde_json::to_value(iterates).unwrap();
+        }
+        write_json(out, &value);
+        println!("wrote {}", out.display());
+    }
+    if let Some(dir) = plot {
+        match crate::cli::plot::write_plots(dir, &planner.plan, &result) {
+            Ok(files) => {
+                for f in files {
+                    println!("wrote {}", f.display());
+                }
+            }
+            Err(e) => {
+                eprintln!("error: cannot write plots to {}: {e}", dir.display());
+                return EXIT_BAD_INPUT;
+            }
+        }
+    }
+    match result.status {
+        PlanStatus::Converged | PlanStatus::IterationLimit => EXIT_OK,
+        PlanStatus::InvalidPlan => EXIT_BAD_INPUT,
+        PlanStatus::Infeasible | PlanStatus::SolverError => EXIT_NO_PLAN,
+    }
+}
+
+fn write_json(path: &Path, value: &serde_json::Value) {
+    let text = serde_json::to_string_pretty(value).expect("JSON values serialize");
+    if let Err(e) = std::fs::write(path, text) {
+        eprintln!("error: cannot write {}: {e}", path.display());
+    }
+}
+
+pub fn capturable(path: &Path, overrides: &[String]) -> i32 {
+    let loaded = match load(path, overrides) {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return EXIT_BAD_INPUT;
+        }
+    };
+    let (plan, state) = match loaded.model {
+        Ok(m) => m,
+        Err(e) => {
+            eprintln!("error: INVALID_PLAN: {e}");
+            return EXIT_BAD_INPUT;
+        }
+    };
+    match solve::capturability(&plan, &state, &loaded.settings) {
+        Ok(c) => {
+            println!(
+                "{}",
+                if c.capturable {
+                    "capturable"
+                } else {
+                    "not capturable"
+                }
+            );
+            if !c.capturable {
+                eprintln!("{}", c.message);
+            }
+            EXIT_OK
+        }
+        Err(e) => {
+            eprintln!("error: INVALID_PLAN: {e}");
+            EXIT_BAD_INPUT
+        }
+    }
+}

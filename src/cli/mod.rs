@@ -1,0 +1,82 @@
+//! The `centroidal` command line: thin wrappers over the library.
+
+pub mod commands;
+pub mod plot;
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+/// Exit codes: 0 success (for `plan`: CONVERGED or ITERATION_LIMIT), 1 the plan is
+/// INFEASIBLE or the solver failed, 2 bad input (INVALID_PLAN, unreadable file, bad
+/// setting, usage).
+pub const EXIT_OK: i32 = 0;
+pub const EXIT_NO_PLAN: i32 = 1;
+pub const EXIT_BAD_INPUT: i32 = 2;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "centroidal",
+    version,
+    about = "Centroidal motion planner (Garcia, Griffin, Pratt): P1 capturability and the P6 QP sequence"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Solve P6 for a scenario and show each iteration as it finishes.
+    Plan {
+        scenario: PathBuf,
+        /// Write the trajectory as JSON (CentroidalTrajectory field names).
+        #[arg(long)]
+        output: Option<PathBuf>,
+        /// Write plots (CoM path, angular momentum per iteration, normal forces) here.
+        #[arg(long)]
+        plot: Option<PathBuf>,
+        /// Override a solver setting, e.g. --set time_step=0.01 (repeatable).
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        set: Vec<String>,
+        /// Also write every iterate's trajectory to the JSON (as `iterates`).
+        #[arg(long)]
+        all_iterates: bool,
+    },
+    /// Decide with the LP P1 whether the state can be brought to rest over the plan.
+    Capturable {
+        scenario: PathBuf,
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        set: Vec<String>,
+    },
+}
+
+pub fn main_entry() -> i32 {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() {
+                EXIT_BAD_INPUT
+            } else {
+                EXIT_OK
+            };
+            let _ = e.print();
+            return code;
+        }
+    };
+    match cli.command {
+        Command::Plan {
+            scenario,
+            output,
+            plot,
+            set,
+            all_iterates,
+        } => commands::plan(
+            &scenario,
+            output.as_deref(),
+            plot.as_deref(),
+            &set,
+            all_iterates,
+        ),
+        Command::Capturable { scenario, set } => commands::capturable(&scenario, &set),
+    }
+}

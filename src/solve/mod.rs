@@ -1,0 +1,18 @@
+//! The paper's programs on top of the transcription: P1, the capturability LP (eq. 28),
+//! and P6, the sequence of QPs that drives the angular momentum about the CoM down
+//! (eqs. 30-45, 55). Every P6 iterate is dynamically feasible and handed out as it comes.
+
+pub mod capturability;
+pub mod infeasibility;
+pub mod initial_guess;
+pub mod p6;
+pub mod qp;
+pub mod result;
+pub mod trajectory;
+pub mod verify;
+
+pub use capturability::{capturability, Capturability};
+pub use p6::{plan, Planner};
+pub use result::{Iterate, PlanResult, PlanStatus, ProblemSize};
+pub use trajectory::Trajectory;
+pub use verify::{verify, VerificationReport};

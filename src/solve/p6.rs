@@ -1,0 +1,243 @@
+//! P6 (eq. 55): the sequence of QPs with the cost linearised around the last iterate.
+//! Only the cost (P, q) and, because each QP is posed in the step, the right-hand side
+//! change between iterations; the constraint matrix is built once.
+
+use super::infeasibility;
+use super::initial_guess::initial_iterate;
+use super::qp::{QpOutcome, QpSequence};
+use super::result::{Iterate, PlanResult, PlanStatus, ProblemSize};
+use super::trajectory::Trajectory;
+use super::verify::{verify, VerificationReport};
+use crate::model::{CentroidalState, ContactPlan, PlanError, PlannerSettings};
+use crate::transcription::layout::COM;
+use crate::transcription::{AngularMomentumLinearization, TranscribedProblem};
+use std::ops::ControlFlow;
+use std::time::Instant;
+
+/// Scaled residual above which an iterate is not trusted as dynamically feasible.
+pub const VERIFICATION_TOLERANCE: f64 = 1e-6;
+
+pub struct Planner {
+    pub plan: ContactPlan,
+    pub state: CentroidalState,
+    pub settings: PlannerSettings,
+    pub problem: TranscribedProblem,
+    pub transcription_time: f64,
+    /// Reuse one Clarabel instance across the sequence (default); off to measure.
+    pub reuse_solver: bool,
+}
+
+impl Planner {
+    /// Transcribes the plan; refuses it (INVALID_PLAN) before allocating when it needs
+    /// more knots than `settings.max_knots`.
+    pub fn new(
+        plan: ContactPlan,
+        state: CentroidalState,
+        settings: PlannerSettings,
+    ) -> Result<Self, PlanError> {
+        let start = Instant::now();
+        let problem = TranscribedProblem::new(&plan, &state, &settings)?;
+        Ok(Planner {
+            plan,
+            state,
+            settings,
+            problem,
+            transcription_time: start.elapsed().as_secs_f64(),
+            reuse_solver: true,
+        })
+    }
+
+    pub fn size(&self) -> ProblemSize {
+        ProblemSize {
+            knots: self.problem.schedule.knots(),
+            variables: self.problem.n_vars(),
+            equalities: self.problem.n_eq,
+            inequalities: self.problem.n_ineq,
+            nonzeros: self.problem.a.nzval.len(),
+        }
+    }
+
+    pub fn verify(&self, trajectory: &Trajectory) -> VerificationReport {
+        let layout = &self.problem.layout;
+        let active = |j: usize| self.plan.phases[layout.knot_phase(j)].active.clone();
+        verify(
+            &self.plan,
+            &self.state,
+            self.settings.integrator,
+            &active,
+            trajectory,
+        )
+    }
+
+    fn decode(&self, x: &[f64]) -> Trajectory {
+        let p = &self.problem;
+        Trajectory::decode(&self.plan, &p.schedule, &p.layout, &p.scaling, x)
+    }
+
+    /// Runs the sequence. `on_iterate` sees every feasible iterate as soon as it exists
+    /// and may stop the sequence with `ControlFlow::Break`.
+    pub fn solve(&self, mut on_iterate: impl FnMut(&Iterate) -> ControlFlow<()>) -> PlanResult {
+        let start = Instant::now();
+        let mut result = PlanResult {
+            status: PlanStatus::IterationLimit,
+            message: String::new(),
+            iterates: Vec::new(),
+            size: self.size(),
+            transcription_time: self.transcription_time,
+            solve_time: 0.0,
+        };
+        if let Some(msg) = self.initial_state_outside_box() {
+            result.status = PlanStatus::Infeasible;
+            result.message = msg;
+            result.solve_time = start.elapsed().as_secs_f64();
+            return result;
+        }
+        let problem = &self.problem;
+        let layout = &problem.layout;
+        let mut x = initial_iterate(&self.plan, &self.state, &problem.schedule, layout);
+        let mut cost = AngularMomentumLinearization::new(&problem.schedule, layout, &self.settings);
+        let mut qps = QpSequence::new(problem);
+        qps.reuse = self.reuse_solver;
+
+        for k in 1..=self.settings.max_iterations {
+            let build = Instant::now();
+            cost.update(&x);
+            let rhs = problem.residual_rhs(&x);
+            let build_time = build.elapsed().as_secs_f64();
+            let outcome = match qps.solve(cost.p(), cost.q(), &problem.a, &rhs) {
+                Ok(o) => o,
+                Err(e) => {
+                    self.fail(&mut result, k, e);
+                    break;
+                }
+            };
+            if !outcome.solved() {
+                if k == 1 && outcome.infeasible() {
+                    let culprits = infeasibility::culprits(problem, &self.plan, &outcome.z);
+                    result.status = PlanStatus::Infeasible;
+                    result.message = infeasibility::message(&culprits);
+                } else {
+                    self.fail(
+                        &mut result,
+                        k,
+                        format!("QP {k} ended with Clarabel status {:?}", outcome.status),
+                    );
+                }
+                break;
+            }
+            let next: Vec<f64> = x.iter().zip(&outcome.x).map(|(a, d)| a + d).collect();
+            let step = max_com_step(&x, &next, layout.knots);
+            let trajectory = self.decode(&next);
+            let verification = self.verify(&trajectory);
+            let iterate = make_iterate(
+                k,
+                trajectory,
+                step,
+                step < self.settings.tolerance,
+                build_time,
+                &outcome,
+                verification,
+            );
+            if !verification.passes(VERIFICATION_TOLERANCE) {
+                let e = format!(
+                    "QP {k} returned a trajectory that fails verification ({:?})",
+                    verification
+                );
+                self.fail(&mut result, k, e);
+                break;
+            }
+            x = next;
+            let converged = iterate.converged;
+            let flow = on_iterate(&iterate);
+            result.iterates.push(iterate);
+            if converged {
+                result.status = PlanStatus::Converged;
+                result.message = format!(
+                    "converged in {k} iterations (step {step:.2e} m < tolerance {:.1e})",
+                    self.settings.tolerance
+                );
+                break;
+            }
+            if flow.is_break() {
+                result.message = format!("stopped by the caller after iteration {k}");
+                break;
+            }
+        }
+        if result.status == PlanStatus::IterationLimit && result.message.is_empty() {
+            let step = result.iterates.last().map(|i| i.step).unwrap_or(f64::NAN);
+            result.message = format!(
+                "max_iterations = {} reached; last step {step:.2e} m >= tolerance {:.1e}",
+                self.settings.max_iterations, self.settings.tolerance
+            );
+        }
+        result.solve_time = start.elapsed().as_secs_f64();
+        result
+    }
+
+    /// A failed QP after feasible iterates keeps them (anytime property) and says so;
+    /// with none, the plan is a solver error.
+    fn fail(&self, result: &mut PlanResult, k: u32, error: String) {
+        if result.iterates.is_empty() {
+            result.status = PlanStatus::SolverError;
+            result.message = error;
+        } else {
+            result.status = PlanStatus::IterationLimit;
+            result.message = format!("{error}; returning the feasible iterate {}", k - 1);
+        }
+    }
+
+    fn initial_state_outside_box(&self) -> Option<String> {
+        let (lo, hi) = self.plan.com_box?;
+        let r = self.state.com;
+        (0..3).find(|&k| r[k] < lo[k] || r[k] > hi[k]).map(|k| {
+            let axis = ["x", "y", "z"][k];
+            format!(
+                "the initial CoM (state.com.{axis} = {}) is outside the CoM box [{}, {}]",
+                r[k], lo[k], hi[k]
+            )
+        })
+    }
+}
+
+fn make_iterate(
+    k: u32,
+    trajectory: Trajectory,
+    step: f64,
+    converged: bool,
+    build_time: f64,
+    qp: &QpOutcome,
+    verification: VerificationReport,
+) -> Iterate {
+    Iterate {
+        iteration: k,
+        trajectory,
+        step,
+        converged,
+        build_time,
+        qp_time: qp.seconds,
+        qp_iterations: qp.iterations,
+        qp_status: format!("{:?}", qp.status),
+        verification,
+    }
+}
+
+fn max_com_step(a: &[f64], b: &[f64], knots: usize) -> f64 {
+    (0..knots)
+        .map(|j| {
+            let s = 9 * j + COM;
+            ((a[s] - b[s]).powi(2) + (a[s + 1] - b[s + 1]).powi(2) + (a[s + 2] - b[s + 2]).powi(2))
+                .sqrt()
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Plans from a plan and a state: INVALID_PLAN comes back as the error.
+pub fn plan(
+    plan: ContactPlan,
+    state: CentroidalState,
+    settings: PlannerSettings,
+    on_iterate: impl FnMut(&Iterate) -> ControlFlow<()>,
+) -> Result<PlanResult, PlanError> {
+    let planner = Planner::new(plan, state, settings)?;
+    Ok(planner.solve(on_iterate))
+}

@@ -1,0 +1,114 @@
+//! Clarabel, configured once for every QP and LP of the planner.
+
+use crate::transcription::TranscribedProblem;
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use std::time::Instant;
+
+/// Interior-point tolerances. The QPs are posed in the step from the last iterate, so
+/// the gap and residuals are measured on the changes, not on the large constants; 1e-8
+/// then resolves the tracking terms (alpha ~ 1e-3) next to the momentum cost while
+/// keeping the equality residual, i.e. the dynamics, far below the 1e-6 the
+/// verification asks for. Looser values save an IPM iteration or two and cost outer
+/// iterations where L = 0 is reachable (measured in `benches/planner.rs`).
+pub const TOL_GAP: f64 = 1e-8;
+pub const TOL_FEAS: f64 = 1e-8;
+pub const MAX_IPM_ITERATIONS: u32 = 200;
+
+pub fn clarabel_settings() -> DefaultSettings<f64> {
+    DefaultSettingsBuilder::default()
+        .verbose(false)
+        .max_iter(MAX_IPM_ITERATIONS)
+        .tol_gap_abs(TOL_GAP)
+        .tol_gap_rel(TOL_GAP)
+        .tol_feas(TOL_FEAS)
+        // Required for the data-update path between P6 iterations.
+        .presolve_enable(false)
+        .input_sparse_dropzeros(false)
+        .build()
+        .expect("static Clarabel settings are valid")
+}
+
+/// What one QP returned.
+#[derive(Debug, Clone)]
+pub struct QpOutcome {
+    pub status: SolverStatus,
+    pub x: Vec<f64>,
+    /// Duals; a Farkas certificate when the status is infeasible.
+    pub z: Vec<f64>,
+    pub iterations: u32,
+    pub seconds: f64,
+}
+
+impl QpOutcome {
+    pub fn solved(&self) -> bool {
+        matches!(
+            self.status,
+            SolverStatus::Solved | SolverStatus::AlmostSolved
+        )
+    }
+    pub fn infeasible(&self) -> bool {
+        matches!(
+            self.status,
+            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible
+        )
+    }
+}
+
+/// One Clarabel instance reused across the QP sequence: A and the cones never change,
+/// P, q and b are overwritten in place, so the KKT pattern, its ordering and symbolic
+/// factorisation and the equilibration are computed once.
+pub struct QpSequence {
+    solver: Option<DefaultSolver<f64>>,
+    cones: Vec<SupportedConeT<f64>>,
+    /// Set up a fresh solver for every QP instead (to measure what reuse saves).
+    pub reuse: bool,
+}
+
+impl QpSequence {
+    pub fn new(problem: &TranscribedProblem) -> Self {
+        QpSequence {
+            solver: None,
+            cones: vec![
+                SupportedConeT::ZeroConeT(problem.n_eq),
+                SupportedConeT::NonnegativeConeT(problem.n_ineq),
+            ],
+            reuse: true,
+        }
+    }
+
+    pub fn solve(
+        &mut self,
+        p: &CscMatrix<f64>,
+        q: &[f64],
+        a: &CscMatrix<f64>,
+        b: &[f64],
+    ) -> Result<QpOutcome, String> {
+        let start = Instant::now();
+        let fresh = !self.reuse || self.solver.is_none();
+        if fresh {
+            let solver = DefaultSolver::new(p, q, a, b, &self.cones, clarabel_settings())
+                .map_err(|e| format!("Clarabel setup failed: {e}"))?;
+            self.solver = Some(solver);
+        } else {
+            let solver = self.solver.as_mut().expect("checked above");
+            solver
+                .update_P(&p.nzval)
+                .and_then(|_| solver.update_q(&q.to_vec()))
+                .and_then(|_| solver.update_b(&b.to_vec()))
+                .map_err(|e| format!("Clarabel data update failed: {e}"))?;
+        }
+        let solver = self.solver.as_mut().expect("set above");
+        solver.solve();
+        let sol = &solver.solution;
+        Ok(QpOutcome {
+            status: sol.status,
+            x: sol.x.clone(),
+            z: sol.z.clone(),
+            iterations: sol.iterations,
+            seconds: start.elapsed().as_secs_f64(),
+        })
+    }
+}
