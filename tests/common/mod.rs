@@ -1,0 +1,63 @@
+//! Helpers shared by the integration tests.
+#![allow(dead_code)]
+
+use centroidal::cli::commands::validate;
+use centroidal::interface::Scenario;
+use centroidal::model::{CentroidalState, ContactPlan, PlannerSettings};
+use centroidal::solve::{PlanResult, Planner};
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
+
+pub fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+pub fn scenario_from_yaml(text: &str) -> (ContactPlan, CentroidalState, PlannerSettings) {
+    let s = Scenario::parse(text).expect("scenario parses");
+    let settings = s.settings().expect("settings valid");
+    let (plan, state) = validate(&s).expect("scenario valid");
+    (plan, state, settings)
+}
+
+pub fn load(path: &Path) -> (ContactPlan, CentroidalState, PlannerSettings) {
+    scenario_from_yaml(&std::fs::read_to_string(path).unwrap())
+}
+
+pub fn solve(
+    plan: ContactPlan,
+    state: CentroidalState,
+    settings: PlannerSettings,
+) -> (Planner, PlanResult) {
+    let planner = Planner::new(plan, state, settings).expect("plan valid");
+    let result = planner.solve(|_| ControlFlow::Continue(()));
+    (planner, result)
+}
+
+/// Every shipped scenario that is meant to be solvable.
+pub fn shipped_scenarios() -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(repo().join("scenarios"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "yaml"))
+        .filter(|p| {
+            !p.file_name()
+                .unwrap()
+                .to_string_lossy()
+                .starts_with("infeasible")
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+pub fn run_cli(args: &[&str]) -> (i32, String, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_centroidal"))
+        .args(args)
+        .output()
+        .expect("binary runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}

@@ -1,0 +1,177 @@
+//! The closed-form contact wrench cones agree with the cones spanned by their
+//! generators (the corners' friction pyramids), tested by an LP over the generators.
+
+use centroidal::model::cone::inner_friction;
+use centroidal::model::{contact_wrench_cone, Contact, ContactKind};
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use nalgebra::{UnitQuaternion, Vector3};
+
+/// Tiny deterministic generator (SplitMix64) so the test needs no extra crate.
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E3779B97F4A7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn sym(&mut self) -> f64 {
+        2.0 * self.next() - 1.0
+    }
+}
+
+/// World-frame wrench generators: at each corner, the 4 edges of the inner friction
+/// pyramid, as (force, corner x force) about the contact centre.
+fn generators(c: &Contact) -> Vec<[f64; 6]> {
+    let rot = c.rotation();
+    let mu = inner_friction(c.friction_coefficient);
+    let corners: Vec<Vector3<f64>> = match c.kind {
+        ContactKind::Point => vec![Vector3::zeros()],
+        ContactKind::Surface => [(1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)]
+            .iter()
+            .map(|(sx, sy)| Vector3::new(sx * c.half_length_x, sy * c.half_length_y, 0.0))
+            .collect(),
+    };
+    let mut out = vec![];
+    for corner in &corners {
+        for (a, b) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
+            let f_local = Vector3::new(a * mu, b * mu, 1.0);
+            let f = rot * f_local;
+            let t = rot * corner.cross(&f_local);
+            out.push([f.x, f.y, f.z, t.x, t.y, t.z]);
+        }
+    }
+    out
+}
+
+/// Is w = G lambda for some lambda >= 0? Solved as an LP with Clarabel.
+fn in_generated_cone(gens: &[[f64; 6]], w: &[f64]) -> bool {
+    let dim = w.len();
+    let k = gens.len();
+    // Equalities G lambda = w (dim rows), then -lambda <= 0 (k rows).
+    let (mut rows, mut cols, mut vals) = (vec![], vec![], vec![]);
+    for (j, g) in gens.iter().enumerate() {
+        for i in 0..dim {
+            rows.push(i);
+            cols.push(j);
+            vals.push(g[i]);
+        }
+        rows.push(dim + j);
+        cols.push(j);
+        vals.push(-1.0);
+    }
+    let a = CscMatrix::new_from_triplets(dim + k, k, rows, cols, vals);
+    let mut b = w.to_vec();
+    b.extend(std::iter::repeat_n(0.0, k));
+    let p = CscMatrix::zeros((k, k));
+    let q = vec![0.0; k];
+    let cones = [
+        SupportedConeT::ZeroConeT(dim),
+        SupportedConeT::NonnegativeConeT(k),
+    ];
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .build()
+        .unwrap();
+    let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).unwrap();
+    solver.solve();
+    match solver.solution.status {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => true,
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => false,
+        s => panic!("membership LP ended with {s:?}"),
+    }
+}
+
+fn check_agreement(contact: &Contact, seed: u64) {
+    let cone = contact_wrench_cone(contact);
+    let gens = generators(contact);
+    let dim = contact.wrench_dim();
+    let mut rng = Rng(seed);
+    let (mut inside, mut outside) = (0, 0);
+    for _ in 0..400 {
+        // Half the samples are positive combinations of generators pushed slightly
+        // out or in along a random direction, so both sides of every face are hit.
+        let mut w = vec![0.0; dim];
+        for g in &gens {
+            let l = rng.next().powi(3);
+            for i in 0..dim {
+                w[i] += l * g[i];
+            }
+        }
+        for wi in w.iter_mut() {
+            *wi += 0.15 * rng.sym();
+        }
+        let scale = 1.0 + w.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        let margin = cone.violation(&w) / scale;
+        if margin.abs() < 1e-6 {
+            continue; // on the boundary: either answer is right
+        }
+        let closed_form = margin < 0.0;
+        let generated = in_generated_cone(&gens, &w);
+        assert_eq!(closed_form, generated, "contact {} wrench {w:?}: closed form {closed_form} (margin {margin:e}), generators {generated}", contact.name);
+        if closed_form {
+            inside += 1;
+        } else {
+            outside += 1;
+        }
+    }
+    assert!(
+        inside > 40 && outside > 40,
+        "samples not spread: {inside} inside, {outside} outside"
+    );
+}
+
+fn contact(kind: ContactKind, rpy: (f64, f64, f64), hx: f64, hy: f64, mu: f64) -> Contact {
+    Contact {
+        name: format!("{kind:?}"),
+        kind,
+        position: Vector3::new(0.4, -0.2, 0.3),
+        orientation: UnitQuaternion::from_euler_angles(rpy.0, rpy.1, rpy.2),
+        half_length_x: hx,
+        half_length_y: hy,
+        friction_coefficient: mu,
+        max_normal_force: None,
+    }
+}
+
+#[test]
+fn rectangle_closed_form_equals_the_cone_of_the_corner_pyramids() {
+    check_agreement(
+        &contact(ContactKind::Surface, (0.0, 0.0, 0.0), 0.11, 0.05, 0.8),
+        1,
+    );
+    check_agreement(
+        &contact(ContactKind::Surface, (0.4, -1.2, 2.0), 0.2, 0.07, 0.5),
+        2,
+    );
+    check_agreement(
+        &contact(ContactKind::Surface, (1.5708, 0.0, 0.3), 0.05, 0.15, 1.2),
+        3,
+    );
+}
+
+#[test]
+fn point_pyramid_equals_the_cone_of_its_edges_and_yaw_matters() {
+    check_agreement(
+        &contact(ContactKind::Point, (0.0, 0.0, 0.0), 0.0, 0.0, 0.8),
+        4,
+    );
+    check_agreement(
+        &contact(ContactKind::Point, (0.3, 0.9, -0.4), 0.0, 0.0, 1.0),
+        5,
+    );
+    // The same world force near the pyramid's corner is inside for the contact and
+    // outside once the contact is yawed 45 degrees about its normal.
+    let c = contact(ContactKind::Point, (0.0, 0.0, 0.0), 0.0, 0.0, 1.0);
+    let mu = inner_friction(1.0);
+    let corner = [0.9 * mu, 0.9 * mu, 1.0];
+    assert!(contact_wrench_cone(&c).violation(&corner) < 0.0);
+    let mut yawed = c.clone();
+    yawed.orientation = UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::FRAC_PI_4);
+    assert!(contact_wrench_cone(&yawed).violation(&corner) > 0.0);
+    assert!(!in_generated_cone(&generators(&yawed), &corner));
+}

@@ -1,0 +1,173 @@
+//! Physics of planned trajectories: standing still, ballistic flight, and the
+//! verification report on every iterate of every shipped scenario.
+
+mod common;
+use centroidal::solve::PlanStatus;
+use common::*;
+use nalgebra::Vector3;
+
+const STANDING: &str = r#"
+plan:
+  plan_id: standing
+  mass: 42.0
+  contacts:
+    - {name: left_foot, type: 1, pose: {position: {x: 0.0, y: 0.1, z: 0.0}}, half_length_x: 0.1, half_length_y: 0.05, friction_coefficient: 0.7}
+    - {name: right_foot, type: 1, pose: {position: {x: 0.0, y: -0.1, z: 0.0}}, half_length_x: 0.1, half_length_y: 0.05, friction_coefficient: 0.7}
+  phases:
+    - {duration: 1.0, active_contacts: [left_foot, right_foot]}
+state:
+  com: {x: 0.0, y: 0.0, z: 0.85}
+"#;
+
+#[test]
+fn static_standing_keeps_l_zero_and_forces_equal_weight() {
+    let (plan, state, settings) = scenario_from_yaml(STANDING);
+    let m = plan.mass;
+    let (_, result) = solve(plan.clone(), state, settings);
+    assert_eq!(result.status, PlanStatus::Converged, "{}", result.message);
+    let t = &result.best().unwrap().trajectory;
+    for j in 0..t.knots() {
+        assert!(
+            t.angular_momentum[j].norm() < 1e-6,
+            "L at knot {j}: {}",
+            t.angular_momentum[j]
+        );
+        assert!(t.com_velocity[j].norm() < 1e-6);
+        assert!(
+            (t.com[j] - state.com).norm() < 1e-6,
+            "CoM moved at knot {j}"
+        );
+        let f: Vector3<f64> = t.wrenches[j].iter().map(|w| w.force).sum();
+        let weight = -m * plan.gravity;
+        assert!(
+            (f - weight).norm() < 1e-6 * m * 9.81,
+            "knot {j}: sum f = {f}, m g = {weight}"
+        );
+    }
+    assert!(t.angular_momentum_cost < 1e-10);
+}
+
+const JUMP: &str = r#"
+plan:
+  plan_id: hop
+  mass: 30.0
+  contacts:
+    - {name: left_foot, type: 1, pose: {position: {x: 0.0, y: 0.1, z: 0.0}}, half_length_x: 0.1, half_length_y: 0.05, friction_coefficient: 0.8}
+    - {name: right_foot, type: 1, pose: {position: {x: 0.0, y: -0.1, z: 0.0}}, half_length_x: 0.1, half_length_y: 0.05, friction_coefficient: 0.8}
+    - {name: left_landing, type: 1, pose: {position: {x: 0.3, y: 0.1, z: 0.0}}, half_length_x: 0.1, half_length_y: 0.05, friction_coefficient: 0.8}
+    - {name: right_landing, type: 1, pose: {position: {x: 0.3, y: -0.1, z: 0.0}}, half_length_x: 0.1, half_length_y: 0.05, friction_coefficient: 0.8}
+  phases:
+    - {duration: 0.5, active_contacts: [left_foot, right_foot]}
+    - {duration: 0.25, active_contacts: []}
+    - {duration: 0.8, active_contacts: [left_landing, right_landing]}
+state:
+  com: {x: 0.0, y: 0.0, z: 0.8}
+  angular_momentum: {x: 0.3, y: -0.2, z: 0.1}
+"#;
+
+#[test]
+fn flight_is_ballistic_and_keeps_l_constant_with_the_exact_integrator() {
+    let (plan, state, settings) = scenario_from_yaml(JUMP);
+    let g = plan.gravity;
+    let (planner, result) = solve(plan, state, settings);
+    assert_eq!(result.status, PlanStatus::Converged, "{}", result.message);
+    let schedule = &planner.problem.schedule;
+    // Knots of the flight phase: intervals of phase 1.
+    let flight: Vec<usize> = (0..schedule.last())
+        .filter(|&j| schedule.interval_phase[j] == 1)
+        .collect();
+    assert!(flight.len() >= 10);
+    for it in &result.iterates {
+        let t = &it.trajectory;
+        let j0 = flight[0];
+        let (t0, r0, v0, l0) = (
+            t.times[j0],
+            t.com[j0],
+            t.com_velocity[j0],
+            t.angular_momentum[j0],
+        );
+        for &j in flight
+            .iter()
+            .chain(std::iter::once(&(flight.last().unwrap() + 1)))
+        {
+            let dt = t.times[j] - t0;
+            let ballistic = r0 + v0 * dt + g * (dt * dt / 2.0);
+            assert!(
+                (t.com[j] - ballistic).norm() < 1e-9,
+                "iteration {}: knot {j} off the parabola by {:e}",
+                it.iteration,
+                (t.com[j] - ballistic).norm()
+            );
+            assert!((t.com_velocity[j] - (v0 + g * dt)).norm() < 1e-9);
+            assert!(
+                (t.angular_momentum[j] - l0).norm() < 1e-9 * (1.0 + l0.norm()),
+                "iteration {}: L changed in flight at knot {j}",
+                it.iteration
+            );
+            if j < schedule.last() && schedule.interval_phase[j] == 1 {
+                assert!(t.wrenches[j]
+                    .iter()
+                    .all(|w| w.force.norm() == 0.0 && w.torque.norm() == 0.0));
+            }
+        }
+    }
+}
+
+#[test]
+fn every_iterate_of_every_shipped_scenario_is_verified_and_the_sequence_converges() {
+    let scenarios = shipped_scenarios();
+    assert!(!scenarios.is_empty());
+    for path in scenarios {
+        let (plan, state, settings) = load(&path);
+        let (planner, result) = solve(plan, state, settings);
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        assert_eq!(
+            result.status,
+            PlanStatus::Converged,
+            "{name}: {}",
+            result.message
+        );
+        assert!(!result.iterates.is_empty());
+        for it in &result.iterates {
+            // Recomputed here from the trajectory alone, not taken from the planner.
+            let report = planner.verify(&it.trajectory);
+            assert!(
+                report.passes(1e-6),
+                "{name} iteration {}: {report:?}",
+                it.iteration
+            );
+            assert_eq!(report, it.verification);
+            let l = &it.trajectory.angular_momentum;
+            for j in 0..l.len() {
+                let recomputed = it.trajectory.angular_momentum_origin[j]
+                    - planner.plan.mass
+                        * it.trajectory.com[j].cross(&it.trajectory.com_velocity[j]);
+                assert!((recomputed - l[j]).norm() <= 1e-9 * (1.0 + l[j].norm()));
+            }
+            assert!(
+                (it.trajectory.cost() - it.trajectory.angular_momentum_cost).abs()
+                    <= 1e-12 * (1.0 + it.trajectory.cost())
+            );
+        }
+        let last = result.best().unwrap();
+        assert!(last.step < planner.settings.tolerance);
+    }
+}
+
+#[test]
+fn euler_integrator_is_verified_against_its_own_discretisation() {
+    let (plan, state, mut settings) = scenario_from_yaml(JUMP);
+    settings.integrator = centroidal::model::Integrator::Euler;
+    let (planner, result) = solve(plan, state, settings);
+    assert!(
+        matches!(
+            result.status,
+            PlanStatus::Converged | PlanStatus::IterationLimit
+        ),
+        "{}",
+        result.message
+    );
+    for it in &result.iterates {
+        assert!(planner.verify(&it.trajectory).passes(1e-6));
+    }
+}
