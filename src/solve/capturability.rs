@@ -2,7 +2,7 @@
 //! P6 with a zero cost, so an LP: 0-step capturability with one phase, n-step with several.
 
 use super::infeasibility;
-use super::qp::QpSequence;
+use super::qp::{QpOptions, QpSequence};
 use super::trajectory::Trajectory;
 use crate::model::{CentroidalState, ContactPlan, PlanError, PlannerSettings};
 use crate::transcription::TranscribedProblem;
@@ -27,7 +27,7 @@ pub fn capturability(
     let n = problem.n_vars();
     let p = CscMatrix::zeros((n, n));
     let q = vec![0.0; n];
-    let mut qp = QpSequence::new(&problem);
+    let mut qp = QpSequence::new(&problem, QpOptions::default());
     let outcome = qp.solve(&p, &q, &problem.a, &problem.b);
     let outcome = match outcome {
         Ok(o) => o,

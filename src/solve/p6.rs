@@ -4,7 +4,7 @@
 
 use super::infeasibility;
 use super::initial_guess::initial_iterate;
-use super::qp::{QpOutcome, QpSequence};
+use super::qp::{QpOptions, QpOutcome, QpSequence};
 use super::result::{Iterate, PlanResult, PlanStatus, ProblemSize};
 use super::trajectory::Trajectory;
 use super::verify::{verify, VerificationReport};
@@ -23,8 +23,8 @@ pub struct Planner {
     pub settings: PlannerSettings,
     pub problem: TranscribedProblem,
     pub transcription_time: f64,
-    /// Reuse one Clarabel instance across the sequence (default); off to measure.
-    pub reuse_solver: bool,
+    /// Clarabel's options (the defaults are the documented choice; the bench varies them).
+    pub qp_options: QpOptions,
 }
 
 impl Planner {
@@ -43,7 +43,7 @@ impl Planner {
             settings,
             problem,
             transcription_time: start.elapsed().as_secs_f64(),
-            reuse_solver: true,
+            qp_options: QpOptions::default(),
         })
     }
 
@@ -96,8 +96,7 @@ impl Planner {
         let layout = &problem.layout;
         let mut x = initial_iterate(&self.plan, &self.state, &problem.schedule, layout);
         let mut cost = AngularMomentumLinearization::new(&problem.schedule, layout, &self.settings);
-        let mut qps = QpSequence::new(problem);
-        qps.reuse = self.reuse_solver;
+        let mut qps = QpSequence::new(problem, self.qp_options.clone());
 
         for k in 1..=self.settings.max_iterations {
             let build = Instant::now();

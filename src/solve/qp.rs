@@ -17,13 +17,39 @@ pub const TOL_GAP: f64 = 1e-8;
 pub const TOL_FEAS: f64 = 1e-8;
 pub const MAX_IPM_ITERATIONS: u32 = 200;
 
-pub fn clarabel_settings() -> DefaultSettings<f64> {
+/// The Clarabel knobs that matter for speed, exposed for the benchmark.
+#[derive(Debug, Clone, PartialEq)]
+pub struct QpOptions {
+    pub tol_gap: f64,
+    pub tol_feas: f64,
+    pub equilibrate: bool,
+    /// Clarabel's `direct_solve_method` ("qdldl" by default).
+    pub linear_solver: String,
+    /// Reuse one Clarabel instance across the sequence (data-update path).
+    pub reuse: bool,
+}
+
+impl Default for QpOptions {
+    fn default() -> Self {
+        QpOptions {
+            tol_gap: TOL_GAP,
+            tol_feas: TOL_FEAS,
+            equilibrate: true,
+            linear_solver: "qdldl".into(),
+            reuse: true,
+        }
+    }
+}
+
+pub fn clarabel_settings(options: &QpOptions) -> DefaultSettings<f64> {
     DefaultSettingsBuilder::default()
         .verbose(false)
         .max_iter(MAX_IPM_ITERATIONS)
-        .tol_gap_abs(TOL_GAP)
-        .tol_gap_rel(TOL_GAP)
-        .tol_feas(TOL_FEAS)
+        .tol_gap_abs(options.tol_gap)
+        .tol_gap_rel(options.tol_gap)
+        .tol_feas(options.tol_feas)
+        .equilibrate_enable(options.equilibrate)
+        .direct_solve_method(options.linear_solver.clone())
         // Required for the data-update path between P6 iterations.
         .presolve_enable(false)
         .input_sparse_dropzeros(false)
@@ -63,19 +89,18 @@ impl QpOutcome {
 pub struct QpSequence {
     solver: Option<DefaultSolver<f64>>,
     cones: Vec<SupportedConeT<f64>>,
-    /// Set up a fresh solver for every QP instead (to measure what reuse saves).
-    pub reuse: bool,
+    options: QpOptions,
 }
 
 impl QpSequence {
-    pub fn new(problem: &TranscribedProblem) -> Self {
+    pub fn new(problem: &TranscribedProblem, options: QpOptions) -> Self {
         QpSequence {
             solver: None,
             cones: vec![
                 SupportedConeT::ZeroConeT(problem.n_eq),
                 SupportedConeT::NonnegativeConeT(problem.n_ineq),
             ],
-            reuse: true,
+            options,
         }
     }
 
@@ -87,10 +112,11 @@ impl QpSequence {
         b: &[f64],
     ) -> Result<QpOutcome, String> {
         let start = Instant::now();
-        let fresh = !self.reuse || self.solver.is_none();
+        let fresh = !self.options.reuse || self.solver.is_none();
         if fresh {
-            let solver = DefaultSolver::new(p, q, a, b, &self.cones, clarabel_settings())
-                .map_err(|e| format!("Clarabel setup failed: {e}"))?;
+            let solver =
+                DefaultSolver::new(p, q, a, b, &self.cones, clarabel_settings(&self.options))
+                    .map_err(|e| format!("Clarabel setup failed: {e}"))?;
             self.solver = Some(solver);
         } else {
             let solver = self.solver.as_mut().expect("checked above");

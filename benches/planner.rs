@@ -1,0 +1,281 @@
+//! `cargo bench --bench planner [-- FILTER]`: planner speed on every shipped scenario,
+//! the wall run swept over time steps (time and memory against knots), the share of
+//! time in matrix building vs Clarabel, and what the solver options and reuse change.
+//! Figures are medians of repeated runs, printed as tables and as ratios against the
+//! default configuration measured in the same run.
+
+use centroidal::cli::commands::validate;
+use centroidal::interface::Scenario;
+use centroidal::model::{CentroidalState, ContactPlan, PlannerSettings};
+use centroidal::solve::qp::QpOptions;
+use centroidal::solve::{PlanResult, Planner};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+/// Counts live and peak heap bytes, so memory per knot is measured, not guessed.
+struct CountingAllocator;
+static LIVE: AtomicUsize = AtomicUsize::new(0);
+static PEAK: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for CountingAllocator {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        let p = unsafe { System.alloc(layout) };
+        if !p.is_null() {
+            let now = LIVE.fetch_add(layout.size(), Ordering::Relaxed) + layout.size();
+            PEAK.fetch_max(now, Ordering::Relaxed);
+        }
+        p
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) };
+        LIVE.fetch_sub(layout.size(), Ordering::Relaxed);
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: CountingAllocator = CountingAllocator;
+
+fn load(path: &Path) -> (ContactPlan, CentroidalState, PlannerSettings) {
+    let s = Scenario::load(path).unwrap();
+    let settings = s.settings().unwrap();
+    let (plan, state) = validate(&s).unwrap();
+    (plan, state, settings)
+}
+
+struct Run {
+    result: PlanResult,
+    total: f64,
+    peak_bytes: usize,
+}
+
+fn run(
+    plan: &ContactPlan,
+    state: &CentroidalState,
+    settings: &PlannerSettings,
+    options: &QpOptions,
+) -> Run {
+    let base = LIVE.load(Ordering::Relaxed);
+    PEAK.store(base, Ordering::Relaxed);
+    let start = Instant::now();
+    let mut planner = Planner::new(plan.clone(), *state, settings.clone()).unwrap();
+    planner.qp_options = options.clone();
+    let result = planner.solve(|_| ControlFlow::Continue(()));
+    let total = start.elapsed().as_secs_f64();
+    let peak_bytes = PEAK.load(Ordering::Relaxed) - base;
+    drop(planner);
+    Run {
+        result,
+        total,
+        peak_bytes,
+    }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+struct Summary {
+    knots: usize,
+    vars: usize,
+    eq: usize,
+    ineq: usize,
+    iterations: usize,
+    qp_ms: f64,
+    ipm_iters: f64,
+    total_ms: f64,
+    build_share: f64,
+    peak_mb: f64,
+    status: &'static str,
+    cost: f64,
+}
+
+fn measure(
+    plan: &ContactPlan,
+    state: &CentroidalState,
+    settings: &PlannerSettings,
+    options: &QpOptions,
+    repeats: usize,
+) -> Summary {
+    let runs: Vec<Run> = (0..repeats)
+        .map(|_| run(plan, state, settings, options))
+        .collect();
+    let r = &runs[0].result;
+    let its = &r.iterates;
+    let qp = median(
+        runs.iter()
+            .map(|x| {
+                x.result.iterates.iter().map(|i| i.qp_time).sum::<f64>()
+                    / x.result.iterates.len().max(1) as f64
+            })
+            .collect(),
+    );
+    let total = median(runs.iter().map(|x| x.total).collect());
+    let build = median(
+        runs.iter()
+            .map(|x| {
+                x.result.transcription_time
+                    + x.result.iterates.iter().map(|i| i.build_time).sum::<f64>()
+            })
+            .collect(),
+    );
+    Summary {
+        knots: r.size.knots,
+        vars: r.size.variables,
+        eq: r.size.equalities,
+        ineq: r.size.inequalities,
+        iterations: its.len(),
+        qp_ms: qp * 1e3,
+        ipm_iters: its.iter().map(|i| i.qp_iterations as f64).sum::<f64>()
+            / its.len().max(1) as f64,
+        total_ms: total * 1e3,
+        build_share: build / total,
+        peak_mb: runs.iter().map(|x| x.peak_bytes).max().unwrap() as f64 / 1048576.0,
+        status: r.status.name(),
+        cost: r
+            .best()
+            .map(|b| b.trajectory.angular_momentum_cost)
+            .unwrap_or(f64::NAN),
+    }
+}
+
+fn header() {
+    println!(
+        "{:<28} {:>6} {:>6} {:>6} {:>6} {:>5} {:>8} {:>6} {:>9} {:>7} {:>8} {:>11} status",
+        "case",
+        "knots",
+        "vars",
+        "eq",
+        "ineq",
+        "iters",
+        "QP ms",
+        "IPM",
+        "total ms",
+        "build%",
+        "peak MB",
+        "cost"
+    );
+}
+
+fn row(name: &str, s: &Summary) {
+    println!(
+        "{:<28} {:>6} {:>6} {:>6} {:>6} {:>5} {:>8.2} {:>6.1} {:>9.1} {:>6.1}% {:>8.2} {:>11.4e} {}",
+        name, s.knots, s.vars, s.eq, s.ineq, s.iterations, s.qp_ms, s.ipm_iters, s.total_ms, 100.0 * s.build_share, s.peak_mb, s.cost, s.status
+    );
+}
+
+fn main() {
+    let filter: Option<String> = std::env::args().skip(1).find(|a| !a.starts_with('-'));
+    let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let mut scenarios: Vec<PathBuf> = std::fs::read_dir(repo.join("scenarios"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "yaml"))
+        .filter(|p| {
+            !p.file_name()
+                .unwrap()
+                .to_string_lossy()
+                .starts_with("infeasible")
+        })
+        .collect();
+    scenarios.sort();
+    let defaults = QpOptions::default();
+    let want = |name: &str| filter.as_deref().is_none_or(|f| name.contains(f));
+
+    if want("scenarios") {
+        println!("\n## Shipped scenarios (default settings, median of 5)");
+        header();
+        for path in &scenarios {
+            let (plan, state, settings) = load(path);
+            let name = path.file_stem().unwrap().to_string_lossy().into_owned();
+            row(&name, &measure(&plan, &state, &settings, &defaults, 5));
+        }
+    }
+
+    let wall = repo.join("scenarios/wall_run.yaml");
+    let wall = if wall.exists() {
+        wall
+    } else {
+        scenarios[0].clone()
+    };
+    let (plan, state, settings) = load(&wall);
+    let wall_name = wall.file_stem().unwrap().to_string_lossy().into_owned();
+
+    if want("sweep") {
+        println!("\n## {wall_name} over time steps (growth with knots; median of 3)");
+        header();
+        let mut base: Option<Summary> = None;
+        for dt in [0.04, 0.02, 0.01, 0.005, 0.0025] {
+            let mut s = settings.clone();
+            s.time_step = dt;
+            let m = measure(&plan, &state, &s, &defaults, 3);
+            row(&format!("time_step {dt}"), &m);
+            if let Some(b) = &base {
+                println!(
+                    "{:<28} knots x{:.2}: time/QP x{:.2}, total x{:.2}, peak memory x{:.2}",
+                    "",
+                    m.knots as f64 / b.knots as f64,
+                    m.qp_ms / b.qp_ms,
+                    m.total_ms / b.total_ms,
+                    m.peak_mb / b.peak_mb
+                );
+            } else {
+                base = Some(m);
+            }
+        }
+    }
+
+    if want("options") {
+        println!(
+            "\n## {wall_name}: Clarabel options and reuse (ratios against the default, same run)"
+        );
+        header();
+        let reference = measure(&plan, &state, &settings, &defaults, 5);
+        row("default", &reference);
+        let variants: Vec<(&str, QpOptions)> = vec![
+            (
+                "no solver reuse",
+                QpOptions {
+                    reuse: false,
+                    ..defaults.clone()
+                },
+            ),
+            (
+                "tol 1e-6",
+                QpOptions {
+                    tol_gap: 1e-6,
+                    tol_feas: 1e-6,
+                    ..defaults.clone()
+                },
+            ),
+            (
+                "tol 1e-10",
+                QpOptions {
+                    tol_gap: 1e-10,
+                    tol_feas: 1e-10,
+                    ..defaults.clone()
+                },
+            ),
+            (
+                "no equilibration",
+                QpOptions {
+                    equilibrate: false,
+                    ..defaults.clone()
+                },
+            ),
+        ];
+        for (name, o) in variants {
+            let m = measure(&plan, &state, &settings, &o, 5);
+            row(name, &m);
+            println!(
+                "{:<28} total x{:.2}, time/QP x{:.2} of default",
+                "",
+                m.total_ms / reference.total_ms,
+                m.qp_ms / reference.qp_ms
+            );
+        }
+    }
+}
