@@ -55,10 +55,10 @@ fn in_generated_cone(gens: &[[f64; 6]], w: &[f64]) -> bool {
     // Equalities G lambda = w (dim rows), then -lambda <= 0 (k rows).
     let (mut rows, mut cols, mut vals) = (vec![], vec![], vec![]);
     for (j, g) in gens.iter().enumerate() {
-        for i in 0..dim {
+        for (i, &gi) in g.iter().enumerate().take(dim) {
             rows.push(i);
             cols.push(j);
-            vals.push(g[i]);
+            vals.push(gi);
         }
         rows.push(dim + j);
         cols.push(j);
@@ -149,7 +149,13 @@ fn rectangle_closed_form_equals_the_cone_of_the_corner_pyramids() {
         2,
     );
     check_agreement(
-        &contact(ContactKind::Surface, (1.5708, 0.0, 0.3), 0.05, 0.15, 1.2),
+        &contact(
+            ContactKind::Surface,
+            (std::f64::consts::FRAC_PI_2, 0.0, 0.3),
+            0.05,
+            0.15,
+            1.2,
+        ),
         3,
     );
 }

@@ -138,11 +138,11 @@ fn every_iterate_of_every_shipped_scenario_is_verified_and_the_sequence_converge
             );
             assert_eq!(report, it.verification);
             let l = &it.trajectory.angular_momentum;
-            for j in 0..l.len() {
+            for (j, lj) in l.iter().enumerate() {
                 let recomputed = it.trajectory.angular_momentum_origin[j]
                     - planner.plan.mass
                         * it.trajectory.com[j].cross(&it.trajectory.com_velocity[j]);
-                assert!((recomputed - l[j]).norm() <= 1e-9 * (1.0 + l[j].norm()));
+                assert!((recomputed - lj).norm() <= 1e-9 * (1.0 + lj.norm()));
             }
             assert!(
                 (it.trajectory.cost() - it.trajectory.angular_momentum_cost).abs()

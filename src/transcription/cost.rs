@@ -133,13 +133,13 @@ impl AngularMomentumLinearization {
             // Wrench columns: alpha_3 |D_w|^2 + alpha_4 |w_k + D_w|^2, weighted by the
             // interval of the knot each column belongs to.
             let mut knot = 0;
-            for col in n_states..self.n {
+            for (col, &w) in x.iter().enumerate().take(self.n).skip(n_states) {
                 while knot + 1 < self.wrench_starts.len() && col >= self.wrench_starts[knot + 1] {
                     knot += 1;
                 }
                 let h = self.weights[knot.min(last)];
                 self.pattern.nzval[k] = 2.0 * h * (self.alpha[2] + self.alpha[3]);
-                self.q[col] = 2.0 * h * self.alpha[3] * x[col];
+                self.q[col] = 2.0 * h * self.alpha[3] * w;
                 k += 1;
             }
         }

@@ -196,8 +196,7 @@ impl TranscribedProblem {
     pub fn residual_rhs(&self, x: &[f64]) -> Vec<f64> {
         let mut r = self.b.clone();
         let a = &self.a;
-        for col in 0..a.n {
-            let xc = x[col];
+        for (col, &xc) in x.iter().enumerate().take(a.n) {
             if xc == 0.0 {
                 continue;
             }
