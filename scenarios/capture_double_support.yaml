@@ -4,9 +4,9 @@
 # Geometry: a 50 kg biped on flat ground, feet 0.24 m apart (0.22 x 0.10 m soles, mu =
 # 0.8, no force bound); the CoM is 0.9 m up and 3 cm forward, 2 cm left of the feet's
 # middle, moving at (0.35, 0.15, 0) m/s. One phase, 51 knots. What the paper shows: P1
-# (`centroidal capturable`) decides that the push can be absorbed in 1 s, and the P6
-# iterations bend the cubic initial guess (eq. 31) into a path with almost zero angular
-# momentum within two iterations (Fig. 2), the cost falling by orders of magnitude (Fig. 3).
+# (`centroidal capturable`) decides that the push can be absorbed in 1 s; the first P6
+# iterate departs from the cubic initial guess (eq. 31), and the second is already close
+# to the first (Fig. 2), the angular momentum settling within a few iterations (Fig. 3).
 plan:
   plan_id: capture_double_support
   mass: 50.0
