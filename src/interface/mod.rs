@@ -6,6 +6,7 @@
 //! Nothing here knows about DDS: the same structs are read from YAML scenarios,
 //! written as JSON trajectories, serialized to CDR for DDS and MCAP.
 
+pub mod cdr;
 pub mod convert;
 pub mod messages;
 pub mod scenario;
