@@ -45,9 +45,21 @@ fn load(path: &Path) -> (ContactPlan, CentroidalState, PlannerSettings) {
     (plan, state, settings)
 }
 
+/// CPU seconds of the calling thread (the planner runs on it).
+fn thread_cpu_seconds() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes one timespec.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+}
+
 struct Run {
     result: PlanResult,
     total: f64,
+    cpu: f64,
     peak_bytes: usize,
 }
 
@@ -60,15 +72,18 @@ fn run(
     let base = LIVE.load(Ordering::Relaxed);
     PEAK.store(base, Ordering::Relaxed);
     let start = Instant::now();
+    let cpu = thread_cpu_seconds();
     let mut planner = Planner::new(plan.clone(), *state, settings.clone()).unwrap();
     planner.qp_options = options.clone();
     let result = planner.solve(|_| ControlFlow::Continue(()));
     let total = start.elapsed().as_secs_f64();
+    let cpu = thread_cpu_seconds() - cpu;
     let peak_bytes = PEAK.load(Ordering::Relaxed) - base;
     drop(planner);
     Run {
         result,
         total,
+        cpu,
         peak_bytes,
     }
 }
@@ -87,6 +102,7 @@ struct Summary {
     qp_ms: f64,
     ipm_iters: f64,
     total_ms: f64,
+    cpu_ms: f64,
     build_share: f64,
     peak_mb: f64,
     status: &'static str,
@@ -132,6 +148,7 @@ fn measure(
         ipm_iters: its.iter().map(|i| i.qp_iterations as f64).sum::<f64>()
             / its.len().max(1) as f64,
         total_ms: total * 1e3,
+        cpu_ms: median(runs.iter().map(|x| x.cpu).collect()) * 1e3,
         build_share: build / total,
         peak_mb: runs.iter().map(|x| x.peak_bytes).max().unwrap() as f64 / 1048576.0,
         status: r.status.name(),
@@ -144,7 +161,7 @@ fn measure(
 
 fn header() {
     println!(
-        "{:<28} {:>6} {:>6} {:>6} {:>6} {:>5} {:>8} {:>6} {:>9} {:>7} {:>8} {:>11} status",
+        "{:<28} {:>6} {:>6} {:>6} {:>6} {:>5} {:>8} {:>6} {:>9} {:>8} {:>7} {:>8} {:>11} status",
         "case",
         "knots",
         "vars",
@@ -154,6 +171,7 @@ fn header() {
         "QP ms",
         "IPM",
         "total ms",
+        "CPU ms",
         "build%",
         "peak MB",
         "cost"
@@ -162,8 +180,8 @@ fn header() {
 
 fn row(name: &str, s: &Summary) {
     println!(
-        "{:<28} {:>6} {:>6} {:>6} {:>6} {:>5} {:>8.2} {:>6.1} {:>9.1} {:>6.1}% {:>8.2} {:>11.4e} {}",
-        name, s.knots, s.vars, s.eq, s.ineq, s.iterations, s.qp_ms, s.ipm_iters, s.total_ms, 100.0 * s.build_share, s.peak_mb, s.cost, s.status
+        "{:<28} {:>6} {:>6} {:>6} {:>6} {:>5} {:>8.2} {:>6.1} {:>9.1} {:>8.1} {:>6.1}% {:>8.2} {:>11.4e} {}",
+        name, s.knots, s.vars, s.eq, s.ineq, s.iterations, s.qp_ms, s.ipm_iters, s.total_ms, s.cpu_ms, 100.0 * s.build_share, s.peak_mb, s.cost, s.status
     );
 }
 
@@ -195,7 +213,10 @@ fn main() {
         }
     }
 
-    let wall = repo.join("scenarios/wall_run.yaml");
+    // CENTROIDAL_BENCH_SCENARIO picks the scenario of the sweep and the options table.
+    let wall = std::env::var("CENTROIDAL_BENCH_SCENARIO")
+        .map(|n| repo.join("scenarios").join(format!("{n}.yaml")))
+        .unwrap_or_else(|_| repo.join("scenarios/wall_run.yaml"));
     let wall = if wall.exists() {
         wall
     } else {
@@ -215,11 +236,11 @@ fn main() {
             row(&format!("time_step {dt}"), &m);
             if let Some(b) = &base {
                 println!(
-                    "{:<28} knots x{:.2}: time/QP x{:.2}, total x{:.2}, peak memory x{:.2}",
+                    "{:<28} knots x{:.2}: time/QP x{:.2}, CPU x{:.2}, peak memory x{:.2}",
                     "",
                     m.knots as f64 / b.knots as f64,
                     m.qp_ms / b.qp_ms,
-                    m.total_ms / b.total_ms,
+                    m.cpu_ms / b.cpu_ms,
                     m.peak_mb / b.peak_mb
                 );
             } else {
@@ -266,14 +287,52 @@ fn main() {
                     ..defaults.clone()
                 },
             ),
+            (
+                "refinement <= 3 steps",
+                QpOptions {
+                    refinement_max_iter: 3,
+                    ..defaults.clone()
+                },
+            ),
+            (
+                "refinement tol 1e-10",
+                QpOptions {
+                    refinement_reltol: 1e-10,
+                    refinement_abstol: 1e-10,
+                    ..defaults.clone()
+                },
+            ),
+            (
+                "refinement off",
+                QpOptions {
+                    refinement_max_iter: 0,
+                    ..defaults.clone()
+                },
+            ),
+            (
+                "no equil., refinement <= 3",
+                QpOptions {
+                    equilibrate: false,
+                    refinement_max_iter: 3,
+                    ..defaults.clone()
+                },
+            ),
+            (
+                "no equil., refinement off",
+                QpOptions {
+                    equilibrate: false,
+                    refinement_max_iter: 0,
+                    ..defaults.clone()
+                },
+            ),
         ];
         for (name, o) in variants {
             let m = measure(&plan, &state, &settings, &o, 5);
             row(name, &m);
             println!(
-                "{:<28} total x{:.2}, time/QP x{:.2} of default",
+                "{:<28} CPU x{:.2}, time/QP x{:.2} of default",
                 "",
-                m.total_ms / reference.total_ms,
+                m.cpu_ms / reference.cpu_ms,
                 m.qp_ms / reference.qp_ms
             );
         }

@@ -103,48 +103,43 @@ impl Planner {
             cost.update(&x);
             let rhs = problem.residual_rhs(&x);
             let build_time = build.elapsed().as_secs_f64();
-            let outcome = match qps.solve(cost.p(), cost.q(), &problem.a, &rhs) {
-                Ok(o) => o,
-                Err(e) => {
-                    self.fail(&mut result, k, e);
-                    break;
-                }
-            };
-            if !outcome.solved() {
-                if k == 1 && outcome.infeasible() {
+            let mut attempt = self.attempt(&mut qps, &cost, &rhs, &x, k, build_time);
+            if !attempt.as_ref().is_ok_and(Attempt::is_ok) && qps.options() != &QpOptions::robust()
+            {
+                // The fast settings failed on this QP: solve it again the safe way and
+                // stay safe for the rest of the sequence.
+                qps.switch_to(QpOptions::robust());
+                attempt = self.attempt(&mut qps, &cost, &rhs, &x, k, build_time);
+            }
+            let (next, iterate) = match attempt {
+                Ok(Attempt::Feasible { next, iterate }) => (next, iterate),
+                Ok(Attempt::Infeasible { outcome }) if k == 1 => {
                     let culprits = infeasibility::culprits(problem, &self.plan, &outcome.z);
                     result.status = PlanStatus::Infeasible;
                     result.message = infeasibility::message(&culprits);
-                } else {
+                    break;
+                }
+                Ok(Attempt::Infeasible { outcome }) | Ok(Attempt::Failed { outcome }) => {
                     self.fail(
                         &mut result,
                         k,
                         format!("QP {k} ended with Clarabel status {:?}", outcome.status),
                     );
+                    break;
                 }
-                break;
-            }
-            let next: Vec<f64> = x.iter().zip(&outcome.x).map(|(a, d)| a + d).collect();
-            let step = max_com_step(&x, &next, layout.knots);
-            let trajectory = self.decode(&next);
-            let verification = self.verify(&trajectory);
-            let iterate = make_iterate(
-                k,
-                trajectory,
-                step,
-                step < self.settings.tolerance,
-                build_time,
-                &outcome,
-                verification,
-            );
-            if !verification.passes(VERIFICATION_TOLERANCE) {
-                let e = format!(
-                    "QP {k} returned a trajectory that fails verification ({:?})",
-                    verification
-                );
-                self.fail(&mut result, k, e);
-                break;
-            }
+                Ok(Attempt::Unverified { verification }) => {
+                    let e = format!(
+                        "QP {k} returned a trajectory that fails verification ({verification:?})"
+                    );
+                    self.fail(&mut result, k, e);
+                    break;
+                }
+                Err(e) => {
+                    self.fail(&mut result, k, e);
+                    break;
+                }
+            };
+            let step = iterate.step;
             x = next;
             let converged = iterate.converged;
             let flow = on_iterate(&iterate);
@@ -173,6 +168,42 @@ impl Planner {
         result
     }
 
+    /// Solves one QP of the sequence and checks its iterate.
+    fn attempt(
+        &self,
+        qps: &mut QpSequence,
+        cost: &AngularMomentumLinearization,
+        rhs: &[f64],
+        x: &[f64],
+        k: u32,
+        build_time: f64,
+    ) -> Result<Attempt, String> {
+        let outcome = qps.solve(cost.p(), cost.q(), &self.problem.a, rhs)?;
+        if outcome.infeasible() {
+            return Ok(Attempt::Infeasible { outcome });
+        }
+        if !outcome.solved() {
+            return Ok(Attempt::Failed { outcome });
+        }
+        let next: Vec<f64> = x.iter().zip(&outcome.x).map(|(a, d)| a + d).collect();
+        let step = max_com_step(x, &next, self.problem.layout.knots);
+        let trajectory = self.decode(&next);
+        let verification = self.verify(&trajectory);
+        if !verification.passes(VERIFICATION_TOLERANCE) {
+            return Ok(Attempt::Unverified { verification });
+        }
+        let iterate = make_iterate(
+            k,
+            trajectory,
+            step,
+            step < self.settings.tolerance,
+            build_time,
+            &outcome,
+            verification,
+        );
+        Ok(Attempt::Feasible { next, iterate })
+    }
+
     /// A failed QP after feasible iterates keeps them (anytime property) and says so;
     /// with none, the plan is a solver error.
     fn fail(&self, result: &mut PlanResult, k: u32, error: String) {
@@ -195,6 +226,19 @@ impl Planner {
                 r[k], lo[k], hi[k]
             )
         })
+    }
+}
+
+enum Attempt {
+    Feasible { next: Vec<f64>, iterate: Iterate },
+    Infeasible { outcome: QpOutcome },
+    Failed { outcome: QpOutcome },
+    Unverified { verification: VerificationReport },
+}
+
+impl Attempt {
+    fn is_ok(&self) -> bool {
+        matches!(self, Attempt::Feasible { .. })
     }
 }
 

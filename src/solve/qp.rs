@@ -27,16 +27,38 @@ pub struct QpOptions {
     pub linear_solver: String,
     /// Reuse one Clarabel instance across the sequence (data-update path).
     pub reuse: bool,
+    /// Iterative refinement of each KKT solve: at most this many steps, stopping at
+    /// this relative / absolute residual.
+    pub refinement_max_iter: u32,
+    pub refinement_reltol: f64,
+    pub refinement_abstol: f64,
 }
 
+/// The default skips iterative refinement of the KKT solves: on the shipped scenarios
+/// it costs 35-40% of the CPU time and changes neither the IPM nor the outer iteration
+/// counts (`cargo bench --bench planner -- options`). A QP that then fails, or whose
+/// iterate fails verification, is solved again with `QpOptions::robust()`.
 impl Default for QpOptions {
     fn default() -> Self {
+        QpOptions {
+            refinement_max_iter: 0,
+            ..Self::robust()
+        }
+    }
+}
+
+impl QpOptions {
+    /// Clarabel's own defaults for refinement: slower, the fallback.
+    pub fn robust() -> Self {
         QpOptions {
             tol_gap: TOL_GAP,
             tol_feas: TOL_FEAS,
             equilibrate: true,
             linear_solver: "qdldl".into(),
             reuse: true,
+            refinement_max_iter: 10,
+            refinement_reltol: 1e-13,
+            refinement_abstol: 1e-12,
         }
     }
 }
@@ -50,6 +72,9 @@ pub fn clarabel_settings(options: &QpOptions) -> DefaultSettings<f64> {
         .tol_feas(options.tol_feas)
         .equilibrate_enable(options.equilibrate)
         .direct_solve_method(options.linear_solver.clone())
+        .iterative_refinement_max_iter(options.refinement_max_iter)
+        .iterative_refinement_reltol(options.refinement_reltol)
+        .iterative_refinement_abstol(options.refinement_abstol)
         // Required for the data-update path between P6 iterations.
         .presolve_enable(false)
         .input_sparse_dropzeros(false)
@@ -102,6 +127,16 @@ impl QpSequence {
             ],
             options,
         }
+    }
+
+    /// Drops the solver and continues with `options` (the fallback path).
+    pub fn switch_to(&mut self, options: QpOptions) {
+        self.solver = None;
+        self.options = options;
+    }
+
+    pub fn options(&self) -> &QpOptions {
+        &self.options
     }
 
     pub fn solve(
