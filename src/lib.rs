@@ -10,5 +10,6 @@
 pub mod cli;
 pub mod interface;
 pub mod model;
+pub mod ros;
 pub mod solve;
 pub mod transcription;

@@ -1,6 +1,7 @@
 //! The `centroidal` command line: thin wrappers over the library.
 
 pub mod commands;
+pub mod node_commands;
 pub mod plot;
 
 use clap::{Parser, Subcommand};
@@ -48,6 +49,26 @@ pub enum Command {
         #[arg(long = "set", value_name = "NAME=VALUE")]
         set: Vec<String>,
     },
+    /// Run the ROS 2 node `centroidal_planner` (topics /centroidal/*) until SIGINT or
+    /// SIGTERM. ROS_DOMAIN_ID selects the domain.
+    Node {
+        /// ROS namespace of the node (its parameter services); topics stay /centroidal/*.
+        #[arg(long, default_value = "/")]
+        namespace: String,
+        /// ROS 2 parameters YAML (`centroidal_planner: ros__parameters: ...`).
+        #[arg(long)]
+        params_file: Option<PathBuf>,
+    },
+    /// Start the node in this process, send it a scenario over DDS on this machine and
+    /// print the trajectory it publishes (no ROS install needed).
+    Demo {
+        /// Scenario to send (default: the built-in one).
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Write plots of the received trajectories here.
+        #[arg(long)]
+        plot: Option<PathBuf>,
+    },
 }
 
 pub fn main_entry() -> i32 {
@@ -78,5 +99,12 @@ pub fn main_entry() -> i32 {
             all_iterates,
         ),
         Command::Capturable { scenario, set } => commands::capturable(&scenario, &set),
+        Command::Node {
+            namespace,
+            params_file,
+        } => node_commands::node(&namespace, params_file.as_deref()),
+        Command::Demo { scenario, plot } => {
+            node_commands::demo(scenario.as_deref(), plot.as_deref())
+        }
     }
 }

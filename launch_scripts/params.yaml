@@ -1,0 +1,21 @@
+# Parameters of the centroidal_planner node (ROS 2 parameters-file format).
+# Read by `centroidal node --params-file launch_scripts/params.yaml` (run_node.sh and
+# centroidal.launch.py both pass it). Every value can be changed at run time with
+# `ros2 param set /centroidal_planner NAME VALUE` (rmw_fastrtps); it applies to the next
+# solve, and a refused value comes back with the reason.
+centroidal_planner:
+  ros__parameters:
+    # Solver settings (INTERFACE.md; also the `solver:` keys of a scenario file).
+    time_step: 0.02                 # knot spacing, s
+    integrator: exact               # exact (zero-order hold, eq. 15a) or euler (eqs. 20-21)
+    max_iterations: 30              # QPs of the P6 sequence at most
+    tolerance: 1.0e-4               # converged when max |R_k+1 - R_k| < tolerance (m)
+    weight_com_tracking: 1.0e-3     # alpha_1
+    weight_velocity_tracking: 1.0e-3  # alpha_2
+    weight_wrench_tracking: 0.0     # alpha_3
+    weight_wrench: 0.0              # alpha_4
+    max_knots: 20000                # plans needing more knots are refused (INVALID_PLAN)
+    # Node settings.
+    replan_rate: 10.0               # most replans per second from new states; 0 = only on new plans
+    publish_iterations: false       # publish every feasible iterate as it comes
+    record_path: ""                 # MCAP recording of the topics (not implemented yet by the node)

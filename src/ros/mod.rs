@@ -1,0 +1,138 @@
+//! The ROS 2 node: the planner behind the topics of INTERFACE.md, over DDS with
+//! ros2-client.
+//!
+//! - [`node`]: DDS wiring (context, topics, QoS, the event loop, shutdown on signals).
+//! - [`params`]: the node's ROS parameters (the solver settings plus node settings),
+//!   validated by [`PlannerSettings::set`](crate::model::PlannerSettings::set), and the
+//!   ROS-style parameters YAML (`--params-file`).
+//! - [`planning`]: what to solve when, without DDS: the time origin of a plan, replanning
+//!   from the newest state at a bounded rate, and the solver thread's work.
+//!
+//! The planner core (`model`, `transcription`, `solve`) knows nothing of this module.
+
+pub mod node;
+pub mod params;
+pub mod planning;
+
+use crate::interface::messages as msg;
+use ros2_client::log::LogLevel;
+use ros2_client::rosout::NodeLoggingHandle;
+use ros2_client::{rosout, Message, MessageTypeName};
+
+// ros2-client asks for the `Message` marker on what travels over DDS (it is required
+// for services, and keeps the types honest for topics).
+impl Message for msg::ContactPlan {}
+impl Message for msg::CentroidalState {}
+impl Message for msg::CentroidalTrajectory {}
+
+/// The node's name in the ROS graph.
+pub const NODE_NAME: &str = "centroidal_planner";
+/// The ROS package of the messages: DDS type `centroidal_msgs::msg::dds_::<Type>_`.
+pub const MESSAGE_PACKAGE: &str = "centroidal_msgs";
+
+/// Topic namespace and base names. Absolute on purpose: with ros2-client a relative
+/// name on a root-namespace node becomes `rt//name`, which no ROS 2 peer matches.
+pub const TOPIC_NAMESPACE: &str = "/centroidal";
+pub const CONTACT_PLAN_TOPIC: &str = "contact_plan";
+pub const STATE_TOPIC: &str = "state";
+pub const TRAJECTORY_TOPIC: &str = "trajectory";
+
+pub fn type_name(message: &str) -> MessageTypeName {
+    MessageTypeName::new(MESSAGE_PACKAGE, message)
+}
+
+/// QoS of the topics, as INTERFACE.md specifies them.
+pub mod qos {
+    use ros2_client::qos::{Durability, History, WhenFull};
+    use ros2_client::QosProfile;
+    use std::time::Duration;
+
+    /// How long a reliable publish may wait for a full send window before giving up.
+    pub const RELIABLE_WAIT: Duration = Duration::from_millis(100);
+
+    /// `/centroidal/contact_plan` and `/centroidal/trajectory`: reliable, keep last 1,
+    /// transient local, so that a late joiner still gets the latest plan or trajectory.
+    pub fn latched() -> QosProfile {
+        QosProfile::publisher_default()
+            .reliability_reliable(WhenFull::Wait(RELIABLE_WAIT))
+            .durability(Durability::TransientLocal)
+            .history(History::KeepLast { depth: 1 })
+    }
+
+    /// `/centroidal/state` as the node reads it: best effort, so that both best-effort
+    /// (sensor-style) and reliable writers match; keep last 1 because only the newest
+    /// state matters.
+    pub fn state_reader() -> QosProfile {
+        QosProfile::subscription_default()
+            .reliability_best_effort()
+            .durability(Durability::Volatile)
+            .history(History::KeepLast { depth: 1 })
+    }
+
+    /// A state writer (the demo, tests): reliable, volatile, keep last 1.
+    pub fn state_writer() -> QosProfile {
+        QosProfile::publisher_default()
+            .reliability_reliable(WhenFull::Wait(RELIABLE_WAIT))
+            .durability(Durability::Volatile)
+            .history(History::KeepLast { depth: 1 })
+    }
+}
+
+/// `ROS_DOMAIN_ID` as ROS 2 reads it (ros2-client itself always uses domain 0).
+/// Unset or empty means 0; anything else must be a number in 0..=232.
+pub fn domain_id_from_env() -> Result<u16, String> {
+    match std::env::var("ROS_DOMAIN_ID") {
+        Err(_) => Ok(0),
+        Ok(text) if text.trim().is_empty() => Ok(0),
+        Ok(text) => match text.trim().parse::<u16>() {
+            // 232 is the largest domain whose RTPS ports (7400 + 250 d + ...) fit in u16.
+            Ok(d) if d <= 232 => Ok(d),
+            _ => Err(format!(
+                "ROS_DOMAIN_ID={text:?}: expected an integer in 0..=232"
+            )),
+        },
+    }
+}
+
+/// Logs to stderr and, when the node has one, to `/rosout`. Cheap to clone; usable
+/// from any thread.
+#[derive(Clone, Default)]
+pub struct Logger {
+    rosout: Option<std::sync::Arc<NodeLoggingHandle>>,
+}
+
+impl Logger {
+    pub fn stderr_only() -> Self {
+        Logger { rosout: None }
+    }
+
+    pub fn with_rosout(handle: NodeLoggingHandle) -> Self {
+        Logger {
+            rosout: Some(std::sync::Arc::new(handle)),
+        }
+    }
+
+    pub fn log(&self, level: LogLevel, text: &str) {
+        let tag = match level {
+            LogLevel::Fatal => "FATAL",
+            LogLevel::Error => "ERROR",
+            LogLevel::Warn => "WARN",
+            LogLevel::Info => "INFO",
+            LogLevel::Debug => "DEBUG",
+        };
+        eprintln!("[{tag}] [{NODE_NAME}] {text}");
+        if let Some(handle) = &self.rosout {
+            rosout!(**handle, level, "{}", text);
+        }
+    }
+
+    pub fn info(&self, text: &str) {
+        self.log(LogLevel::Info, text)
+    }
+    pub fn warn(&self, text: &str) {
+        self.log(LogLevel::Warn, text)
+    }
+    pub fn error(&self, text: &str) {
+        self.log(LogLevel::Error, text)
+    }
+}

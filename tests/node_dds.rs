@@ -1,0 +1,364 @@
+//! The node end to end over DDS on loopback, as a child process (`centroidal node`):
+//!
+//! - against an independent DDS implementation (Python `cyclonedds`,
+//!   tests/python/dds_peer.py): plan, state, replan, INVALID_PLAN, plan again;
+//! - against a ros2-client peer: a SetParameters call (what `ros2 param set` sends)
+//!   changes `time_step`, and the next trajectory's knot spacing with it; an invalid
+//!   value is refused with the settings' reason.
+//!
+//! Each test uses its own random ROS_DOMAIN_ID so that concurrent runs do not talk to
+//! each other, and ends the node with SIGTERM, expecting a clean exit.
+
+use centroidal::interface::{messages as msg, Scenario};
+use centroidal::ros::{qos, type_name};
+use ros2_client::rcl_interfaces::{SetParametersRequest, SetParametersResponse};
+use ros2_client::{
+    Context, ContextOptions, Name, NodeName, NodeOptions, Parameter, ParameterValue, QosProfile,
+    ServiceMapping, ServiceTypeName,
+};
+use std::io::Read;
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Loopback only, discovery by unicast to 127.0.0.1 (no multicast needed).
+const CYCLONEDDS_URI: &str = "<CycloneDDS><Domain><General><Interfaces><NetworkInterface name=\"lo\" multicast=\"true\"/></Interfaces></General><Discovery><ParticipantIndex>auto</ParticipantIndex><Peers><Peer address=\"127.0.0.1\"/></Peers></Discovery></Domain></CycloneDDS>";
+
+/// A domain in 100..=219 from the clock and the process id, offset per test.
+fn random_domain(offset: u16) -> u16 {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .subsec_nanos();
+    let mix = (nanos as u64 ^ (std::process::id() as u64).wrapping_mul(2_654_435_761)) % 60;
+    100 + 2 * mix as u16 + offset
+}
+
+fn python() -> PathBuf {
+    if let Ok(p) = std::env::var("CENTROIDAL_PYTHON") {
+        return PathBuf::from(p);
+    }
+    // Not run through scripts/test.sh: make the environment the same way it does.
+    let out = Command::new(repo().join("scripts/python-env.sh"))
+        .output()
+        .expect("scripts/python-env.sh runs");
+    assert!(
+        out.status.success(),
+        "scripts/python-env.sh failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    PathBuf::from(String::from_utf8(out.stdout).unwrap().trim())
+}
+
+/// The node under test; killed (SIGKILL) if a test fails before stopping it.
+struct NodeProcess {
+    child: Option<Child>,
+    log: PathBuf,
+}
+
+impl NodeProcess {
+    fn start(domain: u16, name: &str, extra: &[&str]) -> NodeProcess {
+        let log =
+            std::env::temp_dir().join(format!("centroidal-{name}-{}.log", std::process::id()));
+        let file = std::fs::File::create(&log).unwrap();
+        let child = Command::new(env!("CARGO_BIN_EXE_centroidal"))
+            .arg("node")
+            .args(extra)
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .stdin(Stdio::null())
+            .stdout(file.try_clone().unwrap())
+            .stderr(file)
+            .spawn()
+            .expect("the node starts");
+        NodeProcess {
+            child: Some(child),
+            log,
+        }
+    }
+
+    fn log(&self) -> String {
+        std::fs::read_to_string(&self.log).unwrap_or_default()
+    }
+
+    /// SIGTERM, then expect a clean exit within `limit`.
+    fn terminate(mut self, limit: Duration) -> String {
+        let mut child = self.child.take().unwrap();
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the node died early:\n{}",
+            self.log()
+        );
+        let pid = child.id() as libc::pid_t;
+        // SAFETY: kill(2) on our own child's pid; no memory is involved.
+        assert_eq!(unsafe { libc::kill(pid, libc::SIGTERM) }, 0);
+        let start = Instant::now();
+        let status = loop {
+            if let Some(s) = child.try_wait().unwrap() {
+                break s;
+            }
+            if start.elapsed() > limit {
+                let _ = child.kill();
+                panic!(
+                    "the node did not exit within {limit:?} of SIGTERM:\n{}",
+                    self.log()
+                );
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        let log = self.log();
+        assert!(status.success(), "unclean exit {status:?}:\n{log}");
+        assert!(
+            log.contains("SIGTERM received") && log.contains("shutting down"),
+            "{log}"
+        );
+        eprintln!("node exited cleanly {:?} after SIGTERM", start.elapsed());
+        let _ = std::fs::remove_file(&self.log);
+        log
+    }
+}
+
+impl Drop for NodeProcess {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+            eprintln!("node log:\n{}", self.log());
+        }
+    }
+}
+
+#[test]
+fn node_serves_an_independent_cyclone_dds_peer() {
+    let domain = random_domain(0);
+    let node = NodeProcess::start(domain, "cyclone", &[]);
+    let scenario = repo().join("scenarios/capture_double_support.yaml");
+    let mut peer = Command::new(python())
+        .arg(repo().join("tests/python/dds_peer.py"))
+        .arg(&scenario)
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .env("CYCLONEDDS_URI", CYCLONEDDS_URI)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the Python peer starts");
+    let limit = Duration::from_secs(180);
+    let start = Instant::now();
+    let status = loop {
+        if let Some(s) = peer.try_wait().unwrap() {
+            break s;
+        }
+        if start.elapsed() > limit {
+            let _ = peer.kill();
+            panic!("the peer did not finish within {limit:?}:\n{}", node.log());
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let mut out = String::new();
+    peer.stdout
+        .take()
+        .unwrap()
+        .read_to_string(&mut out)
+        .unwrap();
+    let mut err = String::new();
+    peer.stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    assert!(
+        status.success() && out.contains("PASS"),
+        "the peer failed ({status:?}):\n{out}\n{err}\nnode log:\n{}",
+        node.log()
+    );
+    eprintln!("{out}");
+    let log = node.terminate(Duration::from_secs(15));
+    assert!(log.contains("INVALID_PLAN"), "{log}");
+}
+
+fn service_qos() -> QosProfile {
+    QosProfile::publisher_default().history(ros2_client::qos::History::KeepLast { depth: 1 })
+}
+
+fn knot_spacing(t: &msg::CentroidalTrajectory) -> f64 {
+    t.knots[1].time_from_start.seconds() - t.knots[0].time_from_start.seconds()
+}
+
+#[test]
+fn set_parameters_changes_the_next_trajectory_knot_spacing() {
+    let domain = random_domain(1);
+    let params =
+        std::env::temp_dir().join(format!("centroidal-params-{}.yaml", std::process::id()));
+    // The parameters file sets the starting time step (0.025 instead of the default).
+    std::fs::write(
+        &params,
+        "centroidal_planner:\n  ros__parameters:\n    time_step: 0.025\n    replan_rate: 0.0\n",
+    )
+    .unwrap();
+    let node = NodeProcess::start(
+        domain,
+        "params",
+        &["--params-file", params.to_str().unwrap()],
+    );
+
+    let context = Context::with_options(ContextOptions::new().domain_id(domain)).unwrap();
+    let mut peer = context
+        .new_node(
+            NodeName::new("/", "param_test_peer").unwrap(),
+            NodeOptions::new()
+                .enable_rosout(false)
+                .start_parameter_services(false),
+        )
+        .unwrap();
+    let topic = |base: &str, ty: &str, q: &QosProfile| {
+        peer.create_topic(&Name::new("/centroidal", base).unwrap(), type_name(ty), q)
+            .unwrap()
+    };
+    let plan_topic = topic("contact_plan", "ContactPlan", &qos::latched());
+    let state_topic = topic("state", "CentroidalState", &qos::state_writer());
+    let trajectory_topic = topic("trajectory", "CentroidalTrajectory", &qos::latched());
+    let plan_writer = peer
+        .create_publisher::<msg::ContactPlan>(&plan_topic, None)
+        .unwrap();
+    let state_writer = peer
+        .create_publisher::<msg::CentroidalState>(&state_topic, None)
+        .unwrap();
+    let reader = peer
+        .create_subscription::<msg::CentroidalTrajectory>(&trajectory_topic, None)
+        .unwrap();
+    let client = peer
+        .create_client::<SetParametersRequest, SetParametersResponse>(
+            ServiceMapping::Enhanced,
+            &Name::new("/centroidal_planner", "set_parameters").unwrap(),
+            &ServiceTypeName::new("rcl_interfaces", "SetParameters"),
+            service_qos(),
+            service_qos(),
+        )
+        .unwrap();
+    let spinner = peer.spinner().unwrap();
+    std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
+
+    let scenario = Scenario::load(&repo().join("scenarios/capture_double_support.yaml")).unwrap();
+    let wait_until = |what: &str, limit: Duration, mut f: Box<dyn FnMut() -> bool + '_>| {
+        let start = Instant::now();
+        while !f() {
+            assert!(
+                start.elapsed() < limit,
+                "{what}: not within {limit:?}:\n{}",
+                node.log()
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    };
+    wait_until(
+        "the node's state reader matched",
+        Duration::from_secs(30),
+        Box::new(|| state_writer.get_subscription_count(&peer) > 0),
+    );
+    let mut state = scenario.state.clone();
+    state.header.stamp = msg::Time {
+        sec: 500,
+        nanosec: 0,
+    };
+
+    let solve = |plan_id: &str| -> msg::CentroidalTrajectory {
+        let mut plan = scenario.plan.clone();
+        plan.plan_id = plan_id.into();
+        plan_writer.publish(plan).unwrap();
+        let mut got = None;
+        let mut last_state = Instant::now() - Duration::from_secs(1);
+        wait_until(
+            &format!("a trajectory for {plan_id}"),
+            Duration::from_secs(60),
+            Box::new(|| {
+                // The node's best-effort reader may match our writer later than our
+                // writer matched it, and drops what comes before: keep publishing the
+                // state, as an estimator would (replan_rate 0: no replans from it).
+                if last_state.elapsed() > Duration::from_millis(200) {
+                    state_writer.publish(state.clone()).unwrap();
+                    last_state = Instant::now();
+                }
+                while let Ok(Some((t, _))) = reader.take() {
+                    if t.plan_id == plan_id {
+                        got = Some(t);
+                    }
+                }
+                got.is_some()
+            }),
+        );
+        got.unwrap()
+    };
+
+    let first = solve("spacing_from_params_file");
+    assert_eq!(
+        first.status,
+        msg::CentroidalTrajectory::CONVERGED,
+        "{}",
+        first.message
+    );
+    assert!(
+        (knot_spacing(&first) - 0.025).abs() < 1e-9,
+        "{}",
+        knot_spacing(&first)
+    );
+    assert_eq!(first.knots.len(), 41);
+
+    // SetParameters, as `ros2 param set /centroidal_planner time_step 0.05` sends it.
+    // The request is retried until answered: it is lost if sent before discovery.
+    let set = |name: &str, value: ParameterValue| -> (bool, String) {
+        let request = || SetParametersRequest {
+            parameter: vec![Parameter {
+                name: name.into(),
+                value: value.clone(),
+            }
+            .into()],
+        };
+        let start = Instant::now();
+        loop {
+            assert!(
+                start.elapsed() < Duration::from_secs(30),
+                "no SetParameters reply"
+            );
+            let id = client.send_request(request()).unwrap();
+            let sent = Instant::now();
+            while sent.elapsed() < Duration::from_secs(1) {
+                if let Ok(Some((rid, response))) = client.receive_response() {
+                    if rid == id {
+                        let r = &response.results[0];
+                        return (r.successful, r.reason.clone());
+                    }
+                }
+                std::thread::sleep(Duration::from_millis(10));
+            }
+        }
+    };
+    let (ok, reason) = set("time_step", ParameterValue::Double(-1.0));
+    assert!(!ok, "a negative time_step was accepted");
+    assert!(reason.contains("time_step"), "{reason}");
+    let (ok, reason) = set("integrator", ParameterValue::String("rk4".into()));
+    assert!(!ok && reason.contains("exact"), "{reason}");
+    let (ok, reason) = set("time_step", ParameterValue::Double(0.05));
+    assert!(ok, "time_step 0.05 refused: {reason}");
+
+    let second = solve("spacing_after_set_parameters");
+    assert_eq!(
+        second.status,
+        msg::CentroidalTrajectory::CONVERGED,
+        "{}",
+        second.message
+    );
+    assert!(
+        (knot_spacing(&second) - 0.05).abs() < 1e-9,
+        "{}",
+        knot_spacing(&second)
+    );
+    assert_eq!(second.knots.len(), 21);
+
+    drop(client);
+    drop(peer);
+    node.terminate(Duration::from_secs(15));
+    let _ = std::fs::remove_file(params);
+}
