@@ -186,6 +186,19 @@ fn row(name: &str, s: &Summary) {
 }
 
 fn main() {
+    // `cargo bench` passes --bench; `cargo test --all-targets` runs this binary without
+    // it, and then only a smoke run is wanted, not the measurements.
+    if !std::env::args().any(|a| a == "--bench") {
+        let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+        let (plan, state, settings) = load(&repo.join("scenarios/capture_double_support.yaml"));
+        let s = measure(&plan, &state, &settings, &QpOptions::default(), 1);
+        assert_eq!(s.status, "CONVERGED");
+        println!(
+            "bench smoke run: {} knots, {} iterations; use `cargo bench` to measure",
+            s.knots, s.iterations
+        );
+        return;
+    }
     let filter: Option<String> = std::env::args().skip(1).find(|a| !a.starts_with('-'));
     let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let mut scenarios: Vec<PathBuf> = std::fs::read_dir(repo.join("scenarios"))
