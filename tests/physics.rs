@@ -171,3 +171,70 @@ fn euler_integrator_is_verified_against_its_own_discretisation() {
         assert!(planner.verify(&it.trajectory).passes(1e-6));
     }
 }
+
+/// The continuous-time integral of |L|^2 under the held wrenches, by fine sampling of
+/// the exact zero-order-hold motion (independent of the planner's quadrature).
+fn integral_of_l_squared(
+    plan: &centroidal::model::ContactPlan,
+    t: &centroidal::solve::Trajectory,
+) -> f64 {
+    let m = plan.mass;
+    let g = plan.gravity;
+    let mut total = 0.0;
+    for j in 0..t.knots() - 1 {
+        let dt = t.times[j + 1] - t.times[j];
+        let (r, v, l2) = (t.com[j], t.com_velocity[j], t.angular_momentum_origin[j]);
+        let mut f = Vector3::zeros();
+        let mut tau = Vector3::zeros();
+        for (c, w) in plan.contacts.iter().zip(&t.wrenches[j]) {
+            f += w.force;
+            tau += w.torque + c.position.cross(&w.force);
+        }
+        let a = f / m + g;
+        let n = 64;
+        for i in 0..n {
+            let s = dt * (i as f64 + 0.5) / n as f64;
+            let rs = r + v * s + a * (s * s / 2.0);
+            let vs = v + a * s;
+            let l2s =
+                l2 + tau * s + m * (r * s + v * (s * s / 2.0) + a * (s * s * s / 6.0)).cross(&g);
+            total += (l2s - m * rs.cross(&vs)).norm_squared() * dt / n as f64;
+        }
+    }
+    total
+}
+
+#[test]
+fn simpson_quadrature_lowers_the_continuous_time_cost() {
+    let path = repo().join("scenarios/capture_double_support.yaml");
+    let (plan, state, settings) = load(&path);
+    let mut simpson = settings.clone();
+    simpson
+        .set(
+            "cost_quadrature",
+            &centroidal::model::settings::SettingValue::Text("simpson".into()),
+        )
+        .unwrap();
+    let (_, knots) = solve(plan.clone(), state, settings);
+    let (planner, with_simpson) = solve(plan.clone(), state, simpson);
+    assert_eq!(
+        with_simpson.status,
+        PlanStatus::Converged,
+        "{}",
+        with_simpson.message
+    );
+    let a = knots.best().unwrap();
+    let b = with_simpson.best().unwrap();
+    for it in &with_simpson.iterates {
+        assert!(planner.verify(&it.trajectory).passes(1e-6));
+    }
+    let (ia, ib) = (
+        integral_of_l_squared(&plan, &a.trajectory),
+        integral_of_l_squared(&plan, &b.trajectory),
+    );
+    // The knot sum is what `knots` minimises, the integral what `simpson` approximates.
+    assert!(ib < ia, "integral of |L|^2: simpson {ib} >= knots {ia}");
+    assert!(
+        b.trajectory.angular_momentum_cost >= a.trajectory.angular_momentum_cost * (1.0 - 1e-6)
+    );
+}

@@ -21,6 +21,26 @@ impl Integrator {
     }
 }
 
+/// How the integral of |L|^2 (eq. 30) is discretised in the P6 cost.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CostQuadrature {
+    /// The paper's sum over knots, sum_j dt_j |L_j|^2 (also the reported cost).
+    Knots,
+    /// Simpson's rule on every interval, with the midpoint state under the held wrench:
+    /// penalises momentum created between knots (wrenches alternating from one interval
+    /// to the next), at the price of a denser cost matrix.
+    Simpson,
+}
+
+impl CostQuadrature {
+    pub fn name(&self) -> &'static str {
+        match self {
+            CostQuadrature::Knots => "knots",
+            CostQuadrature::Simpson => "simpson",
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlannerSettings {
     pub time_step: f64,
@@ -37,6 +57,8 @@ pub struct PlannerSettings {
     pub weight_wrench: f64,
     /// Plans needing more knots are refused before anything is allocated for them.
     pub max_knots: usize,
+    /// Extension of INTERFACE.md: the quadrature of the cost.
+    pub cost_quadrature: CostQuadrature,
 }
 
 impl Default for PlannerSettings {
@@ -51,6 +73,7 @@ impl Default for PlannerSettings {
             weight_wrench_tracking: 0.0,
             weight_wrench: 0.0,
             max_knots: 20_000,
+            cost_quadrature: CostQuadrature::Knots,
         }
     }
 }
@@ -105,7 +128,7 @@ impl SettingValue {
 
 impl PlannerSettings {
     /// Every setting name, in the order of INTERFACE.md.
-    pub const NAMES: [&'static str; 9] = [
+    pub const NAMES: [&'static str; 10] = [
         "time_step",
         "integrator",
         "max_iterations",
@@ -115,6 +138,7 @@ impl PlannerSettings {
         "weight_wrench_tracking",
         "weight_wrench",
         "max_knots",
+        "cost_quadrature",
     ];
 
     /// The current value of a setting by name.
@@ -129,6 +153,7 @@ impl PlannerSettings {
             "weight_wrench_tracking" => SettingValue::Float(self.weight_wrench_tracking),
             "weight_wrench" => SettingValue::Float(self.weight_wrench),
             "max_knots" => SettingValue::Int(self.max_knots as i64),
+            "cost_quadrature" => SettingValue::Text(self.cost_quadrature.name().into()),
             _ => return None,
         })
     }
@@ -166,6 +191,13 @@ impl PlannerSettings {
                     SettingValue::Text(t) if t == "exact" => Integrator::Exact,
                     SettingValue::Text(t) if t == "euler" => Integrator::Euler,
                     _ => return Err(err("must be \"exact\" or \"euler\"")),
+                }
+            }
+            "cost_quadrature" => {
+                self.cost_quadrature = match value {
+                    SettingValue::Text(t) if t == "knots" => CostQuadrature::Knots,
+                    SettingValue::Text(t) if t == "simpson" => CostQuadrature::Simpson,
+                    _ => return Err(err("must be \"knots\" or \"simpson\"")),
                 }
             }
             "max_iterations" => {

@@ -95,7 +95,13 @@ impl Planner {
         let problem = &self.problem;
         let layout = &problem.layout;
         let mut x = initial_iterate(&self.plan, &self.state, &problem.schedule, layout);
-        let mut cost = AngularMomentumLinearization::new(&problem.schedule, layout, &self.settings);
+        let mut cost = AngularMomentumLinearization::new(
+            &self.plan,
+            &problem.schedule,
+            layout,
+            &problem.scaling,
+            &self.settings,
+        );
         let mut qps = QpSequence::new(problem, self.qp_options.clone());
 
         for k in 1..=self.settings.max_iterations {
