@@ -10,6 +10,7 @@
 pub mod cli;
 pub mod interface;
 pub mod model;
+pub mod record;
 pub mod ros;
 pub mod solve;
 pub mod transcription;

@@ -3,6 +3,7 @@
 pub mod commands;
 pub mod node_commands;
 pub mod plot;
+pub mod record_commands;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -69,6 +70,20 @@ pub enum Command {
         #[arg(long)]
         plot: Option<PathBuf>,
     },
+    /// Rewrite an MCAP file whose writer was killed (no summary, unfinished chunk) into
+    /// a valid one, keeping every message of its closed chunks.
+    Recover { input: PathBuf, output: PathBuf },
+    /// Replan the ContactPlan messages of a recording offline, from the newest state at
+    /// each plan, and compare with the recorded trajectories.
+    Replay {
+        input: PathBuf,
+        /// Write the inputs and the new trajectories to this MCAP file.
+        #[arg(long)]
+        output: Option<PathBuf>,
+        /// Override a recorded solver setting, e.g. --set time_step=0.01 (repeatable).
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        set: Vec<String>,
+    },
 }
 
 pub fn main_entry() -> i32 {
@@ -105,6 +120,10 @@ pub fn main_entry() -> i32 {
         } => node_commands::node(&namespace, params_file.as_deref()),
         Command::Demo { scenario, plot } => {
             node_commands::demo(scenario.as_deref(), plot.as_deref())
+        }
+        Command::Recover { input, output } => record_commands::recover(&input, &output),
+        Command::Replay { input, output, set } => {
+            record_commands::replay(&input, output.as_deref(), &set)
         }
     }
 }

@@ -1,0 +1,153 @@
+//! `centroidal recover` and `centroidal replay` (see [`crate::record`]).
+
+use super::{EXIT_BAD_INPUT, EXIT_NO_PLAN, EXIT_OK};
+use crate::record::{recover, replay};
+use crate::solve::PlanStatus;
+use std::io::Write;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+pub fn recover(input: &Path, output: &Path) -> i32 {
+    match recover::recover(input, output) {
+        Ok(r) => {
+            if let Some(reason) = &r.scan.stopped {
+                println!("{}: {reason}", input.display());
+            } else {
+                println!("{}: complete file", input.display());
+            }
+            if r.scan.damaged_chunks > 0 {
+                println!("skipped {} damaged chunk(s)", r.scan.damaged_chunks);
+            }
+            println!(
+                "recovered {} messages, {} schemas, {} channels, {} metadata records, {} attachments into {}",
+                r.messages,
+                r.schemas,
+                r.channels,
+                r.metadata,
+                r.attachments,
+                output.display()
+            );
+            EXIT_OK
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            EXIT_BAD_INPUT
+        }
+    }
+}
+
+fn status_name(code: u8) -> &'static str {
+    [
+        PlanStatus::Converged,
+        PlanStatus::IterationLimit,
+        PlanStatus::Infeasible,
+        PlanStatus::InvalidPlan,
+        PlanStatus::SolverError,
+    ]
+    .into_iter()
+    .find(|s| s.code() == code)
+    .map_or("?", |s| s.name())
+}
+
+pub fn replay(input: &Path, output: Option<&Path>, overrides: &[String]) -> i32 {
+    let options = replay::ReplayOptions {
+        overrides: overrides.to_vec(),
+        output: output.map(Path::to_path_buf),
+    };
+    // Progress on stderr at most twice a second, and only on long replays.
+    let started = Instant::now();
+    let mut last = started;
+    let mut shown = false;
+    let mut progress = |done: usize, total: usize| {
+        let now = Instant::now();
+        if now.duration_since(started) > Duration::from_secs(1)
+            && (now.duration_since(last) > Duration::from_millis(500) || done == total)
+        {
+            eprint!("\rreplay: {done}/{total} plans");
+            let _ = std::io::stderr().flush();
+            last = now;
+            shown = true;
+        }
+    };
+    let report = match replay::replay(input, &options, &mut progress) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return EXIT_BAD_INPUT;
+        }
+    };
+    if shown {
+        eprintln!();
+    }
+    for note in &report.notes {
+        eprintln!("note: {note}");
+    }
+    println!(
+        "{} plans, {} states read from {}",
+        report.plans.len(),
+        report.states,
+        input.display()
+    );
+    println!(
+        "{:<24} {:>15} {:>11} {:>11} {:>25} {:>17} {:>12}",
+        "plan_id",
+        "status old/new",
+        "knots",
+        "iterations",
+        "cost old/new",
+        "solve ms old/new",
+        "max dCoM [m]"
+    );
+    let mut all_solved = true;
+    for p in &report.plans {
+        let new = &p.replayed;
+        let (status, knots, iterations, cost, time) = match &p.recorded {
+            Some(old) => (
+                format!("{}/{}", short_status(old.status), short_status(new.status)),
+                format!("{}/{}", old.knots, new.knots),
+                format!("{}/{}", old.iteration, new.iteration),
+                format!("{:.4e}/{:.4e}", old.cost, new.cost),
+                format!("{:.1}/{:.1}", old.solve_time * 1e3, new.solve_time * 1e3),
+            ),
+            None => (
+                format!("-/{}", short_status(new.status)),
+                format!("-/{}", new.knots),
+                format!("-/{}", new.iteration),
+                format!("-/{:.4e}", new.cost),
+                format!("-/{:.1}", new.solve_time * 1e3),
+            ),
+        };
+        let difference = p
+            .max_com_difference
+            .map_or("-".to_string(), |d| format!("{d:.3e}"));
+        println!(
+            "{:<24} {status:>15} {knots:>11} {iterations:>11} {cost:>25} {time:>17} {difference:>12}",
+            p.plan_id
+        );
+        if new.status != PlanStatus::Converged.code()
+            && new.status != PlanStatus::IterationLimit.code()
+        {
+            all_solved = false;
+            println!("    {}: {}", status_name(new.status), p.message);
+        }
+    }
+    if let Some(out) = &report.output {
+        println!("wrote {}", out.display());
+    }
+    if all_solved {
+        EXIT_OK
+    } else {
+        EXIT_NO_PLAN
+    }
+}
+
+fn short_status(code: u8) -> &'static str {
+    match code {
+        0 => "CONV",
+        1 => "ITER",
+        2 => "INFEAS",
+        3 => "INVALID",
+        4 => "ERROR",
+        _ => "?",
+    }
+}
