@@ -339,6 +339,25 @@ fn main() {
                 },
             ),
         ];
+        let mut variants = variants;
+        // Needs a build with `--features clarabel/faer-sparse`.
+        if std::env::var_os("CENTROIDAL_BENCH_FAER").is_some() {
+            for threads in [1u32, 2] {
+                let name = if threads == 1 {
+                    "faer (1 thread)"
+                } else {
+                    "faer (2 threads)"
+                };
+                variants.push((
+                    name,
+                    QpOptions {
+                        linear_solver: "faer".into(),
+                        faer_threads: threads,
+                        ..defaults.clone()
+                    },
+                ));
+            }
+        }
         for (name, o) in variants {
             let m = measure(&plan, &state, &settings, &o, 5);
             row(name, &m);

@@ -32,6 +32,8 @@ pub struct QpOptions {
     pub refinement_max_iter: u32,
     pub refinement_reltol: f64,
     pub refinement_abstol: f64,
+    /// Threads for the `faer` linear solver (a build with clarabel's `faer-sparse`).
+    pub faer_threads: u32,
 }
 
 /// The default skips iterative refinement of the KKT solves: on the shipped scenarios
@@ -59,6 +61,7 @@ impl QpOptions {
             refinement_max_iter: 10,
             refinement_reltol: 1e-13,
             refinement_abstol: 1e-12,
+            faer_threads: 1,
         }
     }
 }
@@ -75,6 +78,7 @@ pub fn clarabel_settings(options: &QpOptions) -> DefaultSettings<f64> {
         .iterative_refinement_max_iter(options.refinement_max_iter)
         .iterative_refinement_reltol(options.refinement_reltol)
         .iterative_refinement_abstol(options.refinement_abstol)
+        .max_threads(options.faer_threads)
         // Required for the data-update path between P6 iterations.
         .presolve_enable(false)
         .input_sparse_dropzeros(false)
