@@ -118,7 +118,7 @@ impl Planner {
                 attempt = self.attempt(&mut qps, &cost, &rhs, &x, k, build_time);
             }
             let (next, iterate) = match attempt {
-                Ok(Attempt::Feasible { next, iterate }) => (next, iterate),
+                Ok(Attempt::Feasible { next, iterate }) => (next, *iterate),
                 Ok(Attempt::Infeasible { outcome }) if k == 1 => {
                     let culprits = infeasibility::culprits(problem, &self.plan, &outcome.z);
                     result.status = PlanStatus::Infeasible;
@@ -207,7 +207,10 @@ impl Planner {
             &outcome,
             verification,
         );
-        Ok(Attempt::Feasible { next, iterate })
+        Ok(Attempt::Feasible {
+            next,
+            iterate: Box::new(iterate),
+        })
     }
 
     /// A failed QP after feasible iterates keeps them (anytime property) and says so;
@@ -236,10 +239,19 @@ impl Planner {
 }
 
 enum Attempt {
-    Feasible { next: Vec<f64>, iterate: Iterate },
-    Infeasible { outcome: QpOutcome },
-    Failed { outcome: QpOutcome },
-    Unverified { verification: VerificationReport },
+    Feasible {
+        next: Vec<f64>,
+        iterate: Box<Iterate>,
+    },
+    Infeasible {
+        outcome: QpOutcome,
+    },
+    Failed {
+        outcome: QpOutcome,
+    },
+    Unverified {
+        verification: VerificationReport,
+    },
 }
 
 impl Attempt {

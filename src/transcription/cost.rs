@@ -380,8 +380,8 @@ mod tests {
                     }
                 }
             }
-            for i in 0..n {
-                let expected = lin.q()[i] + pd[i];
+            for (i, pdi) in pd.iter().enumerate() {
+                let expected = lin.q()[i] + pdi;
                 assert!(
                     (lin2.q()[i] - expected).abs() < 1e-9 * (1.0 + expected.abs()),
                     "{quadrature:?} q[{i}]: {} vs {expected}",
