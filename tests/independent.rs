@@ -156,3 +156,22 @@ fn ipopt_finds_the_planner_cost_for_a_lateral_push_on_a_narrow_foot() {
 fn ipopt_finds_the_planner_cost_for_a_hand_on_a_wall() {
     ipopt("ipopt_wall", "tests/scenarios/hand_on_wall.yaml");
 }
+
+#[test]
+fn rk4_reproduces_every_shipped_scenario() {
+    let mut scenarios: Vec<String> = std::fs::read_dir(root().join("scenarios"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".yaml") && !n.starts_with("infeasible"))
+        .collect();
+    scenarios.sort();
+    assert!(scenarios.len() >= 6, "{scenarios:?}");
+    for name in scenarios {
+        rk4(&format!("rk4_shipped_{name}"), &format!("scenarios/{name}"));
+    }
+}
+
+#[test]
+fn ipopt_finds_the_planner_cost_for_the_shipped_capture() {
+    ipopt("ipopt_capture", "scenarios/capture_double_support.yaml");
+}
