@@ -14,6 +14,18 @@ pub const MAX_CONTACTS: usize = 1_000;
 
 pub const STANDARD_GRAVITY: Vector3<f64> = Vector3::new(0.0, 0.0, -9.81);
 
+/// Physical ranges beyond which a number is a mistake rather than a robot (and would
+/// only give the solver numerical trouble): positions within 10 km of the origin,
+/// speeds below 1 km/s, masses from 1 g to 1000 t, phases from 0.1 ms.
+pub const MAX_POSITION: f64 = 1e4;
+pub const MAX_SPEED: f64 = 1e3;
+pub const MAX_ANGULAR_MOMENTUM: f64 = 1e6;
+pub const MASS_RANGE: (f64, f64) = (1e-3, 1e6);
+pub const MAX_CONTACT_SIZE: f64 = 100.0;
+pub const MAX_FRICTION: f64 = 100.0;
+pub const MAX_NORMAL_FORCE: f64 = 1e9;
+pub use crate::model::plan::MIN_PHASE_DURATION;
+
 fn finite(field: &str, v: f64) -> Result<f64, PlanError> {
     if v.is_finite() {
         Ok(v)
@@ -30,20 +42,46 @@ fn positive(field: &str, v: f64) -> Result<f64, PlanError> {
     }
 }
 
-fn vector(field: &str, x: f64, y: f64, z: f64) -> Result<Vector3<f64>, PlanError> {
+fn at_most(field: &str, v: f64, max: f64, unit: &str) -> Result<f64, PlanError> {
+    let v = finite(field, v)?;
+    if v.abs() > max {
+        return Err(PlanError::new(
+            field,
+            v,
+            format!("must be within +-{max:e} {unit}"),
+        ));
+    }
+    Ok(v)
+}
+
+fn vector(
+    field: &str,
+    x: f64,
+    y: f64,
+    z: f64,
+    max: f64,
+    unit: &str,
+) -> Result<Vector3<f64>, PlanError> {
     Ok(Vector3::new(
-        finite(&format!("{field}.x"), x)?,
-        finite(&format!("{field}.y"), y)?,
-        finite(&format!("{field}.z"), z)?,
+        at_most(&format!("{field}.x"), x, max, unit)?,
+        at_most(&format!("{field}.y"), y, max, unit)?,
+        at_most(&format!("{field}.z"), z, max, unit)?,
     ))
 }
 
+/// A position in the world (m).
 pub fn point(field: &str, p: &msg::Point) -> Result<Vector3<f64>, PlanError> {
-    vector(field, p.x, p.y, p.z)
+    vector(field, p.x, p.y, p.z, MAX_POSITION, "m")
 }
 
-pub fn vector3(field: &str, v: &msg::Vector3) -> Result<Vector3<f64>, PlanError> {
-    vector(field, v.x, v.y, v.z)
+/// A vector with its own bound and unit.
+pub fn vector3(
+    field: &str,
+    v: &msg::Vector3,
+    max: f64,
+    unit: &str,
+) -> Result<Vector3<f64>, PlanError> {
+    vector(field, v.x, v.y, v.z, max, unit)
 }
 
 fn orientation(field: &str, q: &msg::Quaternion) -> Result<UnitQuaternion<f64>, PlanError> {
@@ -90,14 +128,22 @@ fn contact(i: usize, c: &msg::Contact) -> Result<model::Contact, PlanError> {
     let (hx, hy) = match kind {
         ContactKind::Surface => (
             positive(&format!("{f}.half_length_x"), c.half_length_x)
+                .and_then(|v| at_most(&format!("{f}.half_length_x"), v, MAX_CONTACT_SIZE, "m"))
                 .map_err(|e| degenerate(e, &c.name))?,
             positive(&format!("{f}.half_length_y"), c.half_length_y)
+                .and_then(|v| at_most(&format!("{f}.half_length_y"), v, MAX_CONTACT_SIZE, "m"))
                 .map_err(|e| degenerate(e, &c.name))?,
         ),
         ContactKind::Point => (0.0, 0.0),
     };
-    let mu = positive(&format!("{f}.friction_coefficient"), c.friction_coefficient)?;
-    let fmax = finite(&format!("{f}.max_normal_force"), c.max_normal_force)?;
+    let mu = positive(&format!("{f}.friction_coefficient"), c.friction_coefficient)
+        .and_then(|v| at_most(&format!("{f}.friction_coefficient"), v, MAX_FRICTION, ""))?;
+    let fmax = at_most(
+        &format!("{f}.max_normal_force"),
+        c.max_normal_force,
+        MAX_NORMAL_FORCE,
+        "N",
+    )?;
     if fmax < 0.0 {
         return Err(PlanError::new(
             format!("{f}.max_normal_force"),
@@ -135,6 +181,13 @@ pub fn contact_plan_with_gravity(
     gravity: Vector3<f64>,
 ) -> Result<model::ContactPlan, PlanError> {
     let mass = positive("plan.mass", plan.mass)?;
+    if !(MASS_RANGE.0..=MASS_RANGE.1).contains(&mass) {
+        return Err(PlanError::new(
+            "plan.mass",
+            mass,
+            format!("must be in [{:e}, {:e}] kg", MASS_RANGE.0, MASS_RANGE.1),
+        ));
+    }
     if plan.contacts.len() > MAX_CONTACTS {
         return Err(PlanError::new(
             "plan.contacts",
@@ -171,7 +224,15 @@ pub fn contact_plan_with_gravity(
     }
     let mut phases = Vec::with_capacity(plan.phases.len());
     for (i, ph) in plan.phases.iter().enumerate() {
-        let duration = positive(&format!("plan.phases[{i}].duration"), ph.duration)?;
+        let field = format!("plan.phases[{i}].duration");
+        let duration = positive(&field, ph.duration)?;
+        if duration < MIN_PHASE_DURATION {
+            return Err(PlanError::new(
+                field,
+                duration,
+                format!("must be at least {MIN_PHASE_DURATION} s"),
+            ));
+        }
         let mut active = Vec::with_capacity(ph.active_contacts.len());
         for (k, name) in ph.active_contacts.iter().enumerate() {
             let field = format!("plan.phases[{i}].active_contacts[{k}]");
@@ -238,8 +299,13 @@ pub fn contact_plan_with_gravity(
 pub fn centroidal_state(state: &msg::CentroidalState) -> Result<model::CentroidalState, PlanError> {
     Ok(model::CentroidalState {
         com: point("state.com", &state.com)?,
-        com_velocity: vector3("state.com_velocity", &state.com_velocity)?,
-        angular_momentum: vector3("state.angular_momentum", &state.angular_momentum)?,
+        com_velocity: vector3("state.com_velocity", &state.com_velocity, MAX_SPEED, "m/s")?,
+        angular_momentum: vector3(
+            "state.angular_momentum",
+            &state.angular_momentum,
+            MAX_ANGULAR_MOMENTUM,
+            "kg m^2/s",
+        )?,
     })
 }
 

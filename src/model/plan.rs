@@ -2,6 +2,10 @@ use super::contact::Contact;
 use nalgebra::Vector3;
 use std::fmt;
 
+/// Shortest phase a plan may have (s): shorter ones only give the solver steps of
+/// microseconds to resolve.
+pub const MIN_PHASE_DURATION: f64 = 1e-4;
+
 /// One hybrid mode (eq. 50): which contacts may push during `duration` seconds.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ContactPhase {
@@ -39,13 +43,16 @@ impl ContactPlan {
     }
 
     /// Drops the part of the plan before time `t` (seconds from the plan's start): the
-    /// receding horizon of online replanning. `None` when `t` is past the end.
+    /// receding horizon of online replanning. A remainder of the current phase shorter
+    /// than [`MIN_PHASE_DURATION`] is dropped too (the next phase starts now), so that
+    /// replanning never makes a degenerate phase. `None` when nothing is left.
     pub fn remaining_after(&self, t: f64) -> Option<ContactPlan> {
+        let min_phase = MIN_PHASE_DURATION;
         let mut start = 0.0;
         let mut phases = Vec::new();
         for phase in &self.phases {
             let end = start + phase.duration;
-            if end > t + 1e-9 {
+            if end - t.max(start) >= min_phase {
                 let duration = end - t.max(start);
                 phases.push(ContactPhase {
                     duration,
