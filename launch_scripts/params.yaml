@@ -18,4 +18,5 @@ centroidal_planner:
     # Node settings.
     replan_rate: 10.0               # most replans per second from new states; 0 = only on new plans
     publish_iterations: false       # publish every feasible iterate as it comes
+    marker_time: 0.0                # /centroidal/markers shows the wrenches of the knot this many s into each trajectory
     record_path: ""                 # MCAP recording of the topics (not implemented yet by the node)

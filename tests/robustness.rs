@@ -138,7 +138,7 @@ fn extreme_values_never_panic() {
             let i = (rng.next() % f.len() as u64) as usize;
             *f[i] = rng.pick(&EXTREMES);
         }
-        if rng.next() % 4 == 0 {
+        if rng.next().is_multiple_of(4) {
             plan.final_condition = rng.pick(&[0u8, 1, 2, 255]);
         }
         let mut settings = PlannerSettings {

@@ -59,6 +59,8 @@ pub enum Command {
         /// ROS 2 parameters YAML (`centroidal_planner: ros__parameters: ...`).
         #[arg(long)]
         params_file: Option<PathBuf>,
+        #[arg(long = "remap", value_name = "FROM:=TO", help = node_commands::REMAP_HELP)]
+        remap: Vec<String>,
     },
     /// Start the node in this process, send it a scenario over DDS on this machine and
     /// print the trajectory it publishes (no ROS install needed).
@@ -117,7 +119,8 @@ pub fn main_entry() -> i32 {
         Command::Node {
             namespace,
             params_file,
-        } => node_commands::node(&namespace, params_file.as_deref()),
+            remap,
+        } => node_commands::node_with_remaps(&namespace, params_file.as_deref(), &remap),
         Command::Demo { scenario, plot } => {
             node_commands::demo(scenario.as_deref(), plot.as_deref())
         }

@@ -6,6 +6,7 @@ use crate::interface::{messages as msg, Scenario};
 use crate::model::{self, settings::SettingValue};
 use crate::ros::node::{NodeConfig, PlannerNode, ShutdownHandle};
 use crate::ros::params::{self, NodeSettings};
+use crate::ros::visualization::active_at;
 use crate::ros::{self, qos, type_name, TOPIC_NAMESPACE};
 use crate::solve::{self, Iterate, PlanResult, PlanStatus, Trajectory};
 use ros2_client::{Context, ContextOptions, Name, NodeName, NodeOptions};
@@ -43,7 +44,15 @@ fn stop_on_signals(handle: ShutdownHandle) -> Result<(), String> {
     Ok(())
 }
 
-fn node_config(namespace: &str, params_file: Option<&Path>) -> Result<NodeConfig, String> {
+fn node_config(
+    namespace: &str,
+    params_file: Option<&Path>,
+    remaps: &[String],
+) -> Result<NodeConfig, String> {
+    let remaps = remaps
+        .iter()
+        .map(|r| r.parse::<ros::Remap>())
+        .collect::<Result<Vec<_>, _>>()?;
     let namespace = if namespace.is_empty() { "/" } else { namespace };
     if !namespace.starts_with('/') {
         return Err(format!("--namespace {namespace:?}: must start with '/'"));
@@ -68,12 +77,24 @@ fn node_config(namespace: &str, params_file: Option<&Path>) -> Result<NodeConfig
         domain_id: ros::domain_id_from_env()?,
         settings,
         use_sim_time,
+        remaps,
     })
 }
 
 /// `centroidal node [--namespace NS] [--params-file FILE]`: runs until SIGINT/SIGTERM.
 pub fn node(namespace: &str, params_file: Option<&Path>) -> i32 {
-    let config = match node_config(namespace, params_file) {
+    node_with_remaps(namespace, params_file, &[])
+}
+
+/// Help text for the `--remap` option of `centroidal node`.
+pub const REMAP_HELP: &str = "Rename one of the node's topics, FROM:=TO with absolute names, e.g. \
+--remap /centroidal/state:=/robot/centroidal_state (repeatable; the last one for a name wins). \
+Topics: /centroidal/contact_plan, /centroidal/state, /centroidal/trajectory, \
+/centroidal/com_path, /centroidal/markers";
+
+/// `centroidal node ... [--remap FROM:=TO]...`.
+pub fn node_with_remaps(namespace: &str, params_file: Option<&Path>, remaps: &[String]) -> i32 {
+    let config = match node_config(namespace, params_file, remaps) {
         Ok(c) => c,
         Err(e) => {
             eprintln!("error: {e}");
@@ -158,27 +179,6 @@ fn trajectory_from_message(plan: &model::ContactPlan, m: &msg::CentroidalTraject
             .collect(),
         angular_momentum_cost: m.angular_momentum_cost,
     }
-}
-
-/// The active contacts of knot j: those of the phase holding [t_j, t_j+1] (the last
-/// phase for the final knot), as the transcription assigns them.
-fn active_at(plan: &model::ContactPlan, times: &[f64], j: usize) -> Vec<usize> {
-    let t = if j + 1 < times.len() {
-        0.5 * (times[j] + times[j + 1])
-    } else {
-        f64::INFINITY
-    };
-    let mut end = 0.0;
-    for phase in &plan.phases {
-        end += phase.duration;
-        if t < end {
-            return phase.active.clone();
-        }
-    }
-    plan.phases
-        .last()
-        .map(|p| p.active.clone())
-        .unwrap_or_default()
 }
 
 /// `centroidal demo [--scenario FILE] [--plot DIR]`.

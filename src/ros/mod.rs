@@ -7,12 +7,15 @@
 //!   ROS-style parameters YAML (`--params-file`).
 //! - [`planning`]: what to solve when, without DDS: the time origin of a plan, replanning
 //!   from the newest state at a bounded rate, and the solver thread's work.
+//! - [`visualization`]: `nav_msgs/Path` and `visualization_msgs/MarkerArray` of every
+//!   trajectory, for rviz2 and Foxglove.
 //!
 //! The planner core (`model`, `transcription`, `solve`) knows nothing of this module.
 
 pub mod node;
 pub mod params;
 pub mod planning;
+pub mod visualization;
 
 use crate::interface::messages as msg;
 use ros2_client::log::LogLevel;
@@ -36,6 +39,76 @@ pub const TOPIC_NAMESPACE: &str = "/centroidal";
 pub const CONTACT_PLAN_TOPIC: &str = "contact_plan";
 pub const STATE_TOPIC: &str = "state";
 pub const TRAJECTORY_TOPIC: &str = "trajectory";
+pub const COM_PATH_TOPIC: &str = "com_path";
+pub const MARKERS_TOPIC: &str = "markers";
+
+/// The full name of one of the node's topics, e.g. `/centroidal/state`.
+pub fn default_topic(base: &str) -> String {
+    format!("{TOPIC_NAMESPACE}/{base}")
+}
+
+/// A topic remapping `FROM:=TO` of the command line (`--remap`), both absolute names.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Remap {
+    pub from: String,
+    pub to: String,
+}
+
+impl std::str::FromStr for Remap {
+    type Err = String;
+    fn from_str(text: &str) -> Result<Self, String> {
+        let Some((from, to)) = text.split_once(":=") else {
+            return Err(format!("--remap {text:?}: expected FROM:=TO, e.g. /centroidal/state:=/robot/centroidal_state"));
+        };
+        for name in [from, to] {
+            split_topic_name(name).map_err(|e| format!("--remap {text:?}: {e}"))?;
+        }
+        Ok(Remap {
+            from: from.trim_end_matches('/').into(),
+            to: to.trim_end_matches('/').into(),
+        })
+    }
+}
+
+/// The name a topic gets after the remappings (the last matching one wins, as with
+/// ROS 2's `--ros-args -r`); names that match none stay.
+pub fn remapped(name: &str, remaps: &[Remap]) -> String {
+    remaps
+        .iter()
+        .rev()
+        .find(|r| r.from == name)
+        .map_or_else(|| name.to_string(), |r| r.to.clone())
+}
+
+/// Splits an absolute topic name into ros2-client's (namespace, base name): absolute
+/// because a relative name on a root-namespace node becomes `rt//name`.
+pub fn split_topic_name(name: &str) -> Result<(String, String), String> {
+    let name = name.trim_end_matches('/');
+    if !name.starts_with('/') {
+        return Err(format!(
+            "topic {name:?}: must be an absolute name (start with '/')"
+        ));
+    }
+    let (namespace, base) = name.rsplit_once('/').unwrap_or(("", name));
+    let valid = |part: &str| {
+        !part.is_empty()
+            && !part.starts_with(|c: char| c.is_ascii_digit())
+            && part.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+    };
+    if !valid(base) || !namespace.split('/').skip(1).all(valid) {
+        return Err(format!(
+            "topic {name:?}: each part must be letters, digits and '_', not starting with a digit"
+        ));
+    }
+    Ok((
+        if namespace.is_empty() {
+            "/".into()
+        } else {
+            namespace.into()
+        },
+        base.into(),
+    ))
+}
 
 pub fn type_name(message: &str) -> MessageTypeName {
     MessageTypeName::new(MESSAGE_PACKAGE, message)
@@ -134,5 +207,35 @@ impl Logger {
     }
     pub fn error(&self, text: &str) {
         self.log(LogLevel::Error, text)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn remaps_parse_and_apply_last_match_wins() {
+        let r: Remap = "/centroidal/state:=/robot/centroidal_state"
+            .parse()
+            .unwrap();
+        assert_eq!(
+            split_topic_name(&r.to).unwrap(),
+            ("/robot".into(), "centroidal_state".into())
+        );
+        let again: Remap = "/centroidal/state:=/x".parse().unwrap();
+        assert_eq!(
+            remapped("/centroidal/state", std::slice::from_ref(&r)),
+            "/robot/centroidal_state"
+        );
+        assert_eq!(remapped("/centroidal/state", &[r.clone(), again]), "/x");
+        assert_eq!(
+            remapped("/centroidal/trajectory", &[r]),
+            "/centroidal/trajectory"
+        );
+        assert_eq!(split_topic_name("/x").unwrap(), ("/".into(), "x".into()));
+        for bad in ["state:=/x", "/a:=b", "/a", "/a:=/b c", "/a:=/1b", "/a:=//b"] {
+            assert!(bad.parse::<Remap>().is_err(), "{bad}");
+        }
     }
 }

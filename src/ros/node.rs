@@ -8,9 +8,11 @@
 
 use super::params::NodeSettings;
 use super::planning::{self, ActivePlan, Scheduler, SolveJob, StampedState};
-use super::{qos, type_name, Logger, NODE_NAME};
-use super::{CONTACT_PLAN_TOPIC, STATE_TOPIC, TOPIC_NAMESPACE, TRAJECTORY_TOPIC};
+use super::visualization::{self, MarkerArray, Path};
+use super::{default_topic, qos, remapped, split_topic_name, type_name, Logger, Remap, NODE_NAME};
+use super::{COM_PATH_TOPIC, CONTACT_PLAN_TOPIC, MARKERS_TOPIC, STATE_TOPIC, TRAJECTORY_TOPIC};
 use crate::interface::{convert, messages as msg};
+use crate::model;
 use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token, Waker};
 use ros2_client::{
     Context, ContextOptions, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher,
@@ -39,6 +41,8 @@ pub struct NodeConfig {
     pub settings: NodeSettings,
     /// `use_sim_time` from a parameters file.
     pub use_sim_time: Option<bool>,
+    /// Topic remappings (`--remap FROM:=TO`), applied to the default names.
+    pub remaps: Vec<Remap>,
 }
 
 impl Default for NodeConfig {
@@ -48,6 +52,7 @@ impl Default for NodeConfig {
             domain_id: 0,
             settings: NodeSettings::default(),
             use_sim_time: None,
+            remaps: Vec::new(),
         }
     }
 }
@@ -73,7 +78,47 @@ impl ShutdownHandle {
 
 enum SolverRequest {
     Solve(Box<SolveJob>),
+    /// A trajectory with no plan behind it (INVALID_PLAN): published with an empty
+    /// path and markers that clear the view.
     Publish(Box<msg::CentroidalTrajectory>),
+}
+
+/// What the solver thread publishes: every trajectory, then its CoM path and markers.
+struct Outputs {
+    trajectory: Publisher<msg::CentroidalTrajectory>,
+    com_path: Publisher<Path>,
+    markers: Publisher<MarkerArray>,
+}
+
+impl Outputs {
+    fn publish(
+        &self,
+        trajectory: msg::CentroidalTrajectory,
+        plan: Option<&model::ContactPlan>,
+        marker_time: f64,
+        log: &Logger,
+    ) {
+        // The visualization is built first so that the trajectory can be moved into
+        // the publisher; both are cheap next to a solve.
+        let path = visualization::com_path(&trajectory);
+        let markers = visualization::markers(&trajectory, plan, marker_time);
+        let (plan_id, status) = (trajectory.plan_id.clone(), trajectory.status);
+        if let Err(e) = self.trajectory.publish(trajectory) {
+            log.error(&format!(
+                "cannot publish the trajectory of plan '{plan_id}' (status {status}): {e:?}"
+            ));
+        }
+        if let Err(e) = self.com_path.publish(path) {
+            log.warn(&format!(
+                "cannot publish the CoM path of plan '{plan_id}': {e:?}"
+            ));
+        }
+        if let Err(e) = self.markers.publish(markers) {
+            log.warn(&format!(
+                "cannot publish the markers of plan '{plan_id}': {e:?}"
+            ));
+        }
+    }
 }
 
 /// The running node. Create with [`PlannerNode::new`], then [`PlannerNode::run`].
@@ -143,8 +188,28 @@ impl PlannerNode {
             .map_err(|e| format!("cannot create the node: {e:?}"))?;
         let log = Logger::with_rosout(node.logging_handle());
 
+        // The default names, then the command line's remappings.
+        let topic_names: Vec<(&str, String)> = [
+            CONTACT_PLAN_TOPIC,
+            STATE_TOPIC,
+            TRAJECTORY_TOPIC,
+            COM_PATH_TOPIC,
+            MARKERS_TOPIC,
+        ]
+        .iter()
+        .map(|base| (*base, remapped(&default_topic(base), &config.remaps)))
+        .collect();
+        let full_name = |base: &str| {
+            topic_names
+                .iter()
+                .find(|(b, _)| *b == base)
+                .map(|(_, n)| n.clone())
+                .unwrap_or_else(|| default_topic(base))
+        };
         let topic_name = |base: &str| {
-            Name::new(TOPIC_NAMESPACE, base).map_err(|e| format!("topic {base}: {e:?}"))
+            let full = full_name(base);
+            let (namespace, name) = split_topic_name(&full)?;
+            Name::new(&namespace, &name).map_err(|e| format!("topic {full}: {e:?}"))
         };
         let dds = |what: &str, e: ros2_client::CreateError| format!("cannot create {what}: {e:?}");
         let plan_topic = node
@@ -177,6 +242,30 @@ impl PlannerNode {
         let trajectory_publisher: Publisher<msg::CentroidalTrajectory> = node
             .create_publisher(&trajectory_topic, None)
             .map_err(|e| dds("the trajectory publisher", e))?;
+        // Latched like the trajectory, so that rviz2 started later shows the plan.
+        let com_path_topic = node
+            .create_topic(
+                &topic_name(COM_PATH_TOPIC)?,
+                ros2_client::MessageTypeName::new("nav_msgs", "Path"),
+                &qos::latched(),
+            )
+            .map_err(|e| dds("the CoM path topic", e))?;
+        let markers_topic = node
+            .create_topic(
+                &topic_name(MARKERS_TOPIC)?,
+                ros2_client::MessageTypeName::new("visualization_msgs", "MarkerArray"),
+                &qos::latched(),
+            )
+            .map_err(|e| dds("the markers topic", e))?;
+        let outputs = Outputs {
+            trajectory: trajectory_publisher,
+            com_path: node
+                .create_publisher(&com_path_topic, None)
+                .map_err(|e| dds("the CoM path publisher", e))?,
+            markers: node
+                .create_publisher(&markers_topic, None)
+                .map_err(|e| dds("the markers publisher", e))?,
+        };
 
         let poll = Poll::new().map_err(|e| format!("cannot create a poll: {e}"))?;
         let io = |e: std::io::Error| format!("cannot register with the poll: {e}");
@@ -213,26 +302,23 @@ impl PlannerNode {
         let solver_thread = std::thread::Builder::new()
             .name("solver".into())
             .spawn(move || {
-                solver_loop(
-                    requests,
-                    trajectory_publisher,
-                    &generation,
-                    &solver_log,
-                    || {
-                        let _ = done.send(());
-                        let _ = waker.wake();
-                    },
-                )
+                solver_loop(requests, outputs, &generation, &solver_log, || {
+                    let _ = done.send(());
+                    let _ = waker.wake();
+                })
             })
             .map_err(|e| format!("cannot start the solver thread: {e}"))?;
 
         let s = lock(&settings).clone();
         log.info(&format!(
-            "{} on ROS domain {}: {}/{{{CONTACT_PLAN_TOPIC},{STATE_TOPIC}}} -> {}/{TRAJECTORY_TOPIC} (time_step {} s, integrator {}, replan_rate {} Hz, publish_iterations {})",
+            "{} on ROS domain {}: {}, {} -> {}, {}, {} (time_step {} s, integrator {}, replan_rate {} Hz, publish_iterations {})",
             node.fully_qualified_name(),
             config.domain_id,
-            TOPIC_NAMESPACE,
-            TOPIC_NAMESPACE,
+            full_name(CONTACT_PLAN_TOPIC),
+            full_name(STATE_TOPIC),
+            full_name(TRAJECTORY_TOPIC),
+            full_name(COM_PATH_TOPIC),
+            full_name(MARKERS_TOPIC),
             s.planner.time_step,
             s.planner.integrator.name(),
             s.replan_rate,
@@ -345,7 +431,12 @@ impl PlannerNode {
     }
 
     fn on_plan(&mut self, message: msg::ContactPlan) {
-        match convert::contact_plan(&message) {
+        let planner_settings = lock(&self.settings).planner.clone();
+        let validated = convert::contact_plan(&message).and_then(|plan| {
+            planning::check_knot_budget(&plan, &planner_settings)?;
+            Ok(plan)
+        });
+        match validated {
             Ok(plan) => {
                 let start =
                     (!message.header.stamp.is_zero()).then(|| message.header.stamp.seconds());
@@ -401,26 +492,24 @@ impl PlannerNode {
 
 fn solver_loop(
     requests: mpsc::Receiver<SolverRequest>,
-    publisher: Publisher<msg::CentroidalTrajectory>,
+    outputs: Outputs,
     current_generation: &AtomicU64,
     log: &Logger,
     on_done: impl Fn(),
 ) {
-    let mut publish = |m: msg::CentroidalTrajectory| {
-        let (plan_id, status) = (m.plan_id.clone(), m.status);
-        if let Err(e) = publisher.publish(m) {
-            log.error(&format!(
-                "cannot publish the trajectory of plan '{plan_id}' (status {status}): {e:?}"
-            ));
-        }
-    };
     while let Ok(request) = requests.recv() {
         match request {
-            SolverRequest::Publish(m) => publish(*m),
+            SolverRequest::Publish(m) => outputs.publish(*m, None, 0.0, log),
             SolverRequest::Solve(job) => {
                 let generation = job.generation;
                 if current_generation.load(Ordering::SeqCst) == generation {
                     let superseded = || current_generation.load(Ordering::SeqCst) != generation;
+                    // The markers need the plan the solve uses (what remains of it).
+                    let plan = job.plan.clone();
+                    let marker_time = job.marker_time;
+                    let mut publish = |m: msg::CentroidalTrajectory| {
+                        outputs.publish(m, Some(&plan), marker_time, log)
+                    };
                     planning::solve_job(*job, &superseded, &mut publish, log);
                 }
                 on_done();

@@ -26,6 +26,9 @@ pub struct NodeSettings {
     pub publish_iterations: bool,
     /// Where to record the node's topics (MCAP); empty = no recording.
     pub record_path: String,
+    /// Which knot `/centroidal/markers` shows the wrenches of: seconds from the start of
+    /// each published trajectory (the last knot at or before it).
+    pub marker_time: f64,
 }
 
 impl Default for NodeSettings {
@@ -35,6 +38,7 @@ impl Default for NodeSettings {
             replan_rate: DEFAULT_REPLAN_RATE,
             publish_iterations: false,
             record_path: String::new(),
+            marker_time: 0.0,
         }
     }
 }
@@ -44,7 +48,12 @@ pub const DEFAULT_REPLAN_RATE: f64 = 10.0;
 pub const MAX_REPLAN_RATE: f64 = 1000.0;
 
 /// The node's own parameter names (after PlannerSettings::NAMES).
-pub const NODE_PARAMETER_NAMES: [&str; 3] = ["replan_rate", "publish_iterations", "record_path"];
+pub const NODE_PARAMETER_NAMES: [&str; 4] = [
+    "replan_rate",
+    "publish_iterations",
+    "record_path",
+    "marker_time",
+];
 
 /// The built-in parameter every ROS node has; accepted in a parameters file.
 pub const USE_SIM_TIME: &str = "use_sim_time";
@@ -63,6 +72,7 @@ impl NodeSettings {
             "replan_rate" => ParameterValue::Double(self.replan_rate),
             "publish_iterations" => ParameterValue::Boolean(self.publish_iterations),
             "record_path" => ParameterValue::String(self.record_path.clone()),
+            "marker_time" => ParameterValue::Double(self.marker_time),
             _ => match self.planner.get(name)? {
                 SettingValue::Float(v) => ParameterValue::Double(v),
                 SettingValue::Int(v) => ParameterValue::Integer(v),
@@ -109,6 +119,19 @@ impl NodeSettings {
                 ParameterValue::String(s) => self.record_path = s.clone(),
                 other => return Err(type_error(name, "a string", other)),
             },
+            "marker_time" => {
+                let t = match value {
+                    ParameterValue::Double(v) => *v,
+                    ParameterValue::Integer(v) => *v as f64,
+                    other => return Err(type_error(name, "a double", other)),
+                };
+                if !(t.is_finite() && t >= 0.0) {
+                    return Err(format!(
+                        "marker_time = {t}: must be a finite number >= 0 (seconds from the trajectory's start)"
+                    ));
+                }
+                self.marker_time = t;
+            }
             _ => {
                 let setting = match value {
                     ParameterValue::Double(v) => SettingValue::Float(*v),
@@ -270,7 +293,12 @@ mod tests {
         for (name, value) in s.declarations() {
             s.clone().set(&name, &value).unwrap();
         }
-        assert_eq!(s.declarations().len(), PlannerSettings::NAMES.len() + 3);
+        assert!(s.set("marker_time", &ParameterValue::Double(-0.1)).is_err());
+        assert!(s
+            .set("marker_time", &ParameterValue::Double(f64::NAN))
+            .is_err());
+        assert_eq!(s.set("marker_time", &ParameterValue::Double(0.4)), Ok(true));
+        assert_eq!(s.declarations().len(), PlannerSettings::NAMES.len() + 4);
     }
 
     #[test]

@@ -76,6 +76,8 @@ pub struct SolveJob {
     pub publish_iterations: bool,
     /// Seconds into the plan at which this solve starts (0 for a new plan).
     pub plan_time: f64,
+    /// The knot the markers show (the `marker_time` parameter).
+    pub marker_time: f64,
 }
 
 /// The scheduling state of the node's main loop.
@@ -223,8 +225,46 @@ impl Scheduler {
             settings: settings.planner.clone(),
             publish_iterations: settings.publish_iterations,
             plan_time,
+            marker_time: settings.marker_time,
         })
     }
+}
+
+/// Refuses, on arrival, a plan that needs more knots than `max_knots` at the current
+/// `time_step` (field `plan.phases`, worded as the transcription's own refusal). The
+/// count comes from the phase durations, with nothing allocated per knot, so a hostile
+/// plan costs only its message; without this the node would adopt the plan and have
+/// the solver refuse it again on every state.
+pub fn check_knot_budget(
+    plan: &model::ContactPlan,
+    settings: &PlannerSettings,
+) -> Result<(), model::PlanError> {
+    use crate::transcription::Schedule;
+    let time_step = settings.time_step;
+    // In floating point first: `Schedule::knot_count` saturates each phase's steps but
+    // then adds 1, which wraps to 0 for a phase of, say, 1e300 s.
+    let estimate = 1.0
+        + plan
+            .phases
+            .iter()
+            .map(|p| (p.duration / time_step).ceil().max(1.0))
+            .sum::<f64>();
+    let knots = if estimate < 1e15 {
+        Schedule::knot_count(plan, time_step) as f64
+    } else {
+        estimate
+    };
+    if knots > settings.max_knots as f64 {
+        return Err(model::PlanError::new(
+            "plan.phases",
+            format!("{} phases over {:.3} s", plan.phases.len(), plan.duration()),
+            format!(
+                "needs {knots:.0} knots at time_step {time_step} s, more than max_knots = {}",
+                settings.max_knots
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// The frame of trajectories planned from `plan`: its header's, "world" if empty.
@@ -472,6 +512,32 @@ mod tests {
         let job = sched.next_job(much_later, &settings, &log).unwrap();
         assert_eq!(job.plan_time, 0.0);
         assert_eq!(job.header.stamp, msg::Time::from_seconds(101.5));
+    }
+
+    #[test]
+    fn plans_over_the_knot_budget_are_refused_on_arrival() {
+        let s = scenario();
+        let settings = PlannerSettings::default();
+        let mut plan = convert::contact_plan(&s.plan).unwrap();
+        assert!(check_knot_budget(&plan, &settings).is_ok());
+        for duration in [1e5, 1e300, f64::MAX] {
+            plan.phases[0].duration = duration;
+            let e = check_knot_budget(&plan, &settings).unwrap_err();
+            assert_eq!(e.field, "plan.phases");
+            assert!(e.reason.contains("max_knots = 20000"), "{e}");
+        }
+        // Exactly at the budget is allowed: 1 s at 0.02 s is 51 knots.
+        plan.phases[0].duration = 1.0;
+        let tight = PlannerSettings {
+            max_knots: 51,
+            ..PlannerSettings::default()
+        };
+        assert!(check_knot_budget(&plan, &tight).is_ok());
+        let tighter = PlannerSettings {
+            max_knots: 50,
+            ..PlannerSettings::default()
+        };
+        assert!(check_knot_budget(&plan, &tighter).is_err());
     }
 
     #[test]

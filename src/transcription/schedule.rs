@@ -22,11 +22,10 @@ fn steps_in_phase(duration: f64, time_step: f64) -> usize {
 impl Schedule {
     /// Number of knots (p + 1) the plan needs, computed without allocating.
     pub fn knot_count(plan: &ContactPlan, time_step: f64) -> usize {
-        1 + plan
-            .phases
+        plan.phases
             .iter()
             .map(|p| steps_in_phase(p.duration, time_step))
-            .fold(0usize, |a, b| a.saturating_add(b))
+            .fold(1usize, |a, b| a.saturating_add(b))
     }
 
     /// Full steps of `time_step`, with a shorter last step where a phase is not a multiple.
@@ -131,6 +130,10 @@ mod tests {
 
     #[test]
     fn too_many_knots_is_refused_before_allocating() {
+        // 1e300 s: the count saturates instead of wrapping around.
+        assert_eq!(Schedule::knot_count(&plan(&[1e300, 1.0]), 0.02), usize::MAX);
+        let e = Schedule::new(&plan(&[1e300]), 0.02, 10_000).unwrap_err();
+        assert_eq!(e.field, "plan.phases");
         let e = Schedule::new(&plan(&[1e9]), 0.02, 10_000).unwrap_err();
         assert_eq!(e.field, "plan.phases");
         assert!(e.reason.contains("max_knots"));

@@ -1,0 +1,235 @@
+//! `cargo bench --bench node_latency`: latency from a CentroidalState message to its
+//! replanned CentroidalTrajectory through `centroidal node` over DDS on loopback,
+//! against the same replans solved in this process with no DDS
+//! (`centroidal::solve::Planner`).
+//!
+//! The node binary is spawned on a random ROS domain with `replan_rate` 1000 (so the
+//! rate limit never delays a replan); a ros2-client participant publishes 1000 states at
+//! 50 Hz, each slightly different (a real replan each time), and matches each reply by
+//! its header stamp (= the state's stamp). The plan is scenarios/capture_double_support
+//! (one 1 s phase, 51 knots). The stamps advance 1 µs per state, so every replan solves
+//! the whole plan, like the in-process solves. States arriving while the solver is busy
+//! are coalesced by the node (it always plans from the newest state), so some states get
+//! no reply of their own; their number is printed.
+//!
+//! Under `cargo test --all-targets` (no `--bench` argument) only a smoke run of a few
+//! states is done.
+
+use centroidal::interface::{convert, messages as msg, Scenario};
+use centroidal::ros::{qos, type_name};
+use centroidal::solve::Planner;
+use ros2_client::{Context, ContextOptions, Name, NodeName, NodeOptions};
+use std::collections::HashMap;
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+struct Node(Child);
+
+impl Drop for Node {
+    fn drop(&mut self) {
+        // SAFETY: kill(2) on our own child's pid; SIGTERM lets it leave the DDS graph.
+        unsafe { libc::kill(self.0.id() as libc::pid_t, libc::SIGTERM) };
+        let start = Instant::now();
+        while start.elapsed() < Duration::from_secs(10) {
+            if let Ok(Some(_)) = self.0.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    sorted[((sorted.len() - 1) as f64 * p).round() as usize]
+}
+
+/// The k-th state: the scenario's, moved a little (sub-millimetre, mm/s).
+fn state(scenario: &Scenario, k: usize, base: f64) -> msg::CentroidalState {
+    let mut s = scenario.state.clone();
+    s.header.stamp = msg::Time::from_seconds(base + k as f64 * 1e-6);
+    s.com.x += 5e-4 * (k as f64 * 0.37).sin();
+    s.com.y += 5e-4 * (k as f64 * 0.23).cos();
+    s.com_velocity.x += 5e-3 * (k as f64 * 0.11).sin();
+    s
+}
+
+fn main() {
+    let measuring = std::env::args().any(|a| a == "--bench");
+    let count = if measuring { 1000 } else { 5 };
+    let period = Duration::from_millis(20); // 50 Hz
+    let scenario = Scenario::load(&repo().join("scenarios/capture_double_support.yaml")).unwrap();
+    let settings = scenario.settings().unwrap();
+
+    // In process, no DDS: the same plan from the same states.
+    let plan = convert::contact_plan(&scenario.plan).unwrap();
+    let mut in_process = Vec::with_capacity(count);
+    for k in 0..count {
+        let s = convert::centroidal_state(&state(&scenario, k, 0.0)).unwrap();
+        let start = Instant::now();
+        let planner = Planner::new(plan.clone(), s, settings.clone()).unwrap();
+        let result = planner.solve(|_| std::ops::ControlFlow::Continue(()));
+        in_process.push(start.elapsed().as_secs_f64());
+        assert!(result.best().is_some(), "{}", result.message);
+    }
+
+    // Over DDS.
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .subsec_nanos();
+    let domain = 100 + ((nanos ^ std::process::id()) % 110) as u16;
+    let params =
+        std::env::temp_dir().join(format!("centroidal-latency-{}.yaml", std::process::id()));
+    std::fs::write(
+        &params,
+        "centroidal_planner:\n  ros__parameters:\n    replan_rate: 1000.0\n",
+    )
+    .unwrap();
+    let _node = Node(
+        Command::new(env!("CARGO_BIN_EXE_centroidal"))
+            .args(["node", "--params-file", params.to_str().unwrap()])
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("the node binary starts"),
+    );
+    let context = Context::with_options(ContextOptions::new().domain_id(domain)).unwrap();
+    let mut peer = context
+        .new_node(
+            NodeName::new("/", "latency_bench").unwrap(),
+            NodeOptions::new()
+                .enable_rosout(false)
+                .start_parameter_services(false),
+        )
+        .unwrap();
+    let topic = |base: &str, ty: &str, q: &ros2_client::QosProfile| {
+        peer.create_topic(&Name::new("/centroidal", base).unwrap(), type_name(ty), q)
+            .unwrap()
+    };
+    let plan_topic = topic("contact_plan", "ContactPlan", &qos::latched());
+    let state_topic = topic("state", "CentroidalState", &qos::state_writer());
+    let trajectory_topic = topic("trajectory", "CentroidalTrajectory", &qos::latched());
+    let plan_writer = peer
+        .create_publisher::<msg::ContactPlan>(&plan_topic, None)
+        .unwrap();
+    let state_writer = peer
+        .create_publisher::<msg::CentroidalState>(&state_topic, None)
+        .unwrap();
+    let reader = peer
+        .create_subscription::<msg::CentroidalTrajectory>(
+            &trajectory_topic,
+            Some(qos::latched().history(ros2_client::qos::History::KeepLast { depth: 50 })),
+        )
+        .unwrap();
+    let spinner = peer.spinner().unwrap();
+    std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
+    let start = Instant::now();
+    while state_writer.get_subscription_count(&peer) == 0 {
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "the node was not discovered"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(500));
+
+    // The plan, then a warm-up state that it is solved from; the plan's stamp is zero,
+    // so it starts at that state's time.
+    let base = 1_000_000.0;
+    let mut plan_message = scenario.plan.clone();
+    plan_message.plan_id = "latency".into();
+    plan_writer.publish(plan_message).unwrap();
+    let warm = state(&scenario, 0, base - 1e-3);
+    let key = |t: &msg::Time| (t.sec, t.nanosec);
+    let warm_key = key(&warm.header.stamp);
+    let start = Instant::now();
+    let mut last_publish = Instant::now() - Duration::from_secs(1);
+    'warm: loop {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "no answer to the warm-up state"
+        );
+        if last_publish.elapsed() > Duration::from_millis(200) {
+            state_writer.publish(warm.clone()).unwrap();
+            last_publish = Instant::now();
+        }
+        while let Ok(Some((t, _))) = reader.take() {
+            if key(&t.header.stamp) == warm_key {
+                break 'warm;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+
+    let mut sent: HashMap<(i32, u32), Instant> = HashMap::with_capacity(count);
+    let mut latencies = Vec::with_capacity(count);
+    let mut next = Instant::now();
+    let mut k = 0;
+    let mut deadline = None;
+    loop {
+        let now = Instant::now();
+        if k < count && now >= next {
+            let s = state(&scenario, k + 1, base);
+            sent.insert(key(&s.header.stamp), Instant::now());
+            state_writer.publish(s).unwrap();
+            k += 1;
+            next += period;
+            if k == count {
+                deadline = Some(Instant::now() + Duration::from_secs(2));
+            }
+        }
+        while let Ok(Some((t, _))) = reader.take() {
+            if let Some(at) = sent.get(&key(&t.header.stamp)) {
+                latencies.push(at.elapsed().as_secs_f64());
+            }
+        }
+        if deadline.is_some_and(|d| Instant::now() > d) {
+            break;
+        }
+        std::thread::sleep(Duration::from_micros(200));
+    }
+    let _ = std::fs::remove_file(&params);
+
+    latencies.sort_by(f64::total_cmp);
+    in_process.sort_by(f64::total_cmp);
+    if !measuring {
+        assert!(
+            !latencies.is_empty(),
+            "no trajectory answered any of {count} states"
+        );
+        println!(
+            "node_latency smoke run: {} of {count} states answered over DDS; use `cargo bench --bench node_latency` to measure",
+            latencies.len()
+        );
+        return;
+    }
+    let ms = |s: f64| s * 1e3;
+    let (d50, d99) = (percentile(&latencies, 0.5), percentile(&latencies, 0.99));
+    let (p50, p99) = (percentile(&in_process, 0.5), percentile(&in_process, 0.99));
+    println!("\n## State -> replanned trajectory, capture_double_support (51 knots), {count} states at 50 Hz");
+    println!(
+        "over DDS (node process, loopback): p50 {:.2} ms, p99 {:.2} ms ({} of {count} states answered; the rest coalesced while the solver was busy)",
+        ms(d50),
+        ms(d99),
+        latencies.len()
+    );
+    println!(
+        "in process (Planner, no DDS):      p50 {:.2} ms, p99 {:.2} ms",
+        ms(p50),
+        ms(p99)
+    );
+    println!(
+        "ratio DDS / in process:            p50 {:.2}, p99 {:.2}",
+        d50 / p50,
+        d99 / p99
+    );
+}
