@@ -14,7 +14,7 @@ centroidal_planner:
     weight_velocity_tracking: 1.0e-3  # alpha_2
     weight_wrench_tracking: 0.0     # alpha_3
     weight_wrench: 0.0              # alpha_4
-    max_knots: 20000                # plans needing more knots are refused (INVALID_PLAN)
+    max_knots: 5000                 # plans needing more knots are refused (INVALID_PLAN)
     # Node settings.
     replan_rate: 10.0               # most replans per second from new states; 0 = only on new plans
     publish_iterations: false       # publish every feasible iterate as it comes

@@ -55,7 +55,9 @@ pub struct PlannerSettings {
     pub weight_wrench_tracking: f64,
     /// alpha_4
     pub weight_wrench: f64,
-    /// Plans needing more knots are refused before anything is allocated for them.
+    /// Plans needing more knots are refused before anything is allocated for them. The
+    /// planner's heap peaks near 36 kB per knot (`cargo bench --bench planner -- sweep`),
+    /// so the default bounds what one plan from a peer can take at about 180 MB.
     pub max_knots: usize,
     /// Extension of INTERFACE.md: the quadrature of the cost.
     pub cost_quadrature: CostQuadrature,
@@ -72,7 +74,7 @@ impl Default for PlannerSettings {
             weight_velocity_tracking: 1e-3,
             weight_wrench_tracking: 0.0,
             weight_wrench: 0.0,
-            max_knots: 20_000,
+            max_knots: 5_000,
             cost_quadrature: CostQuadrature::Knots,
         }
     }

@@ -524,7 +524,7 @@ mod tests {
             plan.phases[0].duration = duration;
             let e = check_knot_budget(&plan, &settings).unwrap_err();
             assert_eq!(e.field, "plan.phases");
-            assert!(e.reason.contains("max_knots = 20000"), "{e}");
+            assert!(e.reason.contains("max_knots = 5000"), "{e}");
         }
         // Exactly at the budget is allowed: 1 s at 0.02 s is 51 knots.
         plan.phases[0].duration = 1.0;
