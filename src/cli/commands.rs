@@ -69,25 +69,11 @@ pub fn plan(
         },
     };
     let plan_id = loaded.scenario.plan.plan_id.clone();
-    let (plan_model, state) = match loaded.model {
-        Ok(m) => m,
-        Err(e) => {
-            println!("status: INVALID_PLAN");
-            eprintln!("error: INVALID_PLAN: {e}");
-            if let Some(out) = output {
-                let m = convert::empty_trajectory_message(
-                    header,
-                    &plan_id,
-                    PlanStatus::InvalidPlan,
-                    &e.to_string(),
-                    0.0,
-                );
-                write_json(out, &serde_json::to_value(&m).unwrap());
-            }
-            return EXIT_BAD_INPUT;
-        }
-    };
-    let planner = match solve::Planner::new(plan_model, state, loaded.settings.clone()) {
+    let settings = loaded.settings.clone();
+    let planner = match loaded
+        .model
+        .and_then(|(plan, state)| solve::Planner::new(plan, state, settings))
+    {
         Ok(p) => p,
         Err(e) => {
             println!("status: INVALID_PLAN");
