@@ -238,3 +238,53 @@ fn simpson_quadrature_lowers_the_continuous_time_cost() {
         b.trajectory.angular_momentum_cost >= a.trajectory.angular_momentum_cost * (1.0 - 1e-6)
     );
 }
+
+#[test]
+fn warm_started_replanning_converges_in_fewer_iterations() {
+    let mut cold_total = 0;
+    let mut warm_total = 0;
+    for name in ["wall_run", "biped_walking", "jump", "quadruped_slope"] {
+        let (plan, state, settings) = load(&repo().join(format!("scenarios/{name}.yaml")));
+        let (_, first) = solve(plan.clone(), state, settings.clone());
+        let previous = &first.best().unwrap().trajectory;
+        // The robot is 0.3 s into the plan, a little off the planned state.
+        let j = previous
+            .times
+            .iter()
+            .position(|&t| t >= 0.3 - 1e-9)
+            .unwrap();
+        let t = previous.times[j];
+        let measured = centroidal::model::CentroidalState {
+            com: previous.com[j] + Vector3::new(0.005, -0.003, 0.002),
+            com_velocity: previous.com_velocity[j] + Vector3::new(0.02, 0.01, 0.0),
+            angular_momentum: previous.angular_momentum[j],
+        };
+        let remaining = plan.remaining_after(t).unwrap();
+        let (_, cold) = solve(remaining.clone(), measured, settings.clone());
+        let mut planner = centroidal::solve::Planner::new(remaining, measured, settings).unwrap();
+        planner.warm_start(previous, t);
+        let warm = planner.solve(|_| std::ops::ControlFlow::Continue(()));
+        assert!(
+            matches!(warm.status, PlanStatus::Converged),
+            "{name}: {}",
+            warm.message
+        );
+        for it in &warm.iterates {
+            assert!(planner.verify(&it.trajectory).passes(1e-6), "{name}");
+        }
+        let (c, w) = (cold.best().unwrap(), warm.best().unwrap());
+        println!(
+            "{name}: cold {} iterations cost {:.3e}, warm {} iterations cost {:.3e}",
+            cold.iterates.len(),
+            c.trajectory.angular_momentum_cost,
+            warm.iterates.len(),
+            w.trajectory.angular_momentum_cost
+        );
+        cold_total += cold.iterates.len();
+        warm_total += warm.iterates.len();
+    }
+    assert!(
+        warm_total < cold_total,
+        "warm {warm_total} vs cold {cold_total} iterations"
+    );
+}

@@ -3,8 +3,9 @@
 //! and zero wrenches. It need not be feasible; the first QP's step makes it so.
 
 use crate::model::{CentroidalState, ContactPlan, FinalCondition};
+use crate::solve::Trajectory;
 use crate::transcription::layout::{COM, L2, VEL};
-use crate::transcription::{Schedule, VariableLayout};
+use crate::transcription::{Scaling, Schedule, VariableLayout};
 use nalgebra::Vector3;
 
 /// r_f: `final_com` when given; else the mean of the last phase's contact centres,
@@ -80,6 +81,69 @@ pub fn initial_iterate(
             x[s + L2 + k] = l2[k];
             x[s + COM + k] = r[k];
             x[s + VEL + k] = v[k];
+        }
+    }
+    x
+}
+
+/// A warm start for replanning: the previous plan's trajectory, read `time_offset`
+/// seconds later (the receding horizon), on the new knots. States between knots follow
+/// the held wrench exactly; wrenches are those of the interval containing the time, for
+/// the contacts the new knot's mode has (by index: the plan's contacts must be the same);
+/// past the previous end, its final rest. Like the cubic, it need not be feasible.
+pub fn iterate_from_trajectory(
+    plan: &ContactPlan,
+    previous: &Trajectory,
+    time_offset: f64,
+    schedule: &Schedule,
+    layout: &VariableLayout,
+    scaling: &Scaling,
+) -> Vec<f64> {
+    let mut x = vec![0.0; layout.n_vars()];
+    let m = plan.mass;
+    let last = previous.knots() - 1;
+    for (j, &t) in schedule.times.iter().enumerate() {
+        let tau = t + time_offset;
+        // Interval of the previous trajectory holding tau (the last knot past its end).
+        let i = previous
+            .times
+            .partition_point(|&ti| ti <= tau)
+            .saturating_sub(1)
+            .min(last);
+        let (r, v, l) = if i == last {
+            (
+                previous.com[last],
+                previous.com_velocity[last],
+                previous.angular_momentum[last],
+            )
+        } else {
+            let s = tau - previous.times[i];
+            let f: Vector3<f64> = previous.wrenches[i].iter().map(|w| w.force).sum();
+            let a = f / m + plan.gravity;
+            let frac = s / (previous.times[i + 1] - previous.times[i]);
+            let l = previous.angular_momentum[i] * (1.0 - frac)
+                + previous.angular_momentum[i + 1] * frac;
+            (
+                previous.com[i] + previous.com_velocity[i] * s + a * (s * s / 2.0),
+                previous.com_velocity[i] + a * s,
+                l,
+            )
+        };
+        let l2 = l / m + r.cross(&v);
+        let st = layout.state(j);
+        for k in 0..3 {
+            x[st + L2 + k] = l2[k];
+            x[st + COM + k] = r[k];
+            x[st + VEL + k] = v[k];
+        }
+        for (c, col, dim) in layout.wrenches(j) {
+            let Some(w) = previous.wrenches[i].get(c) else {
+                continue;
+            };
+            let w = [w.force, w.torque];
+            for k in 0..dim {
+                x[col + k] = w[k / 3][k % 3] / scaling.wrench();
+            }
         }
     }
     x

@@ -3,7 +3,7 @@
 //! change between iterations; the constraint matrix is built once.
 
 use super::infeasibility;
-use super::initial_guess::initial_iterate;
+use super::initial_guess::{initial_iterate, iterate_from_trajectory};
 use super::qp::{QpOptions, QpOutcome, QpSequence};
 use super::result::{Iterate, PlanResult, PlanStatus, ProblemSize};
 use super::trajectory::Trajectory;
@@ -25,6 +25,9 @@ pub struct Planner {
     pub transcription_time: f64,
     /// Clarabel's options (the defaults are the documented choice; the bench varies them).
     pub qp_options: QpOptions,
+    /// Start the sequence from this trajectory, read this many seconds later, instead of
+    /// the cubic of eq. 31 (see [`Planner::warm_start`]).
+    warm_start: Option<(Trajectory, f64)>,
 }
 
 impl Planner {
@@ -44,7 +47,21 @@ impl Planner {
             problem,
             transcription_time: start.elapsed().as_secs_f64(),
             qp_options: QpOptions::default(),
+            warm_start: None,
         })
+    }
+
+    /// Replanning: start from `previous` (planned for the same contacts), read
+    /// `time_offset` seconds into it, rather than from the cubic. Every iterate is still
+    /// feasible and the converged result is the same local optimum when the previous
+    /// trajectory was near it; it saves outer iterations.
+    pub fn warm_start(&mut self, previous: &Trajectory, time_offset: f64) {
+        if previous.knots() >= 2
+            && previous.contact_names.len() == self.plan.contacts.len()
+            && time_offset.is_finite()
+        {
+            self.warm_start = Some((previous.clone(), time_offset));
+        }
     }
 
     pub fn size(&self) -> ProblemSize {
@@ -94,7 +111,17 @@ impl Planner {
         }
         let problem = &self.problem;
         let layout = &problem.layout;
-        let mut x = initial_iterate(&self.plan, &self.state, &problem.schedule, layout);
+        let mut x = match &self.warm_start {
+            Some((previous, offset)) => iterate_from_trajectory(
+                &self.plan,
+                previous,
+                *offset,
+                &problem.schedule,
+                layout,
+                &problem.scaling,
+            ),
+            None => initial_iterate(&self.plan, &self.state, &problem.schedule, layout),
+        };
         let mut cost = AngularMomentumLinearization::new(
             &self.plan,
             &problem.schedule,
