@@ -329,3 +329,23 @@ pub fn plan(
     let planner = Planner::new(plan, state, settings)?;
     Ok(planner.solve(on_iterate))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::interface::{convert, Scenario};
+
+    #[test]
+    fn a_failing_fast_qp_is_solved_again_with_the_robust_settings() {
+        let s = Scenario::parse(include_str!("../../scenarios/jump.yaml")).unwrap();
+        let plan = convert::contact_plan(&s.plan).unwrap();
+        let state = convert::centroidal_state(&s.state).unwrap();
+        let mut planner = Planner::new(plan, state, s.settings().unwrap()).unwrap();
+        // Two interior-point iterations cannot solve anything: every fast attempt fails.
+        planner.qp_options.max_iterations = 2;
+        let result = planner.solve(|_| ControlFlow::Continue(()));
+        assert_eq!(result.status, PlanStatus::Converged, "{}", result.message);
+        // Only the fallback can have run more than two iterations.
+        assert!(result.iterates.iter().all(|i| i.qp_iterations > 2));
+    }
+}

@@ -34,6 +34,8 @@ pub struct QpOptions {
     pub refinement_abstol: f64,
     /// Threads for the `faer` linear solver (a build with clarabel's `faer-sparse`).
     pub faer_threads: u32,
+    /// Interior-point iterations per QP at most.
+    pub max_iterations: u32,
 }
 
 /// The default skips iterative refinement of the KKT solves: on the shipped scenarios
@@ -62,6 +64,7 @@ impl QpOptions {
             refinement_reltol: 1e-13,
             refinement_abstol: 1e-12,
             faer_threads: 1,
+            max_iterations: MAX_IPM_ITERATIONS,
         }
     }
 }
@@ -69,7 +72,7 @@ impl QpOptions {
 pub fn clarabel_settings(options: &QpOptions) -> DefaultSettings<f64> {
     DefaultSettingsBuilder::default()
         .verbose(false)
-        .max_iter(MAX_IPM_ITERATIONS)
+        .max_iter(options.max_iterations)
         .tol_gap_abs(options.tol_gap)
         .tol_gap_rel(options.tol_gap)
         .tol_feas(options.tol_feas)
