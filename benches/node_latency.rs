@@ -12,6 +12,10 @@
 //! are coalesced by the node (it always plans from the newest state), so some states get
 //! no reply of their own; their number is printed.
 //!
+//! The node runs twice in the same run, without and with recording (`--record`, to a
+//! file in the temporary directory), and the ratio of the two shows what recording
+//! costs on this path.
+//!
 //! Under `cargo test --all-targets` (no `--bench` argument) only a smoke run of a few
 //! states is done.
 
@@ -79,12 +83,79 @@ fn main() {
         assert!(result.best().is_some(), "{}", result.message);
     }
 
-    // Over DDS.
+    // Over DDS, without and then with recording (the same node binary, the same
+    // states): what recording costs on the state -> trajectory path.
+    let plain = over_dds(&scenario, count, period, None);
+    let bag = std::env::temp_dir().join(format!("centroidal-latency-{}.mcap", std::process::id()));
+    let recorded = over_dds(&scenario, count, period, Some(&bag));
+    let bag_size = std::fs::metadata(&bag).map(|m| m.len()).unwrap_or(0);
+    let _ = std::fs::remove_file(&bag);
+
+    in_process.sort_by(f64::total_cmp);
+    if !measuring {
+        for (what, latencies) in [("without recording", &plain), ("recording", &recorded)] {
+            assert!(
+                !latencies.is_empty(),
+                "{what}: no trajectory answered any of {count} states"
+            );
+        }
+        assert!(bag_size > 0, "the recording node wrote nothing");
+        println!(
+            "node_latency smoke run: {} and {} (recording) of {count} states answered over DDS; use `cargo bench --bench node_latency` to measure",
+            plain.len(),
+            recorded.len()
+        );
+        return;
+    }
+    let ms = |s: f64| s * 1e3;
+    let (d50, d99) = (percentile(&plain, 0.5), percentile(&plain, 0.99));
+    let (r50, r99) = (percentile(&recorded, 0.5), percentile(&recorded, 0.99));
+    let (p50, p99) = (percentile(&in_process, 0.5), percentile(&in_process, 0.99));
+    println!("\n## State -> replanned trajectory, capture_double_support (51 knots), {count} states at 50 Hz");
+    println!(
+        "over DDS (node process, loopback): p50 {:.2} ms, p99 {:.2} ms ({} of {count} states answered; the rest coalesced while the solver was busy)",
+        ms(d50),
+        ms(d99),
+        plain.len()
+    );
+    println!(
+        "over DDS, recording to MCAP:       p50 {:.2} ms, p99 {:.2} ms ({} of {count} answered; {:.1} MB recorded)",
+        ms(r50),
+        ms(r99),
+        recorded.len(),
+        bag_size as f64 / 1e6
+    );
+    println!(
+        "in process (Planner, no DDS):      p50 {:.2} ms, p99 {:.2} ms",
+        ms(p50),
+        ms(p99)
+    );
+    println!(
+        "ratio recording / not recording:   p50 {:.3}, p99 {:.3}",
+        r50 / d50,
+        r99 / d99
+    );
+    println!(
+        "ratio DDS / in process:            p50 {:.2}, p99 {:.2}",
+        d50 / p50,
+        d99 / p99
+    );
+}
+
+/// Sorted latencies (s) of the replies to `count` states sent at `period` to a node
+/// started for this run, recording to `record` if given.
+fn over_dds(
+    scenario: &Scenario,
+    count: usize,
+    period: Duration,
+    record: Option<&std::path::Path>,
+) -> Vec<f64> {
     let nanos = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .unwrap()
         .subsec_nanos();
-    let domain = 100 + ((nanos ^ std::process::id()) % 110) as u16;
+    // The two runs on different domains, so nothing of the first reaches the second.
+    let domain = 100 + ((nanos ^ std::process::id()) % 60) as u16 + 60 * record.is_some() as u16;
     let params =
         std::env::temp_dir().join(format!("centroidal-latency-{}.yaml", std::process::id()));
     std::fs::write(
@@ -92,9 +163,13 @@ fn main() {
         "centroidal_planner:\n  ros__parameters:\n    replan_rate: 1000.0\n",
     )
     .unwrap();
-    let _node = Node(
-        Command::new(env!("CARGO_BIN_EXE_centroidal"))
-            .args(["node", "--params-file", params.to_str().unwrap()])
+    let mut command = Command::new(env!("CARGO_BIN_EXE_centroidal"));
+    command.args(["node", "--params-file", params.to_str().unwrap()]);
+    if let Some(file) = record {
+        command.arg("--record").arg(file);
+    }
+    let node = Node(
+        command
             .env("ROS_DOMAIN_ID", domain.to_string())
             .stdin(Stdio::null())
             .stdout(Stdio::null())
@@ -148,7 +223,7 @@ fn main() {
     let mut plan_message = scenario.plan.clone();
     plan_message.plan_id = "latency".into();
     plan_writer.publish(plan_message).unwrap();
-    let warm = state(&scenario, 0, base - 1e-3);
+    let warm = state(scenario, 0, base - 1e-3);
     let key = |t: &msg::Time| (t.sec, t.nanosec);
     let warm_key = key(&warm.header.stamp);
     let start = Instant::now();
@@ -178,7 +253,7 @@ fn main() {
     loop {
         let now = Instant::now();
         if k < count && now >= next {
-            let s = state(&scenario, k + 1, base);
+            let s = state(scenario, k + 1, base);
             sent.insert(key(&s.header.stamp), Instant::now());
             state_writer.publish(s).unwrap();
             k += 1;
@@ -197,39 +272,9 @@ fn main() {
         }
         std::thread::sleep(Duration::from_micros(200));
     }
+    drop(peer);
+    drop(node); // SIGTERM: a recording node finishes its file
     let _ = std::fs::remove_file(&params);
-
     latencies.sort_by(f64::total_cmp);
-    in_process.sort_by(f64::total_cmp);
-    if !measuring {
-        assert!(
-            !latencies.is_empty(),
-            "no trajectory answered any of {count} states"
-        );
-        println!(
-            "node_latency smoke run: {} of {count} states answered over DDS; use `cargo bench --bench node_latency` to measure",
-            latencies.len()
-        );
-        return;
-    }
-    let ms = |s: f64| s * 1e3;
-    let (d50, d99) = (percentile(&latencies, 0.5), percentile(&latencies, 0.99));
-    let (p50, p99) = (percentile(&in_process, 0.5), percentile(&in_process, 0.99));
-    println!("\n## State -> replanned trajectory, capture_double_support (51 knots), {count} states at 50 Hz");
-    println!(
-        "over DDS (node process, loopback): p50 {:.2} ms, p99 {:.2} ms ({} of {count} states answered; the rest coalesced while the solver was busy)",
-        ms(d50),
-        ms(d99),
-        latencies.len()
-    );
-    println!(
-        "in process (Planner, no DDS):      p50 {:.2} ms, p99 {:.2} ms",
-        ms(p50),
-        ms(p99)
-    );
-    println!(
-        "ratio DDS / in process:            p50 {:.2}, p99 {:.2}",
-        d50 / p50,
-        d99 / p99
-    );
+    latencies
 }

@@ -61,6 +61,11 @@ pub enum Command {
         params_file: Option<PathBuf>,
         #[arg(long = "remap", value_name = "FROM:=TO", help = node_commands::REMAP_HELP)]
         remap: Vec<String>,
+        /// Record the session to this MCAP file (sets the `record_path` parameter;
+        /// numbered FILE_0.mcap, FILE_1.mcap, ... when record_max_bytes or
+        /// record_max_seconds splits it).
+        #[arg(long, value_name = "FILE")]
+        record: Option<PathBuf>,
     },
     /// Start the node in this process, send it a scenario over DDS on this machine and
     /// print the trajectory it publishes (no ROS install needed).
@@ -71,20 +76,32 @@ pub enum Command {
         /// Write plots of the received trajectories here.
         #[arg(long)]
         plot: Option<PathBuf>,
+        /// Record the session on the node to this MCAP file (its `record_path`).
+        #[arg(long, value_name = "FILE")]
+        record: Option<PathBuf>,
     },
     /// Rewrite an MCAP file whose writer was killed (no summary, unfinished chunk) into
     /// a valid one, keeping every message of its closed chunks.
     Recover { input: PathBuf, output: PathBuf },
     /// Replan the ContactPlan messages of a recording offline, from the newest state at
-    /// each plan, and compare with the recorded trajectories.
+    /// each plan, and compare with the recorded trajectories. With --realtime, publish
+    /// the recorded plans and states on DDS instead, at their recorded pace, for a
+    /// running `centroidal node` (ROS_DOMAIN_ID selects the domain).
     Replay {
         input: PathBuf,
         /// Write the inputs and the new trajectories to this MCAP file.
-        #[arg(long)]
+        #[arg(long, conflicts_with = "realtime")]
         output: Option<PathBuf>,
         /// Override a recorded solver setting, e.g. --set time_step=0.01 (repeatable).
-        #[arg(long = "set", value_name = "NAME=VALUE")]
+        #[arg(long = "set", value_name = "NAME=VALUE", conflicts_with = "realtime")]
         set: Vec<String>,
+        /// Republish the recorded inputs on DDS at their recorded pace (by log time),
+        /// then exit.
+        #[arg(long)]
+        realtime: bool,
+        /// With --realtime: publish a recorded topic under another name, FROM:=TO.
+        #[arg(long = "remap", value_name = "FROM:=TO", requires = "realtime")]
+        remap: Vec<String>,
     },
 }
 
@@ -120,13 +137,29 @@ pub fn main_entry() -> i32 {
             namespace,
             params_file,
             remap,
-        } => node_commands::node_with_remaps(&namespace, params_file.as_deref(), &remap),
-        Command::Demo { scenario, plot } => {
-            node_commands::demo(scenario.as_deref(), plot.as_deref())
+            record,
+        } => node_commands::node_with_options(
+            &namespace,
+            params_file.as_deref(),
+            &remap,
+            record.as_deref(),
+        ),
+        Command::Demo {
+            scenario,
+            plot,
+            record,
+        } => {
+            node_commands::demo_with_record(scenario.as_deref(), plot.as_deref(), record.as_deref())
         }
         Command::Recover { input, output } => record_commands::recover(&input, &output),
-        Command::Replay { input, output, set } => {
-            record_commands::replay(&input, output.as_deref(), &set)
-        }
+        Command::Replay {
+            input,
+            realtime: true,
+            remap,
+            ..
+        } => record_commands::replay_realtime(&input, &remap),
+        Command::Replay {
+            input, output, set, ..
+        } => record_commands::replay(&input, output.as_deref(), &set),
     }
 }

@@ -94,13 +94,27 @@ Topics: /centroidal/contact_plan, /centroidal/state, /centroidal/trajectory, \
 
 /// `centroidal node ... [--remap FROM:=TO]...`.
 pub fn node_with_remaps(namespace: &str, params_file: Option<&Path>, remaps: &[String]) -> i32 {
-    let config = match node_config(namespace, params_file, remaps) {
+    node_with_options(namespace, params_file, remaps, None)
+}
+
+/// `centroidal node ... [--remap FROM:=TO]... [--record FILE]`.
+pub fn node_with_options(
+    namespace: &str,
+    params_file: Option<&Path>,
+    remaps: &[String],
+    record: Option<&Path>,
+) -> i32 {
+    let mut config = match node_config(namespace, params_file, remaps) {
         Ok(c) => c,
         Err(e) => {
             eprintln!("error: {e}");
             return EXIT_BAD_INPUT;
         }
     };
+    // The command line wins over the parameters file.
+    if let Some(file) = record {
+        config.settings.record_path = file.display().to_string();
+    }
     let node = match PlannerNode::new(config) {
         Ok(n) => n,
         Err(e) => {
@@ -183,7 +197,17 @@ fn trajectory_from_message(plan: &model::ContactPlan, m: &msg::CentroidalTraject
 
 /// `centroidal demo [--scenario FILE] [--plot DIR]`.
 pub fn demo(scenario_path: Option<&Path>, plot: Option<&Path>) -> i32 {
-    match run_demo(scenario_path, plot) {
+    demo_with_record(scenario_path, plot, None)
+}
+
+/// `centroidal demo [--scenario FILE] [--plot DIR] [--record FILE]`: with `--record`
+/// the node records the session (what it receives and publishes) to FILE.
+pub fn demo_with_record(
+    scenario_path: Option<&Path>,
+    plot: Option<&Path>,
+    record: Option<&Path>,
+) -> i32 {
+    match run_demo(scenario_path, plot, record) {
         Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e}");
@@ -192,7 +216,11 @@ pub fn demo(scenario_path: Option<&Path>, plot: Option<&Path>) -> i32 {
     }
 }
 
-fn run_demo(scenario_path: Option<&Path>, plot: Option<&Path>) -> Result<i32, String> {
+fn run_demo(
+    scenario_path: Option<&Path>,
+    plot: Option<&Path>,
+    record: Option<&Path>,
+) -> Result<i32, String> {
     let (scenario, source) = match scenario_path {
         Some(p) => (
             Scenario::load(p).map_err(|e| e.to_string())?,
@@ -210,7 +238,10 @@ fn run_demo(scenario_path: Option<&Path>, plot: Option<&Path>) -> Result<i32, St
             "warning: the node plans with standard gravity; the scenario's gravity is ignored"
         );
     }
-    let settings = demo_settings(&scenario)?;
+    let mut settings = demo_settings(&scenario)?;
+    if let Some(file) = record {
+        settings.record_path = file.display().to_string();
+    }
     let domain_id = ros::domain_id_from_env()?;
     println!(
         "demo: plan '{}' from {source}, ROS domain {domain_id}",
@@ -244,6 +275,16 @@ fn run_demo(scenario_path: Option<&Path>, plot: Option<&Path>) -> Result<i32, St
         .unwrap_or_else(|_| Err("the node panicked".into()));
     let received = outcome?;
     node_result?;
+    if let Some(file) = record {
+        // The node says so in every trajectory once recording has stopped.
+        if let Some(last) = received.last() {
+            if let Some(at) = last.message.find("recording stopped") {
+                return Err(format!("{}: {}", file.display(), &last.message[at..]));
+            }
+        }
+        // The node finished the file when it stopped.
+        println!("recorded the session to {}", file.display());
+    }
 
     let last = received.last().ok_or("no trajectory received")?;
     let status = match last.status {
@@ -444,7 +485,8 @@ fn demo_peer(
                     m.knots.len(),
                     m.solve_time * 1e3
                 );
-                let is_final = m.message != INTERMEDIATE;
+                // Prefix: a recording error is appended to every message.
+                let is_final = !m.message.starts_with(INTERMEDIATE);
                 received.push(m);
                 if is_final {
                     break;

@@ -2,6 +2,7 @@
 
 use super::{EXIT_BAD_INPUT, EXIT_NO_PLAN, EXIT_OK};
 use crate::record::{recover, replay};
+use crate::ros::realtime_replay::{self, RealtimeOptions};
 use crate::solve::PlanStatus;
 use std::io::Write;
 use std::path::Path;
@@ -149,5 +150,61 @@ fn short_status(code: u8) -> &'static str {
         3 => "INVALID",
         4 => "ERROR",
         _ => "?",
+    }
+}
+
+/// `centroidal replay --realtime IN.mcap [--remap FROM:=TO]...`: the recorded inputs
+/// on DDS at their recorded pace, for a running node.
+pub fn replay_realtime(input: &Path, remaps: &[String]) -> i32 {
+    let remaps = match remaps
+        .iter()
+        .map(|r| r.parse::<crate::ros::Remap>())
+        .collect::<Result<Vec<_>, _>>()
+    {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return EXIT_BAD_INPUT;
+        }
+    };
+    let domain_id = match crate::ros::domain_id_from_env() {
+        Ok(d) => d,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return EXIT_BAD_INPUT;
+        }
+    };
+    let options = RealtimeOptions {
+        domain_id,
+        remaps,
+        ..Default::default()
+    };
+    match realtime_replay::replay_realtime(input, &options, &mut |line| eprintln!("replay: {line}"))
+    {
+        Ok(report) => {
+            for note in &report.notes {
+                eprintln!("note: {note}");
+            }
+            println!(
+                "published {} plans and {} states from {} on {} over {:.3} s (recorded over {:.3} s; at most {:.1} ms late)",
+                report.plans,
+                report.states,
+                input.display(),
+                report.topics.join(", "),
+                report.replayed_span.as_secs_f64(),
+                report.recorded_span.as_secs_f64(),
+                report.max_lateness.as_secs_f64() * 1e3
+            );
+            EXIT_OK
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            // A file that cannot be read is bad input; no node to talk to is not.
+            if e.starts_with("no subscriber") {
+                EXIT_NO_PLAN
+            } else {
+                EXIT_BAD_INPUT
+            }
+        }
     }
 }

@@ -5,7 +5,8 @@
 //!   non-blocking recorder: a bounded queue in front of an I/O thread).
 //! - [`scan`]: a record-by-record reader that also walks files whose writer was killed.
 //! - [`recover`]: `centroidal recover`, a killed writer's file made valid again.
-//! - [`replay`]: `centroidal replay`, replanning a recording's plans offline.
+//! - [`replay`]: `centroidal replay`, replanning a recording's plans offline (with
+//!   `--realtime` the inputs go back on DDS instead: [`crate::ros::realtime_replay`]).
 //!
 //! Nothing here depends on DDS: the node hands over CDR payloads and times.
 

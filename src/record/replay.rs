@@ -220,8 +220,10 @@ pub fn replay(
                         match cdr::from_cdr::<msg::CentroidalTrajectory>(&m.data) {
                             Ok(t) => recorded_trajectories.push(RecordedTrajectory {
                                 log_time: m.log_time,
-                                intermediate: t.message
-                                    == crate::ros::planning::INTERMEDIATE_ITERATE_MESSAGE,
+                                // A prefix: the node appends recording errors.
+                                intermediate: t.message.starts_with(
+                                    crate::ros::planning::INTERMEDIATE_ITERATE_MESSAGE,
+                                ),
                                 summary: TrajectorySummary::of(&t),
                                 times: t
                                     .knots

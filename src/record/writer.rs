@@ -141,10 +141,21 @@ pub enum RecordError {
     UnknownType(String),
 }
 
-fn io_error(path: &Path, e: impl std::fmt::Display) -> RecordError {
+fn io_error(path: &Path, e: impl std::error::Error) -> RecordError {
+    // The mcap writer's errors hide the OS error ("No space left on device") in their
+    // source: name every cause, so the log and the trajectories say what happened.
+    let mut message = e.to_string();
+    let mut source = e.source();
+    while let Some(cause) = source {
+        let text = cause.to_string();
+        if !message.contains(&text) {
+            message = format!("{message}: {text}");
+        }
+        source = cause.source();
+    }
     RecordError::Io {
         path: path.to_path_buf(),
-        message: e.to_string(),
+        message,
     }
 }
 

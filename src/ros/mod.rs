@@ -9,12 +9,18 @@
 //!   from the newest state at a bounded rate, and the solver thread's work.
 //! - [`visualization`]: `nav_msgs/Path` and `visualization_msgs/MarkerArray` of every
 //!   trajectory, for rviz2 and Foxglove.
+//! - [`recording`]: the `record_path` parameter: what the node receives and publishes,
+//!   recorded to MCAP without ever blocking the planning.
+//! - [`realtime_replay`]: `centroidal replay --realtime`, a recording's inputs published
+//!   again on DDS at their recorded pace.
 //!
 //! The planner core (`model`, `transcription`, `solve`) knows nothing of this module.
 
 pub mod node;
 pub mod params;
 pub mod planning;
+pub mod realtime_replay;
+pub mod recording;
 pub mod visualization;
 
 use crate::interface::messages as msg;

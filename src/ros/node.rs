@@ -4,15 +4,18 @@
 //!
 //! Threads: the main loop (this module, `mio` polling the two subscriptions and a
 //! waker), the spinner (parameter services, graph bookkeeping), the solver (which owns
-//! the trajectory publisher), and RustDDS's own threads.
+//! the trajectory publisher), the recorder's (see [`super::recording`]), and RustDDS's
+//! own threads.
 
 use super::params::NodeSettings;
 use super::planning::{self, ActivePlan, Scheduler, SolveJob, StampedState};
+use super::recording::{self, Recording};
 use super::visualization::{self, MarkerArray, Path};
 use super::{default_topic, qos, remapped, split_topic_name, type_name, Logger, Remap, NODE_NAME};
 use super::{COM_PATH_TOPIC, CONTACT_PLAN_TOPIC, MARKERS_TOPIC, STATE_TOPIC, TRAJECTORY_TOPIC};
 use crate::interface::{convert, messages as msg};
 use crate::model;
+use crate::record::{schema, MessageTimes};
 use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token, Waker};
 use ros2_client::{
     Context, ContextOptions, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher,
@@ -83,26 +86,61 @@ enum SolverRequest {
     Publish(Box<msg::CentroidalTrajectory>),
 }
 
+/// The full (remapped) names of the node's topics, as they are recorded.
+#[derive(Debug, Clone)]
+struct TopicNames {
+    contact_plan: String,
+    state: String,
+    trajectory: String,
+    com_path: String,
+    markers: String,
+}
+
+/// The DDS source timestamp of a received sample in ns, as the recording's publish time.
+fn source_time_ns(info: &ros2_client::MessageInfo) -> Option<u64> {
+    info.source_timestamp()
+        .and_then(|t| u64::try_from(t.to_nanos()).ok())
+}
+
 /// What the solver thread publishes: every trajectory, then its CoM path and markers.
 struct Outputs {
     trajectory: Publisher<msg::CentroidalTrajectory>,
     com_path: Publisher<Path>,
     markers: Publisher<MarkerArray>,
+    recording: Arc<Recording>,
+    names: TopicNames,
 }
 
 impl Outputs {
     fn publish(
         &self,
-        trajectory: msg::CentroidalTrajectory,
+        mut trajectory: msg::CentroidalTrajectory,
         plan: Option<&model::ContactPlan>,
         marker_time: f64,
         log: &Logger,
     ) {
+        // Whoever uses the trajectory learns that its session is no longer recorded.
+        if let Some(error) = self.recording.error() {
+            trajectory.message = recording::with_recording_error(&trajectory.message, &error);
+        }
         // The visualization is built first so that the trajectory can be moved into
         // the publisher; both are cheap next to a solve.
         let path = visualization::com_path(&trajectory);
         let markers = visualization::markers(&trajectory, plan, marker_time);
         let (plan_id, status) = (trajectory.plan_id.clone(), trajectory.status);
+        // Recorded as sent: serialized here (microseconds), written by the recorder's
+        // thread, so the publish is not delayed by the disk.
+        let sent = MessageTimes::sent_now();
+        self.recording.record(
+            &self.names.trajectory,
+            schema::CENTROIDAL_TRAJECTORY,
+            &trajectory,
+            sent,
+        );
+        self.recording
+            .record(&self.names.com_path, schema::PATH, &path, sent);
+        self.recording
+            .record(&self.names.markers, schema::MARKER_ARRAY, &markers, sent);
         if let Err(e) = self.trajectory.publish(trajectory) {
             log.error(&format!(
                 "cannot publish the trajectory of plan '{plan_id}' (status {status}): {e:?}"
@@ -136,6 +174,8 @@ pub struct PlannerNode {
     current_generation: Arc<AtomicU64>,
     settings: Arc<Mutex<NodeSettings>>,
     scheduler: Scheduler,
+    recording: Arc<Recording>,
+    names: TopicNames,
     log: Logger,
     node: Node,
     _context: Context,
@@ -159,6 +199,13 @@ impl PlannerNode {
         let context = Context::with_options(ContextOptions::new().domain_id(config.domain_id))
             .map_err(|e| format!("cannot create the DDS participant: {e:?}"))?;
         let settings = Arc::new(Mutex::new(config.settings.clone()));
+        // The poll and its waker come first: the parameter callback wakes the main loop
+        // so that a new `record_path` takes effect at once, not at the next message.
+        let poll = Poll::new().map_err(|e| format!("cannot create a poll: {e}"))?;
+        let io = |e: std::io::Error| format!("cannot register with the poll: {e}");
+        let waker = Arc::new(Waker::new(poll.registry(), WOKEN).map_err(io)?);
+        // Logs to stderr until the node (and its /rosout) exists.
+        let recording = Arc::new(Recording::new(Logger::stderr_only()));
 
         let mut options = NodeOptions::new().enable_rosout(true);
         for (name, value) in config.settings.declarations() {
@@ -169,15 +216,21 @@ impl PlannerNode {
         }
         let validated = Arc::clone(&settings);
         let applied = Arc::clone(&settings);
+        let recorded = Arc::clone(&recording);
+        let parameter_waker = Arc::clone(&waker);
         options = options
             .parameter_validator(Box::new(move |name, value| {
                 // Try it on a copy: the reason goes back to the setter.
                 lock(&validated).clone().set(name, value).map(|_| ())
             }))
             .parameter_set_action(Box::new(move |name, value| {
-                let changed = lock(&applied).set(name, value)?;
+                let mut settings = lock(&applied);
+                let changed = settings.set(name, value)?;
                 if changed {
                     eprintln!("[INFO] [{NODE_NAME}] parameter {name} = {value:?} (applies to the next solve)");
+                    recorded.parameters_changed(&settings);
+                    // The main loop follows record_path (and reads the rate) on waking.
+                    let _ = parameter_waker.wake();
                 }
                 Ok(())
             }));
@@ -187,6 +240,7 @@ impl PlannerNode {
             .new_node(node_name, options)
             .map_err(|e| format!("cannot create the node: {e:?}"))?;
         let log = Logger::with_rosout(node.logging_handle());
+        recording.set_logger(log.clone());
 
         // The default names, then the command line's remappings.
         let topic_names: Vec<(&str, String)> = [
@@ -257,7 +311,16 @@ impl PlannerNode {
                 &qos::latched(),
             )
             .map_err(|e| dds("the markers topic", e))?;
+        let names = TopicNames {
+            contact_plan: full_name(CONTACT_PLAN_TOPIC),
+            state: full_name(STATE_TOPIC),
+            trajectory: full_name(TRAJECTORY_TOPIC),
+            com_path: full_name(COM_PATH_TOPIC),
+            markers: full_name(MARKERS_TOPIC),
+        };
         let outputs = Outputs {
+            recording: Arc::clone(&recording),
+            names: names.clone(),
             trajectory: trajectory_publisher,
             com_path: node
                 .create_publisher(&com_path_topic, None)
@@ -267,15 +330,12 @@ impl PlannerNode {
                 .map_err(|e| dds("the markers publisher", e))?,
         };
 
-        let poll = Poll::new().map_err(|e| format!("cannot create a poll: {e}"))?;
-        let io = |e: std::io::Error| format!("cannot register with the poll: {e}");
         poll.registry()
             .register(&mut plan_subscription, PLAN_READY, Interest::READABLE)
             .map_err(io)?;
         poll.registry()
             .register(&mut state_subscription, STATE_READY, Interest::READABLE)
             .map_err(io)?;
-        let waker = Arc::new(Waker::new(poll.registry(), WOKEN).map_err(io)?);
         let shutdown = ShutdownHandle {
             requested: Arc::new(AtomicBool::new(false)),
             waker: Arc::clone(&waker),
@@ -324,12 +384,8 @@ impl PlannerNode {
             s.replan_rate,
             s.publish_iterations
         ));
-        if !s.record_path.is_empty() {
-            log.warn(&format!(
-                "record_path = {:?}: recording is not implemented by this node yet; nothing is recorded",
-                s.record_path
-            ));
-        }
+        // Recording starts before the first message can be taken.
+        recording.follow(&s);
 
         Ok(PlannerNode {
             poll,
@@ -343,6 +399,8 @@ impl PlannerNode {
             current_generation,
             settings,
             scheduler: Scheduler::new(),
+            recording,
+            names,
             log,
             node,
             _context: context,
@@ -380,6 +438,7 @@ impl PlannerNode {
             self.take_states();
             self.take_plans();
             let settings = lock(&self.settings).clone();
+            self.recording.follow(&settings);
             if let Some(job) = self
                 .scheduler
                 .next_job(Instant::now(), &settings, &self.log)
@@ -401,7 +460,14 @@ impl PlannerNode {
     fn take_states(&mut self) {
         for _ in 0..MAX_TAKES_PER_WAKE {
             match self.state_subscription.take() {
-                Ok(Some((message, _info))) => {
+                Ok(Some((message, info))) => {
+                    // Recorded as received, valid or not.
+                    self.recording.record(
+                        &self.names.state,
+                        schema::CENTROIDAL_STATE,
+                        &message,
+                        MessageTimes::received_now(source_time_ns(&info)),
+                    );
                     match StampedState::from_message(&message, wall_time()) {
                         Ok(state) => self.scheduler.on_state(state),
                         Err(e) => self.log.warn(&format!("ignoring a state: {e}")),
@@ -420,7 +486,15 @@ impl PlannerNode {
     fn take_plans(&mut self) {
         for _ in 0..MAX_TAKES_PER_WAKE {
             match self.plan_subscription.take() {
-                Ok(Some((message, _info))) => self.on_plan(message),
+                Ok(Some((message, info))) => {
+                    self.recording.record(
+                        &self.names.contact_plan,
+                        schema::CONTACT_PLAN,
+                        &message,
+                        MessageTimes::received_now(source_time_ns(&info)),
+                    );
+                    self.on_plan(message)
+                }
                 Ok(None) => return,
                 Err(e) => self
                     .log
@@ -473,6 +547,7 @@ impl PlannerNode {
             current_generation,
             plan_subscription,
             state_subscription,
+            recording,
             node,
             _context,
             ..
@@ -481,6 +556,8 @@ impl PlannerNode {
         current_generation.store(u64::MAX, Ordering::SeqCst);
         drop(solver_requests);
         let _ = solver_thread.join();
+        // Everything published is queued by now: finish the files (summary, footer).
+        recording.close();
         drop(plan_subscription);
         drop(state_subscription);
         // Dropping the node stops its spinner.

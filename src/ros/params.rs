@@ -24,8 +24,14 @@ pub struct NodeSettings {
     pub replan_rate: f64,
     /// Publish every feasible iterate as it comes, not only the last one.
     pub publish_iterations: bool,
-    /// Where to record the node's topics (MCAP); empty = no recording.
+    /// Where to record the node's topics (MCAP); empty = no recording. One file at
+    /// exactly this path, or numbered files `<path>_0.mcap`, `<path>_1.mcap`, ... when
+    /// `record_max_bytes` or `record_max_seconds` splits them (as rosbag2 names them).
     pub record_path: String,
+    /// Start a new file once the current one holds this many bytes; 0 = never.
+    pub record_max_bytes: u64,
+    /// Start a new file once the current one spans this many seconds; 0 = never.
+    pub record_max_seconds: f64,
     /// Which knot `/centroidal/markers` shows the wrenches of: seconds from the start of
     /// each published trajectory (the last knot at or before it).
     pub marker_time: f64,
@@ -38,6 +44,8 @@ impl Default for NodeSettings {
             replan_rate: DEFAULT_REPLAN_RATE,
             publish_iterations: false,
             record_path: String::new(),
+            record_max_bytes: 0,
+            record_max_seconds: 0.0,
             marker_time: 0.0,
         }
     }
@@ -48,10 +56,12 @@ pub const DEFAULT_REPLAN_RATE: f64 = 10.0;
 pub const MAX_REPLAN_RATE: f64 = 1000.0;
 
 /// The node's own parameter names (after PlannerSettings::NAMES).
-pub const NODE_PARAMETER_NAMES: [&str; 4] = [
+pub const NODE_PARAMETER_NAMES: [&str; 6] = [
     "replan_rate",
     "publish_iterations",
     "record_path",
+    "record_max_bytes",
+    "record_max_seconds",
     "marker_time",
 ];
 
@@ -72,6 +82,11 @@ impl NodeSettings {
             "replan_rate" => ParameterValue::Double(self.replan_rate),
             "publish_iterations" => ParameterValue::Boolean(self.publish_iterations),
             "record_path" => ParameterValue::String(self.record_path.clone()),
+            // ROS integers are signed; the limit is far below i64::MAX in practice.
+            "record_max_bytes" => {
+                ParameterValue::Integer(i64::try_from(self.record_max_bytes).unwrap_or(i64::MAX))
+            }
+            "record_max_seconds" => ParameterValue::Double(self.record_max_seconds),
             "marker_time" => ParameterValue::Double(self.marker_time),
             _ => match self.planner.get(name)? {
                 SettingValue::Float(v) => ParameterValue::Double(v),
@@ -119,6 +134,28 @@ impl NodeSettings {
                 ParameterValue::String(s) => self.record_path = s.clone(),
                 other => return Err(type_error(name, "a string", other)),
             },
+            "record_max_bytes" => match value {
+                ParameterValue::Integer(v) if *v >= 0 => self.record_max_bytes = *v as u64,
+                ParameterValue::Integer(v) => {
+                    return Err(format!(
+                        "record_max_bytes = {v}: must be >= 0 (bytes per file; 0 = no split)"
+                    ))
+                }
+                other => return Err(type_error(name, "an integer", other)),
+            },
+            "record_max_seconds" => {
+                let t = match value {
+                    ParameterValue::Double(v) => *v,
+                    ParameterValue::Integer(v) => *v as f64,
+                    other => return Err(type_error(name, "a double", other)),
+                };
+                if !(t.is_finite() && t >= 0.0) {
+                    return Err(format!(
+                        "record_max_seconds = {t}: must be a finite number >= 0 (seconds per file; 0 = no split)"
+                    ));
+                }
+                self.record_max_seconds = t;
+            }
             "marker_time" => {
                 let t = match value {
                     ParameterValue::Double(v) => *v,
@@ -148,6 +185,24 @@ impl NodeSettings {
             }
         }
         Ok(before.as_ref() != self.get(name).as_ref())
+    }
+
+    /// Every parameter as text, for the recordings' `centroidal` metadata records: the
+    /// solver settings as [`planner_parameters`](crate::record::writer::planner_parameters)
+    /// writes them (what `centroidal replay` reads back), then the node's own.
+    pub fn parameter_texts(&self) -> std::collections::BTreeMap<String, String> {
+        let mut texts = crate::record::writer::planner_parameters(&self.planner);
+        for name in NODE_PARAMETER_NAMES {
+            let text = match self.get(name) {
+                Some(ParameterValue::Double(v)) => v.to_string(),
+                Some(ParameterValue::Integer(v)) => v.to_string(),
+                Some(ParameterValue::Boolean(v)) => v.to_string(),
+                Some(ParameterValue::String(v)) => v,
+                _ => continue,
+            };
+            texts.insert(name.to_string(), text);
+        }
+        texts
     }
 }
 
@@ -298,7 +353,32 @@ mod tests {
             .set("marker_time", &ParameterValue::Double(f64::NAN))
             .is_err());
         assert_eq!(s.set("marker_time", &ParameterValue::Double(0.4)), Ok(true));
-        assert_eq!(s.declarations().len(), PlannerSettings::NAMES.len() + 4);
+        assert!(s
+            .set("record_max_bytes", &ParameterValue::Integer(-1))
+            .is_err());
+        assert!(s
+            .set("record_max_bytes", &ParameterValue::Double(1.0))
+            .is_err());
+        assert_eq!(
+            s.set("record_max_bytes", &ParameterValue::Integer(1 << 20)),
+            Ok(true)
+        );
+        assert!(s
+            .set("record_max_seconds", &ParameterValue::Double(-1.0))
+            .is_err());
+        assert!(s
+            .set("record_max_seconds", &ParameterValue::Double(f64::INFINITY))
+            .is_err());
+        assert_eq!(
+            s.set("record_max_seconds", &ParameterValue::Integer(30)),
+            Ok(true)
+        );
+        assert_eq!(s.record_max_seconds, 30.0);
+        assert_eq!(s.declarations().len(), PlannerSettings::NAMES.len() + 6);
+        let texts = s.parameter_texts();
+        assert_eq!(texts.len(), s.declarations().len());
+        assert_eq!(texts["record_max_bytes"], "1048576");
+        assert_eq!(texts["time_step"], "0.05");
     }
 
     #[test]

@@ -1,0 +1,860 @@
+//! Sessions recorded by the node (`centroidal node --record`, the `record_path`
+//! parameter) and replayed, end to end: the real node binary on loopback with an
+//! independent Cyclone DDS peer (tests/python/mcap_node_session.py) or a ros2-client
+//! peer in this process.
+//!
+//! - a recorded session is a complete rosbag2 MCAP file that the Python `mcap` +
+//!   `mcap-ros2-support` and `rosbags` readers decode from its stored schemas, holding
+//!   exactly what the peer sent and received over DDS, with the physics intact;
+//! - a node killed with SIGKILL leaves a file readable up to its last closed chunk, and
+//!   `centroidal recover` makes it valid;
+//! - an unwritable target (/dev/full, a path under a regular file) never stops the
+//!   planning, and every trajectory then says that recording stopped; changing
+//!   `record_path` at runtime closes one file and opens the next;
+//! - `centroidal replay` of every file in bags/ reproduces its trajectories, and
+//!   `--set time_step=0.01` changes the knot count;
+//! - `centroidal replay --realtime` drives a running node at the recorded pace.
+
+mod node_support;
+use node_support::*;
+
+use centroidal::interface::{cdr, convert, messages as msg, Scenario};
+use centroidal::record::scan::{self, Event};
+use centroidal::record::writer::MessageTimes;
+use centroidal::record::{replay, schema, BagOptions, FileNaming, Recorder, RecorderOptions};
+use centroidal::ros::{qos, type_name};
+use centroidal::solve::Planner;
+use ros2_client::rcl_interfaces::{SetParametersRequest, SetParametersResponse};
+use ros2_client::{
+    Client, Context, ContextOptions, Name, Node, NodeName, NodeOptions, Parameter, ParameterValue,
+    Publisher, QosProfile, ServiceMapping, ServiceTypeName, Subscription,
+};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+/// A ROS domain per test of this binary: one random base, distinct offsets, so tests
+/// running at the same time never share a domain.
+fn domain(offset: u16) -> u16 {
+    static BASE: OnceLock<u16> = OnceLock::new();
+    *BASE.get_or_init(|| 100 + (random_domain(0) - 100) % 100) + offset
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("centroidal-record-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn scenario_path() -> PathBuf {
+    repo().join("scenarios/capture_double_support.yaml")
+}
+
+/// A params file: no replans from repeated states unless `replan_rate` says otherwise.
+fn params_file(dir: &Path, body: &str) -> PathBuf {
+    let path = dir.join("params.yaml");
+    std::fs::write(
+        &path,
+        format!("centroidal_planner:\n  ros__parameters:\n{body}"),
+    )
+    .unwrap();
+    path
+}
+
+fn wait_until(what: &str, limit: Duration, log: &dyn Fn() -> String, mut f: impl FnMut() -> bool) {
+    let start = Instant::now();
+    while !f() {
+        assert!(
+            start.elapsed() < limit,
+            "{what}: not within {limit:?}:\n{}",
+            log()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// A ros2-client peer: writes plans and states, reads trajectories, sets parameters.
+struct Peer {
+    plan_writer: Publisher<msg::ContactPlan>,
+    state_writer: Publisher<msg::CentroidalState>,
+    reader: Subscription<msg::CentroidalTrajectory>,
+    parameters: Client<SetParametersRequest, SetParametersResponse>,
+    node: Node,
+    _context: Context,
+}
+
+impl Peer {
+    fn new(domain: u16) -> Peer {
+        let context = Context::with_options(ContextOptions::new().domain_id(domain)).unwrap();
+        let mut node = context
+            .new_node(
+                NodeName::new("/", "record_test_peer").unwrap(),
+                NodeOptions::new()
+                    .enable_rosout(false)
+                    .start_parameter_services(false),
+            )
+            .unwrap();
+        let topic = |node: &mut Node, base: &str, ty: &str, q: &QosProfile| {
+            node.create_topic(&Name::new("/centroidal", base).unwrap(), type_name(ty), q)
+                .unwrap()
+        };
+        let plan_topic = topic(&mut node, "contact_plan", "ContactPlan", &qos::latched());
+        let state_topic = topic(&mut node, "state", "CentroidalState", &qos::state_writer());
+        let trajectory_topic = topic(
+            &mut node,
+            "trajectory",
+            "CentroidalTrajectory",
+            &qos::latched(),
+        );
+        let service_qos = QosProfile::publisher_default()
+            .history(ros2_client::qos::History::KeepLast { depth: 1 });
+        let parameters = node
+            .create_client(
+                ServiceMapping::Enhanced,
+                &Name::new("/centroidal_planner", "set_parameters").unwrap(),
+                &ServiceTypeName::new("rcl_interfaces", "SetParameters"),
+                service_qos.clone(),
+                service_qos,
+            )
+            .unwrap();
+        let mut peer = Peer {
+            plan_writer: node.create_publisher(&plan_topic, None).unwrap(),
+            state_writer: node.create_publisher(&state_topic, None).unwrap(),
+            reader: node
+                .create_subscription(
+                    &trajectory_topic,
+                    Some(
+                        qos::latched().history(ros2_client::qos::History::KeepLast { depth: 100 }),
+                    ),
+                )
+                .unwrap(),
+            parameters,
+            node,
+            _context: context,
+        };
+        let spinner = peer.node.spinner().unwrap();
+        std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
+        peer
+    }
+
+    fn wait_for_node(&self, log: &dyn Fn() -> String) {
+        wait_until(
+            "the node's state reader matched",
+            Duration::from_secs(30),
+            log,
+            || self.state_writer.get_subscription_count(&self.node) > 0,
+        );
+    }
+
+    /// Sends `plan` (renamed `plan_id`) and keeps sending `state` every 0.2 s (a state
+    /// sent before the node's reader matched us is lost) until a trajectory of this
+    /// plan arrives.
+    fn solve(
+        &self,
+        scenario: &Scenario,
+        plan_id: &str,
+        state: &msg::CentroidalState,
+        log: &dyn Fn() -> String,
+    ) -> msg::CentroidalTrajectory {
+        let mut plan = scenario.plan.clone();
+        plan.plan_id = plan_id.into();
+        self.plan_writer.publish(plan).unwrap();
+        let mut got = None;
+        let mut last_state = Instant::now() - Duration::from_secs(1);
+        wait_until(
+            &format!("a trajectory for {plan_id}"),
+            Duration::from_secs(60),
+            log,
+            || {
+                if last_state.elapsed() > Duration::from_millis(200) {
+                    self.state_writer.publish(state.clone()).unwrap();
+                    last_state = Instant::now();
+                }
+                while let Ok(Some((t, _))) = self.reader.take() {
+                    if t.plan_id == plan_id {
+                        got = Some(t);
+                    }
+                }
+                got.is_some()
+            },
+        );
+        got.unwrap()
+    }
+
+    /// SetParameters, as `ros2 param set` sends it; retried until answered (a request
+    /// sent before discovery is lost). Returns (successful, reason).
+    fn set(&self, name: &str, value: ParameterValue) -> (bool, String) {
+        let start = Instant::now();
+        loop {
+            assert!(
+                start.elapsed() < Duration::from_secs(30),
+                "no SetParameters reply"
+            );
+            let request = SetParametersRequest {
+                parameter: vec![Parameter {
+                    name: name.into(),
+                    value: value.clone(),
+                }
+                .into()],
+            };
+            let id = self.parameters.send_request(request).unwrap();
+            let sent = Instant::now();
+            while sent.elapsed() < Duration::from_secs(1) {
+                if let Ok(Some((rid, response))) = self.parameters.receive_response() {
+                    if rid == id {
+                        let r = &response.results[0];
+                        return (r.successful, r.reason.clone());
+                    }
+                }
+                std::thread::sleep(Duration::from_millis(10));
+            }
+        }
+    }
+}
+
+fn stamped_state(scenario: &Scenario, seconds: f64) -> msg::CentroidalState {
+    let mut state = scenario.state.clone();
+    state.header.stamp = msg::Time::from_seconds(seconds);
+    state.header.frame_id = "world".into();
+    state
+}
+
+/// Messages of a file per topic, and its `centroidal` parameter records, read with the
+/// crate's walker (which also reads killed writers' files).
+struct Scanned {
+    report: scan::ScanReport,
+    messages: Vec<(String, u64, Vec<u8>)>,
+    parameters: Vec<std::collections::BTreeMap<String, String>>,
+}
+
+fn scanned(path: &Path) -> Scanned {
+    let mut messages = Vec::new();
+    let mut parameters = Vec::new();
+    let report = scan::scan(path, |e| {
+        match e {
+            Event::Message(m) => {
+                messages.push((m.channel.topic.clone(), m.log_time, m.data.into_owned()))
+            }
+            Event::Metadata(m) if m.name == "centroidal" => parameters.push(m.metadata),
+            _ => {}
+        }
+        Ok(())
+    })
+    .unwrap();
+    Scanned {
+        report,
+        messages,
+        parameters,
+    }
+}
+
+impl Scanned {
+    fn count(&self, topic: &str) -> usize {
+        self.messages.iter().filter(|(t, _, _)| t == topic).count()
+    }
+
+    fn decoded<T: serde::de::DeserializeOwned>(&self, topic: &str) -> Vec<(u64, T)> {
+        self.messages
+            .iter()
+            .filter(|(t, _, _)| t == topic)
+            .map(|(_, log_time, data)| (*log_time, cdr::from_cdr(data).unwrap()))
+            .collect()
+    }
+}
+
+fn python_json(
+    script: &str,
+    args: &[&str],
+    domain: u16,
+    log: &dyn Fn() -> String,
+) -> serde_json::Value {
+    let (ok, out, err) = run_python(script, args, domain, Duration::from_secs(120));
+    assert!(
+        ok,
+        "{script} {args:?} failed:\n{out}\n{err}\nnode log:\n{}",
+        log()
+    );
+    serde_json::from_str(out.lines().last().unwrap_or(""))
+        .unwrap_or_else(|e| panic!("no JSON summary from {script} ({e}):\n{out}\n{err}"))
+}
+
+#[test]
+fn a_recorded_session_decodes_independently_and_holds_what_the_peer_received() {
+    let domain = domain(0);
+    let dir = tmp("session");
+    let file = dir.join("session.mcap");
+    let node = NodeProcess::start(
+        domain,
+        "record-session",
+        &["--record", file.to_str().unwrap()],
+    );
+    let peer_json = dir.join("peer.json");
+    let log = || node.log();
+    let peer = python_json(
+        "mcap_node_session.py",
+        &[
+            "peer",
+            scenario_path().to_str().unwrap(),
+            peer_json.to_str().unwrap(),
+        ],
+        domain,
+        &log,
+    );
+    eprintln!("peer: {peer}");
+    let log = node.terminate(Duration::from_secs(15));
+    assert!(log.contains("recording closed"), "{log}");
+
+    // Complete: DataEnd, summary, footer (what SIGTERM must leave).
+    let bytes = std::fs::read(&file).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary");
+    assert!(scanned(&file).report.complete);
+    eprintln!("{} bytes, {:?}", bytes.len(), summary.stats);
+
+    let result = python_json(
+        "mcap_node_session.py",
+        &[
+            "check",
+            file.to_str().unwrap(),
+            peer_json.to_str().unwrap(),
+            file.to_str().unwrap(),
+        ],
+        domain,
+        &|| log.clone(),
+    );
+    eprintln!("check: {result}");
+    assert_eq!(
+        result["replanned_from"],
+        serde_json::json!([0.0, 0.3]),
+        "{result}"
+    );
+    assert!(
+        result["dynamics_residual"].as_f64().unwrap() < 1e-6,
+        "{result}"
+    );
+    assert!(
+        result["cone_violation"].as_f64().unwrap() < 1e-6,
+        "{result}"
+    );
+}
+
+#[test]
+fn a_killed_node_leaves_its_closed_chunks_and_recover_makes_the_file_valid() {
+    let domain = domain(1);
+    let dir = tmp("killed");
+    let file = dir.join("killed.mcap");
+    let params = params_file(&dir, "    replan_rate: 10.0\n");
+    let mut node = NodeProcess::start(
+        domain,
+        "record-killed",
+        &[
+            "--record",
+            file.to_str().unwrap(),
+            "--params-file",
+            params.to_str().unwrap(),
+        ],
+    );
+    let log = || node.log();
+    let scenario = Scenario::load(&scenario_path()).unwrap();
+    let peer = Peer::new(domain);
+    peer.wait_for_node(&log);
+    let t0 = 1_700_000_200.0;
+    let first = peer.solve(
+        &scenario,
+        "killed_session",
+        &stamped_state(&scenario, t0),
+        &log,
+    );
+    assert_eq!(first.status, msg::CentroidalTrajectory::CONVERGED);
+
+    // States at 50 Hz for 2.5 s (replanned at 10 Hz): the recorder closes a chunk at
+    // least every second while messages flow, so the first ones are safe on disk.
+    let mut sent = Vec::new();
+    let start = Instant::now();
+    let mut k = 0;
+    while start.elapsed() < Duration::from_millis(2500) {
+        k += 1;
+        let state = stamped_state(&scenario, t0 + 0.004 * k as f64);
+        sent.push(state.header.stamp);
+        peer.state_writer.publish(state).unwrap();
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    while let Ok(Some(_)) = peer.reader.take() {}
+    node.assert_alive();
+    // SAFETY: kill(2) on our own child's pid.
+    assert_eq!(
+        unsafe { libc::kill(node.pid() as libc::pid_t, libc::SIGKILL) },
+        0
+    );
+    drop(node); // reaps it
+
+    let killed = scanned(&file);
+    assert!(!killed.report.complete, "{:?}", killed.report);
+    let n = killed.messages.len();
+    let states: Vec<(u64, msg::CentroidalState)> = killed.decoded("/centroidal/state");
+    let trajectories: Vec<(u64, msg::CentroidalTrajectory)> =
+        killed.decoded("/centroidal/trajectory");
+    eprintln!(
+        "killed file: {n} messages in {} closed chunks ({} states, {} trajectories); {:?}",
+        killed.report.chunks,
+        states.len(),
+        trajectories.len(),
+        killed.report.stopped
+    );
+    // The states are the ones sent, in order (best effort may drop some), and cover at
+    // least half a second of the 2.5 s: a whole second of chunks was closed.
+    let recorded: Vec<msg::Time> = states.iter().map(|(_, s)| s.header.stamp).collect();
+    let mut remaining =
+        std::iter::once(stamped_state(&scenario, t0).header.stamp).chain(sent.iter().copied());
+    for stamp in &recorded {
+        assert!(
+            remaining.any(|s| s == *stamp),
+            "recorded state {stamp:?} not sent in this order"
+        );
+    }
+    assert!(
+        recorded.len() >= 25,
+        "only {} states survived",
+        recorded.len()
+    );
+    assert!(killed.count("/centroidal/contact_plan") == 1 && !trajectories.is_empty());
+
+    // Independently: the seeking reader refuses the file, the streaming one reads the
+    // same N messages; then recover, and the result is a valid file of N messages.
+    let count = n.to_string();
+    let result = python_json(
+        "mcap_check.py",
+        &["truncated", file.to_str().unwrap(), &count],
+        domain,
+        &String::new,
+    );
+    assert_eq!(result["streamed_messages"], n, "{result}");
+    let recovered = dir.join("recovered.mcap");
+    let out = Command::new(env!("CARGO_BIN_EXE_centroidal"))
+        .args([
+            "recover",
+            file.to_str().unwrap(),
+            recovered.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains(&format!("recovered {n} messages")),
+        "{stdout}"
+    );
+    let result = python_json(
+        "mcap_check.py",
+        &["recovered", recovered.to_str().unwrap(), &count],
+        domain,
+        &String::new,
+    );
+    assert_eq!(result["summary_messages"], n, "{result}");
+    assert_eq!(result["centroidal_metadata"], true, "{result}");
+    let again = scanned(&recovered);
+    assert!(again.report.complete);
+    assert_eq!(again.messages, killed.messages);
+}
+
+#[test]
+fn an_unwritable_target_never_stops_planning_and_record_path_switches_files() {
+    let domain = domain(2);
+    let dir = tmp("unwritable");
+    let params = params_file(&dir, "    replan_rate: 0.0\n");
+    let node = NodeProcess::start(
+        domain,
+        "record-unwritable",
+        &[
+            "--record",
+            "/dev/full",
+            "--params-file",
+            params.to_str().unwrap(),
+        ],
+    );
+    let log = || node.log();
+    let scenario = Scenario::load(&scenario_path()).unwrap();
+    let peer = Peer::new(domain);
+    peer.wait_for_node(&log);
+    let state = stamped_state(&scenario, 1_700_000_300.0);
+
+    // A full disk: the plan is solved all the same, and the trajectory says so.
+    let t = peer.solve(&scenario, "full_disk", &state, &log);
+    assert_eq!(
+        t.status,
+        msg::CentroidalTrajectory::CONVERGED,
+        "{}",
+        t.message
+    );
+    assert_eq!(t.knots.len(), 51);
+    assert!(t.message.starts_with("converged"), "{}", t.message);
+    assert!(
+        t.message.contains("; recording stopped: ")
+            && t.message.contains("/dev/full")
+            && t.message.contains("No space left on device"),
+        "{}",
+        t.message
+    );
+
+    // A path under a regular file: the same, with its own reason.
+    let regular = dir.join("regular_file");
+    std::fs::write(&regular, "not a directory").unwrap();
+    let under = regular.join("sub/session.mcap");
+    let (ok, reason) = peer.set(
+        "record_path",
+        ParameterValue::String(under.display().to_string()),
+    );
+    assert!(ok, "{reason}");
+    std::thread::sleep(Duration::from_millis(300)); // the recorder thread fails to open
+    let t = peer.solve(&scenario, "under_a_file", &state, &log);
+    assert_eq!(
+        t.status,
+        msg::CentroidalTrajectory::CONVERGED,
+        "{}",
+        t.message
+    );
+    assert!(
+        t.message.contains("recording stopped")
+            && t.message.contains("regular_file")
+            && t.message.contains("Not a directory"),
+        "{}",
+        t.message
+    );
+
+    // The split limits are validated like every parameter.
+    let (ok, reason) = peer.set("record_max_bytes", ParameterValue::Integer(-1));
+    assert!(!ok && reason.contains("record_max_bytes"), "{reason}");
+    let (ok, reason) = peer.set("record_max_seconds", ParameterValue::Double(-1.0));
+    assert!(!ok && reason.contains("record_max_seconds"), "{reason}");
+
+    // A writable path: recording again, and a parameter change is recorded.
+    let good = dir.join("good.mcap");
+    let (ok, reason) = peer.set(
+        "record_path",
+        ParameterValue::String(good.display().to_string()),
+    );
+    assert!(ok, "{reason}");
+    std::thread::sleep(Duration::from_millis(300));
+    let t = peer.solve(&scenario, "recorded", &state, &log);
+    assert!(!t.message.contains("recording"), "{}", t.message);
+    let (ok, reason) = peer.set("time_step", ParameterValue::Double(0.025));
+    assert!(ok, "{reason}");
+    let t = peer.solve(&scenario, "recorded_after_change", &state, &log);
+    assert_eq!(t.knots.len(), 41);
+    assert!(!t.message.contains("recording"), "{}", t.message);
+
+    // Empty: the file is finished while the node goes on.
+    let (ok, reason) = peer.set("record_path", ParameterValue::String(String::new()));
+    assert!(ok, "{reason}");
+    wait_until("good.mcap finished", Duration::from_secs(10), &log, || {
+        std::fs::read(&good)
+            .ok()
+            .and_then(|b| mcap::Summary::read(&b).ok().flatten())
+            .is_some()
+    });
+    let t = peer.solve(&scenario, "not_recorded", &state, &log);
+    assert_eq!(t.status, msg::CentroidalTrajectory::CONVERGED);
+    assert!(!t.message.contains("recording"), "{}", t.message);
+
+    let recording = scanned(&good);
+    assert!(recording.report.complete);
+    let plans: Vec<(u64, msg::ContactPlan)> = recording.decoded("/centroidal/contact_plan");
+    let ids: Vec<&str> = plans.iter().map(|(_, p)| p.plan_id.as_str()).collect();
+    assert_eq!(ids, ["recorded", "recorded_after_change"]);
+    let trajectories: Vec<(u64, msg::CentroidalTrajectory)> =
+        recording.decoded("/centroidal/trajectory");
+    let knots: Vec<usize> = trajectories.iter().map(|(_, t)| t.knots.len()).collect();
+    assert_eq!(knots, [51, 41]);
+    assert_eq!(recording.count("/centroidal/com_path"), 2);
+    assert_eq!(recording.count("/centroidal/markers"), 2);
+    assert!(recording.count("/centroidal/state") >= 2);
+    let time_steps: Vec<&str> = recording
+        .parameters
+        .iter()
+        .map(|p| p["parameter.time_step"].as_str())
+        .collect();
+    assert_eq!(time_steps.first(), Some(&"0.02"), "{time_steps:?}");
+    assert!(time_steps.contains(&"0.025"), "{time_steps:?}");
+    assert_eq!(
+        recording.parameters[0]["parameter.record_path"],
+        good.display().to_string()
+    );
+
+    let log = node.terminate(Duration::from_secs(15));
+    // Each failure is logged once, however many messages were dropped after it.
+    let errors = log
+        .lines()
+        .filter(|l| l.starts_with("[ERROR]") && l.contains("recording stopped"))
+        .count();
+    assert_eq!(errors, 2, "{log}");
+}
+
+/// Knots of a plan at `time_step`, counted from the phase durations alone: each phase
+/// split into steps of at most `time_step`, plus the initial knot.
+fn expected_knots(plan: &msg::ContactPlan, time_step: f64) -> usize {
+    1 + plan
+        .phases
+        .iter()
+        .map(|p| ((p.duration / time_step) - 1e-6).ceil().max(1.0) as usize)
+        .sum::<usize>()
+}
+
+#[test]
+fn replay_of_every_bag_reproduces_its_trajectories() {
+    let mut bags: Vec<PathBuf> = std::fs::read_dir(repo().join("bags"))
+        .expect("bags/ exists (scripts/make-bags.sh)")
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "mcap"))
+        .collect();
+    bags.sort();
+    let names: Vec<String> = bags
+        .iter()
+        .map(|p| p.file_stem().unwrap().to_string_lossy().into_owned())
+        .collect();
+    for scenario in std::fs::read_dir(repo().join("scenarios")).unwrap() {
+        let path = scenario.unwrap().path();
+        let name = path.file_stem().unwrap().to_string_lossy().into_owned();
+        if path.extension().is_some_and(|e| e == "yaml") && name != "infeasible_slope" {
+            assert!(
+                names.contains(&name),
+                "no bag of scenarios/{name}.yaml in {names:?}"
+            );
+        }
+    }
+    let mut progress = |_: usize, _: usize| {};
+    for bag in &bags {
+        let plans: Vec<(u64, msg::ContactPlan)> = scanned(bag).decoded("/centroidal/contact_plan");
+        assert_eq!(plans.len(), 1, "{}", bag.display());
+        let plan = &plans[0].1;
+        let same = replay::replay(bag, &Default::default(), &mut progress).unwrap();
+        assert!(same.notes.is_empty(), "{}: {:?}", bag.display(), same.notes);
+        assert_eq!(same.plans.len(), 1, "{}", bag.display());
+        let p = &same.plans[0];
+        let recorded = p.recorded.as_ref().expect("the recorded final trajectory");
+        assert_eq!(p.replayed.status, recorded.status, "{}", bag.display());
+        assert_eq!(p.replayed.status, msg::CentroidalTrajectory::CONVERGED);
+        assert_eq!(p.replayed.knots, recorded.knots);
+        assert_eq!(p.replayed.knots, expected_knots(plan, 0.02));
+        // The solver's tolerance on the CoM step (default 1e-4 m); on the machine that
+        // made the bags the replay is bit for bit.
+        let difference = p.max_com_difference.unwrap();
+        assert!(
+            difference <= 1e-4,
+            "{}: CoM differs by {difference:.3e} m",
+            bag.display()
+        );
+
+        let finer = replay::replay(
+            bag,
+            &replay::ReplayOptions {
+                overrides: vec!["time_step=0.01".into()],
+                output: None,
+            },
+            &mut progress,
+        )
+        .unwrap();
+        let q = &finer.plans[0];
+        assert_eq!(q.replayed.status, msg::CentroidalTrajectory::CONVERGED);
+        assert_eq!(
+            q.replayed.knots,
+            expected_knots(plan, 0.01),
+            "{}",
+            bag.display()
+        );
+        assert!(q.replayed.knots > recorded.knots);
+        eprintln!(
+            "{}: {} knots, dCoM {difference:.1e} m; time_step 0.01: {} knots",
+            bag.display(),
+            recorded.knots,
+            q.replayed.knots
+        );
+    }
+    // The command line agrees (one bag is enough for the CLI's part).
+    let out = Command::new(env!("CARGO_BIN_EXE_centroidal"))
+        .args([
+            "replay",
+            "bags/capture_double_support.mcap",
+            "--set",
+            "time_step=0.01",
+        ])
+        .current_dir(repo())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}");
+    assert!(
+        stdout.contains("CONV/CONV") && stdout.contains("51/101"),
+        "{stdout}"
+    );
+}
+
+#[test]
+fn realtime_replay_drives_a_running_node_at_the_recorded_pace() {
+    let domain = domain(3);
+    let dir = tmp("realtime");
+    // A recording made with the Recorder: a plan, then states 0.05, 0.45 and 0.85 s later
+    // (0.8 s into the 1 s plan at the last).
+    let scenario = Scenario::load(&scenario_path()).unwrap();
+    let input = dir.join("input.mcap");
+    let t0 = 1_700_000_400.0;
+    let gaps = [0.0, 0.05, 0.45, 0.85];
+    let base_ns = 1_700_000_000_000_000_000u64;
+    let at = |s: f64| MessageTimes {
+        log_time: base_ns + (s * 1e9) as u64,
+        publish_time: base_ns + (s * 1e9) as u64,
+    };
+    let recorder = Recorder::start(
+        RecorderOptions::new(BagOptions::new(FileNaming::Single(input.clone()))),
+        None,
+    )
+    .unwrap();
+    let mut plan = scenario.plan.clone();
+    plan.plan_id = "realtime".into();
+    assert!(recorder.record(
+        "/centroidal/contact_plan",
+        schema::CONTACT_PLAN,
+        &plan,
+        at(gaps[0])
+    ));
+    let stamps: Vec<msg::Time> = gaps[1..]
+        .iter()
+        .map(|g| msg::Time::from_seconds(t0 + g - gaps[1]))
+        .collect();
+    // The later states are where the plan says the CoM is then, so that what remains
+    // of the plan is feasible from them (the knots of an offline solve, 0.02 s apart).
+    let planned = {
+        let planner = Planner::new(
+            convert::contact_plan(&scenario.plan).unwrap(),
+            convert::centroidal_state(&scenario.state).unwrap(),
+            scenario.settings().unwrap(),
+        )
+        .unwrap();
+        let result = planner.solve(|_| std::ops::ControlFlow::Continue(()));
+        let best = result.best().unwrap();
+        convert::trajectory_message(
+            &best.trajectory,
+            msg::Header::default(),
+            "offline",
+            best.iteration,
+            result.status,
+            "",
+            0.0,
+        )
+    };
+    for (gap, stamp) in gaps[1..].iter().zip(&stamps) {
+        let mut state = stamped_state(&scenario, 0.0);
+        state.header.stamp = *stamp;
+        let knot = &planned.knots[((gap - gaps[1]) / 0.02).round() as usize];
+        state.com = knot.com;
+        state.com_velocity = knot.com_velocity;
+        state.angular_momentum = knot.angular_momentum;
+        assert!(recorder.record(
+            "/centroidal/state",
+            schema::CENTROIDAL_STATE,
+            &state,
+            at(*gap)
+        ));
+    }
+    assert_eq!(recorder.close().error, None);
+
+    let output = dir.join("node.mcap");
+    let node = NodeProcess::start(
+        domain,
+        "record-realtime",
+        &["--record", output.to_str().unwrap()],
+    );
+    let log = || node.log();
+    let peer = Peer::new(domain);
+    // Our reader first: the trajectory topic is latched with depth 1, so a late reader
+    // would see only the last trajectory.
+    wait_until(
+        "the node's trajectory writer matched",
+        Duration::from_secs(30),
+        &log,
+        || peer.reader.get_publisher_count(&peer.node) > 0,
+    );
+    let started = Instant::now();
+    let replay = Command::new(env!("CARGO_BIN_EXE_centroidal"))
+        .args(["replay", "--realtime", input.to_str().unwrap()])
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&replay.stdout);
+    let stderr = String::from_utf8_lossy(&replay.stderr);
+    assert!(replay.status.success(), "{stdout}\n{stderr}\n{}", log());
+    assert!(
+        stdout.contains("published 1 plans and 3 states"),
+        "{stdout}"
+    );
+    assert!(
+        started.elapsed() >= Duration::from_millis(1200),
+        "faster than recorded"
+    );
+
+    // A trajectory from each replayed state (replan_rate 10 Hz lets each one through).
+    let mut got: Vec<msg::CentroidalTrajectory> = Vec::new();
+    wait_until(
+        "a trajectory per replayed state",
+        Duration::from_secs(30),
+        &log,
+        || {
+            while let Ok(Some((t, _))) = peer.reader.take() {
+                if t.plan_id == "realtime" {
+                    got.push(t);
+                }
+            }
+            stamps
+                .iter()
+                .all(|s| got.iter().any(|t| t.header.stamp == *s))
+        },
+    );
+    for t in &got {
+        assert_eq!(
+            t.status,
+            msg::CentroidalTrajectory::CONVERGED,
+            "{}",
+            t.message
+        );
+    }
+    let log = node.terminate(Duration::from_secs(15));
+
+    // The node received the inputs at the recorded pace: its receive times keep the gaps.
+    let recorded = scanned(&output);
+    let received: Vec<u64> = recorded
+        .messages
+        .iter()
+        .filter(|(t, _, _)| t == "/centroidal/state")
+        .map(|(_, log_time, _)| *log_time)
+        .collect();
+    assert_eq!(received.len(), 3, "{log}");
+    for (k, pair) in received.windows(2).enumerate() {
+        let got = (pair[1] - pair[0]) as f64 * 1e-9;
+        let want = gaps[k + 2] - gaps[k + 1];
+        assert!(
+            (got - want).abs() < 0.15,
+            "gap {k}: {got:.3} s, recorded {want:.3} s"
+        );
+    }
+    // The first solve (the plan from the first state) is the offline replay's.
+    let offline = replay::replay(&input, &Default::default(), &mut |_, _| {}).unwrap();
+    let first = got.iter().find(|t| t.header.stamp == stamps[0]).unwrap();
+    let expected = &offline.plans[0].trajectory;
+    assert_eq!(first.knots.len(), expected.knots.len());
+    let worst = first
+        .knots
+        .iter()
+        .zip(&expected.knots)
+        .map(|(a, b)| {
+            (a.com.x - b.com.x)
+                .abs()
+                .max((a.com.y - b.com.y).abs())
+                .max((a.com.z - b.com.z).abs())
+        })
+        .fold(0.0, f64::max);
+    assert!(worst <= 1e-4, "CoM differs by {worst:.3e} m");
+}
