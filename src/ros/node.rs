@@ -574,6 +574,7 @@ fn solver_loop(
     log: &Logger,
     on_done: impl Fn(),
 ) {
+    let mut warm = planning::WarmStart::default();
     while let Ok(request) = requests.recv() {
         match request {
             SolverRequest::Publish(m) => outputs.publish(*m, None, 0.0, log),
@@ -587,7 +588,7 @@ fn solver_loop(
                     let mut publish = |m: msg::CentroidalTrajectory| {
                         outputs.publish(m, Some(&plan), marker_time, log)
                     };
-                    planning::solve_job(*job, &superseded, &mut publish, log);
+                    planning::solve_job(*job, &mut warm, &superseded, &mut publish, log);
                 }
                 on_done();
             }

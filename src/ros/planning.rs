@@ -15,7 +15,7 @@ use super::params::NodeSettings;
 use super::Logger;
 use crate::interface::{convert, messages as msg};
 use crate::model::{self, PlannerSettings};
-use crate::solve::{PlanStatus, Planner};
+use crate::solve::{PlanStatus, Planner, Trajectory};
 use std::ops::ControlFlow;
 use std::time::{Duration, Instant};
 
@@ -312,6 +312,32 @@ pub enum JobOutcome {
     Superseded,
 }
 
+/// The last trajectory solved for the current plan: the next replan of the same plan
+/// starts from it ([`Planner::warm_start`]) instead of the cubic, which saves most outer
+/// iterations when the robot follows the plan.
+#[derive(Debug, Default)]
+pub struct WarmStart {
+    last: Option<(u64, f64, Trajectory)>,
+}
+
+impl WarmStart {
+    fn apply(&self, planner: &mut Planner, job_generation: u64, plan_time: f64) -> bool {
+        match &self.last {
+            Some((generation, time, trajectory))
+                if *generation == job_generation && plan_time >= *time =>
+            {
+                planner.warm_start(trajectory, plan_time - time);
+                true
+            }
+            _ => false,
+        }
+    }
+
+    fn remember(&mut self, generation: u64, plan_time: f64, trajectory: &Trajectory) {
+        self.last = Some((generation, plan_time, trajectory.clone()));
+    }
+}
+
 /// Solves one job, publishing what INTERFACE.md promises: with `publish_iterations`
 /// every feasible iterate as it comes (ITERATION_LIMIT), then always the final result
 /// (CONVERGED, ITERATION_LIMIT, INFEASIBLE, INVALID_PLAN or SOLVER_ERROR). Stops early
@@ -319,10 +345,12 @@ pub enum JobOutcome {
 /// the solver is caught and published as SOLVER_ERROR.
 pub fn solve_job(
     job: SolveJob,
+    warm: &mut WarmStart,
     superseded: &dyn Fn() -> bool,
     publish: &mut dyn FnMut(msg::CentroidalTrajectory),
     log: &Logger,
 ) -> JobOutcome {
+    let generation = job.generation;
     let start = Instant::now();
     let header = job.header.clone();
     let plan_id = job.plan_id.clone();
@@ -330,7 +358,8 @@ pub fn solve_job(
     let max_iterations = job.settings.max_iterations;
     let mut stopped = false;
     let solved = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        let planner = Planner::new(job.plan, job.state, job.settings)?;
+        let mut planner = Planner::new(job.plan, job.state, job.settings)?;
+        warm.apply(&mut planner, generation, job.plan_time);
         let result = planner.solve(|it| {
             if superseded() {
                 stopped = true;
@@ -403,6 +432,9 @@ pub fn solve_job(
                     format!(" ({})", result.message)
                 }
             ));
+            if let Some(best) = result.best() {
+                warm.remember(generation, job.plan_time, &best.trajectory);
+            }
             let m = match result.best() {
                 Some(best) => convert::trajectory_message(
                     &best.trajectory,
@@ -553,7 +585,13 @@ mod tests {
         sched.on_state(state_at(&s, 5.0));
         let job = sched.next_job(Instant::now(), &settings, &log).unwrap();
         let mut published = Vec::new();
-        let outcome = solve_job(job, &|| false, &mut |m| published.push(m), &log);
+        let outcome = solve_job(
+            job,
+            &mut WarmStart::default(),
+            &|| false,
+            &mut |m| published.push(m),
+            &log,
+        );
         assert_eq!(outcome, JobOutcome::Published(PlanStatus::Converged));
         let last = published.last().unwrap();
         assert_eq!(last.status, msg::CentroidalTrajectory::CONVERGED);
@@ -573,9 +611,66 @@ mod tests {
         let job = sched.next_job(Instant::now(), &settings, &log).unwrap();
         let mut none = Vec::new();
         assert_eq!(
-            solve_job(job, &|| true, &mut |m| none.push(m), &log),
+            solve_job(
+                job,
+                &mut WarmStart::default(),
+                &|| true,
+                &mut |m| none.push(m),
+                &log
+            ),
             JobOutcome::Superseded
         );
         assert!(none.is_empty());
+    }
+
+    #[test]
+    fn replans_of_the_same_plan_start_from_the_last_trajectory() {
+        let s = scenario();
+        let log = Logger::stderr_only();
+        let settings = NodeSettings::default();
+        let mut sched = Scheduler::new();
+        sched.on_plan(active(&s), &log);
+        sched.on_state(state_at(&s, 5.0));
+        let job = sched.next_job(Instant::now(), &settings, &log).unwrap();
+        let mut warm = WarmStart::default();
+        let mut first = Vec::new();
+        solve_job(job, &mut warm, &|| false, &mut |m| first.push(m), &log);
+        sched.on_solver_done();
+        // The robot followed the plan for 0.3 s (knot 15), a little off it.
+        let k = &first.last().unwrap().knots[15];
+        let mut m = s.state.clone();
+        m.header.stamp = msg::Time::from_seconds(5.3);
+        m.com = msg::Point {
+            x: k.com.x + 0.004,
+            ..k.com
+        };
+        m.com_velocity = k.com_velocity;
+        m.angular_momentum = k.angular_momentum;
+        sched.on_state(StampedState::from_message(&m, 0.0).unwrap());
+        let later = Instant::now() + Duration::from_secs(1);
+        let job = sched.next_job(later, &settings, &log).unwrap();
+        assert!((job.plan_time - 0.3).abs() < 1e-9);
+        let (mut cold, mut warmed) = (Vec::new(), Vec::new());
+        solve_job(
+            job.clone(),
+            &mut WarmStart::default(),
+            &|| false,
+            &mut |m| cold.push(m),
+            &log,
+        );
+        solve_job(job, &mut warm, &|| false, &mut |m| warmed.push(m), &log);
+        let (c, w) = (cold.last().unwrap(), warmed.last().unwrap());
+        assert_eq!(w.status, msg::CentroidalTrajectory::CONVERGED);
+        assert!(
+            w.iteration < c.iteration,
+            "warm {} vs cold {} iterations",
+            w.iteration,
+            c.iteration
+        );
+        // It starts at the measured state (to the QP's equality residual).
+        let d = (w.knots[0].com.x - m.com.x).abs()
+            + (w.knots[0].com.y - m.com.y).abs()
+            + (w.knots[0].com.z - m.com.z).abs();
+        assert!(d < 1e-8, "{d}");
     }
 }
