@@ -1,8 +1,15 @@
 #!/usr/bin/env bash
-# The test command of the README: installs what the tests need, then runs them all.
+# The test command of the README: installs what the tests need, then runs them all and
+# ends with one line "N passed, N failed" summing every test binary's result.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/system-deps.sh  # Debian packages: ROS 2 IDL tools for tests/msg_package.rs
 export CENTROIDAL_PYTHON="$(scripts/python-env.sh)"
 cargo build --release --locked --bins
-cargo test --release --locked --all-targets
+log=$(mktemp)
+trap 'rm -f "$log"' EXIT
+status=0
+cargo test --release --locked --no-fail-fast --all-targets 2>&1 | tee "$log" || status=$?
+awk '/^test result:/ { for (i = 1; i < NF; i++) { if ($(i + 1) ~ /^passed/) p += $i; if ($(i + 1) ~ /^failed/) f += $i } }
+     END { printf "%d passed, %d failed\n", p, f }' "$log"
+exit "$status"
