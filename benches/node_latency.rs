@@ -8,7 +8,8 @@
 //! 50 Hz, each slightly different (a real replan each time), and matches each reply by
 //! its header stamp (= the state's stamp). The plan is scenarios/capture_double_support
 //! (one 1 s phase, 51 knots). The stamps advance 1 µs per state, so every replan solves
-//! the whole plan, like the in-process solves. States arriving while the solver is busy
+//! (nearly) the whole plan; the in-process baseline makes the same replans, warm-started
+//! from the previous one as the node does. States arriving while the solver is busy
 //! are coalesced by the node (it always plans from the newest state), so some states get
 //! no reply of their own; their number is printed.
 //!
@@ -71,23 +72,38 @@ fn main() {
     let scenario = Scenario::load(&repo().join("scenarios/capture_double_support.yaml")).unwrap();
     let settings = scenario.settings().unwrap();
 
-    // In process, no DDS: the same plan from the same states.
+    // In process, no DDS: the same replans as the node makes (the plan started 1 ms before
+    // the first state, what remains of it from each state's stamp, warm-started from the
+    // previous solve as the node does).
     let plan = convert::contact_plan(&scenario.plan).unwrap();
     let mut in_process = Vec::with_capacity(count);
+    let mut previous: Option<(f64, centroidal::solve::Trajectory)> = None;
     for k in 0..count {
         let s = convert::centroidal_state(&state(&scenario, k, 0.0)).unwrap();
+        let plan_time = 1e-3 + k as f64 * 1e-6;
         let start = Instant::now();
-        let planner = Planner::new(plan.clone(), s, settings.clone()).unwrap();
+        let remaining = plan.remaining_after(plan_time).unwrap();
+        let mut planner = Planner::new(remaining, s, settings.clone()).unwrap();
+        if let Some((t, trajectory)) = &previous {
+            planner.warm_start(trajectory, plan_time - t);
+        }
         let result = planner.solve(|_| std::ops::ControlFlow::Continue(()));
         in_process.push(start.elapsed().as_secs_f64());
-        assert!(result.best().is_some(), "{}", result.message);
+        let best = result
+            .best()
+            .unwrap_or_else(|| panic!("{}", result.message));
+        previous = Some((plan_time, best.trajectory.clone()));
     }
 
     // Over DDS, without and then with recording (the same node binary, the same
     // states): what recording costs on the state -> trajectory path.
-    let plain = over_dds(&scenario, count, period, None);
+    let (plain, plain_overhead) = over_dds(&scenario, count, period, None);
     let bag = std::env::temp_dir().join(format!("centroidal-latency-{}.mcap", std::process::id()));
-    let recorded = over_dds(&scenario, count, period, Some(&bag));
+    let (recorded, _) = over_dds(&scenario, count, period, Some(&bag));
+    // At 10 Hz the solver is idle when each state arrives: what remains is transport and
+    // serialization alone.
+    let slow_count = if measuring { 100 } else { 2 };
+    let (_, idle_overhead) = over_dds(&scenario, slow_count, Duration::from_millis(100), None);
     let bag_size = std::fs::metadata(&bag).map(|m| m.len()).unwrap_or(0);
     let _ = std::fs::remove_file(&bag);
 
@@ -126,6 +142,16 @@ fn main() {
         bag_size as f64 / 1e6
     );
     println!(
+        "over DDS, latency - node solve_time: p50 {:.2} ms, p99 {:.2} ms (transport, serialization, waiting for a busy solver)",
+        ms(percentile(&plain_overhead, 0.5)),
+        ms(percentile(&plain_overhead, 0.99))
+    );
+    println!(
+        "  the same at 10 Hz ({slow_count} states, solver idle): p50 {:.2} ms, p99 {:.2} ms",
+        ms(percentile(&idle_overhead, 0.5)),
+        ms(percentile(&idle_overhead, 0.99))
+    );
+    println!(
         "in process (Planner, no DDS):      p50 {:.2} ms, p99 {:.2} ms",
         ms(p50),
         ms(p99)
@@ -149,7 +175,7 @@ fn over_dds(
     count: usize,
     period: Duration,
     record: Option<&std::path::Path>,
-) -> Vec<f64> {
+) -> (Vec<f64>, Vec<f64>) {
     let nanos = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .unwrap()
@@ -247,6 +273,9 @@ fn over_dds(
 
     let mut sent: HashMap<(i32, u32), Instant> = HashMap::with_capacity(count);
     let mut latencies = Vec::with_capacity(count);
+    // Latency less the node's own solve time (the message's `solve_time`): DDS,
+    // serialization, and waiting for a busy solver.
+    let mut overheads = Vec::with_capacity(count);
     let mut next = Instant::now();
     let mut k = 0;
     let mut deadline = None;
@@ -264,7 +293,9 @@ fn over_dds(
         }
         while let Ok(Some((t, _))) = reader.take() {
             if let Some(at) = sent.get(&key(&t.header.stamp)) {
-                latencies.push(at.elapsed().as_secs_f64());
+                let latency = at.elapsed().as_secs_f64();
+                latencies.push(latency);
+                overheads.push(latency - t.solve_time);
             }
         }
         if deadline.is_some_and(|d| Instant::now() > d) {
@@ -276,5 +307,6 @@ fn over_dds(
     drop(node); // SIGTERM: a recording node finishes its file
     let _ = std::fs::remove_file(&params);
     latencies.sort_by(f64::total_cmp);
-    latencies
+    overheads.sort_by(f64::total_cmp);
+    (latencies, overheads)
 }
