@@ -24,6 +24,9 @@ pub fn load(path: &Path, overrides: &[String]) -> Result<LoadedScenario, String>
             .set(name.trim(), &SettingValue::parse(value))
             .map_err(|e| format!("--set: {e}"))?;
     }
+    for name in scenario.node_only_settings() {
+        eprintln!("note: solver.{name} is a parameter of the node; it does not change the plan");
+    }
     let model = validate(&scenario);
     Ok(LoadedScenario {
         scenario,

@@ -20,6 +20,18 @@ pub struct Scenario {
     pub gravity: Option<[f64; 3]>,
 }
 
+/// ROS parameters of the node that a scenario's `solver:` mapping may carry (it has
+/// the node's parameter names) but that do not change a plan.
+pub const NODE_ONLY_PARAMETERS: [&str; 7] = [
+    "replan_rate",
+    "publish_iterations",
+    "record_path",
+    "record_max_bytes",
+    "record_max_seconds",
+    "marker_time",
+    "use_sim_time",
+];
+
 #[derive(Debug)]
 pub enum ScenarioError {
     Io(String, std::io::Error),
@@ -53,10 +65,15 @@ impl Scenario {
         serde_norway::from_str(text).map_err(|e| ScenarioError::Yaml("scenario".into(), e))
     }
 
-    /// The defaults overridden by the scenario's `solver:` mapping.
+    /// The defaults overridden by the scenario's `solver:` mapping. Keys that are
+    /// parameters of the node but not of a plan ([`NODE_ONLY_PARAMETERS`]) are accepted
+    /// and left to the node; [`Scenario::node_only_settings`] lists them.
     pub fn settings(&self) -> Result<PlannerSettings, ScenarioError> {
         let mut s = PlannerSettings::default();
         for (name, value) in &self.solver {
+            if NODE_ONLY_PARAMETERS.contains(&name.as_str()) {
+                continue;
+            }
             let v = match value {
                 serde_norway::Value::Number(n) if n.is_i64() => {
                     SettingValue::Int(n.as_i64().unwrap())
@@ -70,6 +87,15 @@ impl Scenario {
             s.set(name, &v).map_err(ScenarioError::Setting)?;
         }
         Ok(s)
+    }
+
+    /// The `solver:` keys that only the node uses.
+    pub fn node_only_settings(&self) -> Vec<&str> {
+        self.solver
+            .keys()
+            .map(|k| k.as_str())
+            .filter(|k| NODE_ONLY_PARAMETERS.contains(k))
+            .collect()
     }
 
     pub fn gravity(&self) -> nalgebra::Vector3<f64> {

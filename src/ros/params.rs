@@ -56,6 +56,7 @@ pub const DEFAULT_REPLAN_RATE: f64 = 10.0;
 pub const MAX_REPLAN_RATE: f64 = 1000.0;
 
 /// The node's own parameter names (after PlannerSettings::NAMES).
+/// (Keep in step with `interface::scenario::NODE_ONLY_PARAMETERS`, which a test checks.)
 pub const NODE_PARAMETER_NAMES: [&str; 6] = [
     "replan_rate",
     "publish_iterations",
@@ -317,6 +318,19 @@ pub fn apply_params_yaml(
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn scenarios_accept_every_node_only_parameter() {
+        for name in super::NODE_PARAMETER_NAMES
+            .iter()
+            .chain([&super::USE_SIM_TIME])
+        {
+            assert!(
+                crate::interface::scenario::NODE_ONLY_PARAMETERS.contains(name),
+                "{name}"
+            );
+        }
+    }
+
     use super::*;
 
     #[test]
