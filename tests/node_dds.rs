@@ -17,118 +17,20 @@ use ros2_client::{
     ServiceMapping, ServiceTypeName,
 };
 use std::io::Read;
-use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+mod node_support;
+use node_support::{python, random_domain, repo, NodeProcess, CYCLONEDDS_URI};
 
-/// Loopback only, discovery by unicast to 127.0.0.1 (no multicast needed).
-const CYCLONEDDS_URI: &str = "<CycloneDDS><Domain><General><Interfaces><NetworkInterface name=\"lo\" multicast=\"true\"/></Interfaces></General><Discovery><ParticipantIndex>auto</ParticipantIndex><Peers><Peer address=\"127.0.0.1\"/></Peers></Discovery></Domain></CycloneDDS>";
-
-/// A domain in 100..=219 from the clock and the process id, offset per test.
-fn random_domain(offset: u16) -> u16 {
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap()
-        .subsec_nanos();
-    let mix = (nanos as u64 ^ (std::process::id() as u64).wrapping_mul(2_654_435_761)) % 60;
-    100 + 2 * mix as u16 + offset
-}
-
-fn python() -> PathBuf {
-    if let Ok(p) = std::env::var("CENTROIDAL_PYTHON") {
-        return PathBuf::from(p);
-    }
-    // Not run through scripts/test.sh: make the environment the same way it does.
-    let out = Command::new(repo().join("scripts/python-env.sh"))
-        .output()
-        .expect("scripts/python-env.sh runs");
+/// SIGTERM and a clean exit, saying so in the log.
+fn terminate_cleanly(node: NodeProcess) -> String {
+    let log = node.terminate(Duration::from_secs(15));
     assert!(
-        out.status.success(),
-        "scripts/python-env.sh failed: {}",
-        String::from_utf8_lossy(&out.stderr)
+        log.contains("SIGTERM received") && log.contains("shutting down"),
+        "{log}"
     );
-    PathBuf::from(String::from_utf8(out.stdout).unwrap().trim())
-}
-
-/// The node under test; killed (SIGKILL) if a test fails before stopping it.
-struct NodeProcess {
-    child: Option<Child>,
-    log: PathBuf,
-}
-
-impl NodeProcess {
-    fn start(domain: u16, name: &str, extra: &[&str]) -> NodeProcess {
-        let log =
-            std::env::temp_dir().join(format!("centroidal-{name}-{}.log", std::process::id()));
-        let file = std::fs::File::create(&log).unwrap();
-        let child = Command::new(env!("CARGO_BIN_EXE_centroidal"))
-            .arg("node")
-            .args(extra)
-            .env("ROS_DOMAIN_ID", domain.to_string())
-            .stdin(Stdio::null())
-            .stdout(file.try_clone().unwrap())
-            .stderr(file)
-            .spawn()
-            .expect("the node starts");
-        NodeProcess {
-            child: Some(child),
-            log,
-        }
-    }
-
-    fn log(&self) -> String {
-        std::fs::read_to_string(&self.log).unwrap_or_default()
-    }
-
-    /// SIGTERM, then expect a clean exit within `limit`.
-    fn terminate(mut self, limit: Duration) -> String {
-        let mut child = self.child.take().unwrap();
-        assert!(
-            child.try_wait().unwrap().is_none(),
-            "the node died early:\n{}",
-            self.log()
-        );
-        let pid = child.id() as libc::pid_t;
-        // SAFETY: kill(2) on our own child's pid; no memory is involved.
-        assert_eq!(unsafe { libc::kill(pid, libc::SIGTERM) }, 0);
-        let start = Instant::now();
-        let status = loop {
-            if let Some(s) = child.try_wait().unwrap() {
-                break s;
-            }
-            if start.elapsed() > limit {
-                let _ = child.kill();
-                panic!(
-                    "the node did not exit within {limit:?} of SIGTERM:\n{}",
-                    self.log()
-                );
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        };
-        let log = self.log();
-        assert!(status.success(), "unclean exit {status:?}:\n{log}");
-        assert!(
-            log.contains("SIGTERM received") && log.contains("shutting down"),
-            "{log}"
-        );
-        eprintln!("node exited cleanly {:?} after SIGTERM", start.elapsed());
-        let _ = std::fs::remove_file(&self.log);
-        log
-    }
-}
-
-impl Drop for NodeProcess {
-    fn drop(&mut self) {
-        if let Some(mut c) = self.child.take() {
-            let _ = c.kill();
-            let _ = c.wait();
-            eprintln!("node log:\n{}", self.log());
-        }
-    }
+    log
 }
 
 #[test]
@@ -175,7 +77,7 @@ fn node_serves_an_independent_cyclone_dds_peer() {
         node.log()
     );
     eprintln!("{out}");
-    let log = node.terminate(Duration::from_secs(15));
+    let log = terminate_cleanly(node);
     assert!(log.contains("INVALID_PLAN"), "{log}");
 }
 
@@ -359,6 +261,6 @@ fn set_parameters_changes_the_next_trajectory_knot_spacing() {
 
     drop(client);
     drop(peer);
-    node.terminate(Duration::from_secs(15));
+    terminate_cleanly(node);
     let _ = std::fs::remove_file(params);
 }
