@@ -3,7 +3,7 @@
 //! - A new plan is solved from the latest state; with no state yet it waits (logged
 //!   once).
 //! - A new state replans over what remains of the current plan from the state's time
-//!   ([`ContactPlan::remaining_after`]); a plan whose header stamp is zero starts at the
+//!   ([`model::ContactPlan::remaining_after`]); a plan whose header stamp is zero starts at the
 //!   time of the first state it is solved from.
 //! - Replans from states happen at most `replan_rate` times per second and always from
 //!   the newest state: states arriving while the solver is busy or too soon overwrite

@@ -30,7 +30,9 @@ pub fn add_initial_state(
 
 /// The final knot p is a fixed point of the dynamics (eq. 29): rdot_p = 0, L2_p = 0,
 /// and its static wrench (in the last phase's cones) cancels gravity and its moment:
-///   s sum f_i = -g,   s sum(tau_i + p_i x f_i) - [g]x r_p = 0.
+/// ```text
+/// s sum f_i = -g,   s sum(tau_i + p_i x f_i) - [g]x r_p = 0
+/// ```
 /// FINAL_FIXED adds r_p = r_f (eq. 23).
 pub fn add_final_condition(
     set: &mut ConstraintSet,

@@ -3,7 +3,7 @@
 //! regularisation alpha_1..alpha_4.
 //!
 //! The QP is posed in the step D = X - X_k. Then the linearised momentum per unit mass
-//! at knot j is  L_k/m + J_j D_j  with  J_j = [I, [Rdot_k]x, -[R_k]x]  (eq. 37 in step
+//! at knot j is `L_k/m + J_j D_j` with `J_j = [I, [Rdot_k]x, -[R_k]x]` (eq. 37 in step
 //! form) and L_k the exact momentum of the last iterate, so the constant part that the
 //! paper's eq. 42 drops stays out of the QP and the tiny tracking terms are not swamped
 //! by large constants.

@@ -15,9 +15,11 @@ pub fn skew(a: &Vector3<f64>) -> Matrix3<f64> {
 }
 
 /// Nine rows per interval, in scaled units (l = L2/m, wrenches w / (m s)):
-///   l+ - l - T s sum(tau_i + p_i x f_i) + [g]x (T r + c T^2/2 v + c T^3/6 s sum f_i) = 0
-///   r+ - r - T v - c T^2/2 s sum f_i = c T^2/2 g
-///   v+ - v - T s sum f_i = T g
+/// ```text
+/// l+ - l - T s sum(tau_i + p_i x f_i) + [g]x (T r + c T^2/2 v + c T^3/6 s sum f_i) = 0
+/// r+ - r - T v - c T^2/2 s sum f_i = c T^2/2 g
+/// v+ - v - T s sum f_i = T g
+/// ```
 /// with c = 1 for `exact` and c = 0 for `euler`.
 pub fn add_dynamics(
     set: &mut ConstraintSet,
