@@ -10,18 +10,14 @@
 //! each other, and ends the node with SIGTERM, expecting a clean exit.
 
 use centroidal::interface::{messages as msg, Scenario};
-use centroidal::ros::{qos, type_name};
 use ros2_client::rcl_interfaces::{SetParametersRequest, SetParametersResponse};
-use ros2_client::{
-    Context, ContextOptions, Name, NodeName, NodeOptions, Parameter, ParameterValue, QosProfile,
-    ServiceMapping, ServiceTypeName,
-};
+use ros2_client::{Name, Parameter, ParameterValue, QosProfile, ServiceMapping, ServiceTypeName};
 use std::io::Read;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 mod node_support;
-use node_support::{python, random_domain, repo, NodeProcess, CYCLONEDDS_URI};
+use node_support::{python, random_domain, repo, NodeProcess, PlannerPeer, CYCLONEDDS_URI};
 
 /// SIGTERM and a clean exit, saying so in the log.
 fn terminate_cleanly(node: NodeProcess) -> String {
@@ -106,32 +102,9 @@ fn set_parameters_changes_the_next_trajectory_knot_spacing() {
         &["--params-file", params.to_str().unwrap()],
     );
 
-    let context = Context::with_options(ContextOptions::new().domain_id(domain)).unwrap();
-    let mut peer = context
-        .new_node(
-            NodeName::new("/", "param_test_peer").unwrap(),
-            NodeOptions::new()
-                .enable_rosout(false)
-                .start_parameter_services(false),
-        )
-        .unwrap();
-    let topic = |base: &str, ty: &str, q: &QosProfile| {
-        peer.create_topic(&Name::new("/centroidal", base).unwrap(), type_name(ty), q)
-            .unwrap()
-    };
-    let plan_topic = topic("contact_plan", "ContactPlan", &qos::latched());
-    let state_topic = topic("state", "CentroidalState", &qos::state_writer());
-    let trajectory_topic = topic("trajectory", "CentroidalTrajectory", &qos::latched());
-    let plan_writer = peer
-        .create_publisher::<msg::ContactPlan>(&plan_topic, None)
-        .unwrap();
-    let state_writer = peer
-        .create_publisher::<msg::CentroidalState>(&state_topic, None)
-        .unwrap();
-    let reader = peer
-        .create_subscription::<msg::CentroidalTrajectory>(&trajectory_topic, None)
-        .unwrap();
-    let client = peer
+    let mut planner_peer = PlannerPeer::new(domain, "param_test_peer", None);
+    let client = planner_peer
+        .node
         .create_client::<SetParametersRequest, SetParametersResponse>(
             ServiceMapping::Enhanced,
             &Name::new("/centroidal_planner", "set_parameters").unwrap(),
@@ -140,8 +113,14 @@ fn set_parameters_changes_the_next_trajectory_knot_spacing() {
             service_qos(),
         )
         .unwrap();
-    let spinner = peer.spinner().unwrap();
-    std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
+    planner_peer.spin();
+    let PlannerPeer {
+        node: peer,
+        plan_writer,
+        state_writer,
+        reader,
+        ..
+    } = &planner_peer;
 
     let scenario = Scenario::load(&repo().join("scenarios/capture_double_support.yaml")).unwrap();
     let wait_until = |what: &str, limit: Duration, mut f: Box<dyn FnMut() -> bool + '_>| {
@@ -260,7 +239,7 @@ fn set_parameters_changes_the_next_trajectory_knot_spacing() {
     assert_eq!(second.knots.len(), 21);
 
     drop(client);
-    drop(peer);
+    drop(planner_peer);
     terminate_cleanly(node);
     let _ = std::fs::remove_file(params);
 }

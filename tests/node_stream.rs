@@ -6,9 +6,7 @@
 mod node_support;
 
 use centroidal::interface::{messages as msg, Scenario};
-use centroidal::ros::{qos, type_name};
 use node_support::*;
-use ros2_client::{Context, ContextOptions, Name, NodeName, NodeOptions};
 use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
@@ -37,36 +35,15 @@ fn a_100_hz_state_stream_is_replanned_from_the_newest_states() {
         &["--params-file", params.to_str().unwrap()],
     );
 
-    let context = Context::with_options(ContextOptions::new().domain_id(domain)).unwrap();
-    let mut peer = context
-        .new_node(
-            NodeName::new("/", "stream_test_peer").unwrap(),
-            NodeOptions::new()
-                .enable_rosout(false)
-                .start_parameter_services(false),
-        )
-        .unwrap();
-    let topic = |base: &str, ty: &str, q: &ros2_client::QosProfile| {
-        peer.create_topic(&Name::new("/centroidal", base).unwrap(), type_name(ty), q)
-            .unwrap()
-    };
-    let plan_topic = topic("contact_plan", "ContactPlan", &qos::latched());
-    let state_topic = topic("state", "CentroidalState", &qos::state_writer());
-    let trajectory_topic = topic("trajectory", "CentroidalTrajectory", &qos::latched());
-    let plan_writer = peer
-        .create_publisher::<msg::ContactPlan>(&plan_topic, None)
-        .unwrap();
-    let state_writer = peer
-        .create_publisher::<msg::CentroidalState>(&state_topic, None)
-        .unwrap();
-    let reader = peer
-        .create_subscription::<msg::CentroidalTrajectory>(
-            &trajectory_topic,
-            Some(qos::latched().history(ros2_client::qos::History::KeepLast { depth: 20 })),
-        )
-        .unwrap();
-    let spinner = peer.spinner().unwrap();
-    std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
+    let mut planner_peer = PlannerPeer::new(domain, "stream_test_peer", Some(20));
+    planner_peer.spin();
+    let PlannerPeer {
+        node: peer,
+        plan_writer,
+        state_writer,
+        reader,
+        ..
+    } = &planner_peer;
     let start = Instant::now();
     while state_writer.get_subscription_count(&peer) == 0 {
         assert!(start.elapsed() < Duration::from_secs(30), "{}", node.log());
@@ -181,8 +158,7 @@ fn a_100_hz_state_stream_is_replanned_from_the_newest_states() {
         "VmRSS grew by {} kB over the stream: {rss:?}",
         last - first
     );
-    drop(reader);
-    drop(peer);
+    drop(planner_peer);
     node.terminate(Duration::from_secs(15));
     let _ = std::fs::remove_file(params);
 }

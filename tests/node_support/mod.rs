@@ -202,3 +202,62 @@ pub fn run_python(
         None => (false, out, format!("{err}\n(timed out after {limit:?})")),
     }
 }
+
+/// A ros2-client participant speaking the node's topics: plan and state writers and a
+/// trajectory reader with the node's QoS (the reader's history depth may be raised).
+pub struct PlannerPeer {
+    pub node: ros2_client::Node,
+    pub plan_writer: ros2_client::Publisher<centroidal::interface::messages::ContactPlan>,
+    pub state_writer: ros2_client::Publisher<centroidal::interface::messages::CentroidalState>,
+    pub reader: ros2_client::Subscription<centroidal::interface::messages::CentroidalTrajectory>,
+    // Last, so that the node and its endpoints are dropped before the context.
+    _context: ros2_client::Context,
+}
+
+impl PlannerPeer {
+    pub fn new(domain: u16, name: &str, reader_depth: Option<usize>) -> PlannerPeer {
+        use centroidal::interface::messages as msg;
+        use centroidal::ros::{qos, type_name};
+        use ros2_client::{Context, ContextOptions, Name, NodeName, NodeOptions};
+        let context = Context::with_options(ContextOptions::new().domain_id(domain)).unwrap();
+        let mut node = context
+            .new_node(
+                NodeName::new("/", name).unwrap(),
+                NodeOptions::new()
+                    .enable_rosout(false)
+                    .start_parameter_services(false),
+            )
+            .unwrap();
+        let topic = |base: &str, ty: &str, q: &ros2_client::QosProfile| {
+            node.create_topic(&Name::new("/centroidal", base).unwrap(), type_name(ty), q)
+                .unwrap()
+        };
+        let plan_topic = topic("contact_plan", "ContactPlan", &qos::latched());
+        let state_topic = topic("state", "CentroidalState", &qos::state_writer());
+        let trajectory_topic = topic("trajectory", "CentroidalTrajectory", &qos::latched());
+        let plan_writer = node
+            .create_publisher::<msg::ContactPlan>(&plan_topic, None)
+            .unwrap();
+        let state_writer = node
+            .create_publisher::<msg::CentroidalState>(&state_topic, None)
+            .unwrap();
+        let reader_qos = reader_depth
+            .map(|depth| qos::latched().history(ros2_client::qos::History::KeepLast { depth }));
+        let reader = node
+            .create_subscription::<msg::CentroidalTrajectory>(&trajectory_topic, reader_qos)
+            .unwrap();
+        PlannerPeer {
+            node,
+            plan_writer,
+            state_writer,
+            reader,
+            _context: context,
+        }
+    }
+
+    /// Runs the participant's spinner (graph, services) on a thread of its own.
+    pub fn spin(&mut self) {
+        let spinner = self.node.spinner().unwrap();
+        std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
+    }
+}
