@@ -137,7 +137,7 @@ fn set_parameters_changes_the_next_trajectory_knot_spacing() {
     wait_until(
         "the node's state reader matched",
         Duration::from_secs(30),
-        Box::new(|| state_writer.get_subscription_count(&peer) > 0),
+        Box::new(|| state_writer.get_subscription_count(peer) > 0),
     );
     let mut state = scenario.state.clone();
     state.header.stamp = msg::Time {

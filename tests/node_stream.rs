@@ -45,7 +45,7 @@ fn a_100_hz_state_stream_is_replanned_from_the_newest_states() {
         ..
     } = &planner_peer;
     let start = Instant::now();
-    while state_writer.get_subscription_count(&peer) == 0 {
+    while state_writer.get_subscription_count(peer) == 0 {
         assert!(start.elapsed() < Duration::from_secs(30), "{}", node.log());
         std::thread::sleep(Duration::from_millis(20));
     }
