@@ -25,23 +25,6 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-/// $CENTROIDAL_PYTHON (set by scripts/test.sh), else the venv of scripts/python-env.sh.
-fn python() -> PathBuf {
-    if let Some(python) = std::env::var_os("CENTROIDAL_PYTHON") {
-        return PathBuf::from(python);
-    }
-    let output = Command::new(repo().join("scripts/python-env.sh"))
-        .output()
-        .expect("cannot run scripts/python-env.sh");
-    assert!(
-        output.status.success(),
-        "scripts/python-env.sh failed:\n{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    let stdout = String::from_utf8(output.stdout).unwrap();
-    PathBuf::from(stdout.lines().last().expect("no interpreter path").trim())
-}
-
 /// Runs tests/python/mcap_check.py; panics with its output unless it succeeds. Returns
 /// the JSON summary it prints last.
 fn mcap_check(args: &[&dyn AsRef<std::ffi::OsStr>]) -> serde_json::Value {

@@ -61,3 +61,20 @@ pub fn run_cli(args: &[&str]) -> (i32, String, String) {
         String::from_utf8_lossy(&out.stderr).into_owned(),
     )
 }
+
+/// $CENTROIDAL_PYTHON (set by scripts/test.sh), else the venv of scripts/python-env.sh.
+pub fn python() -> PathBuf {
+    if let Some(python) = std::env::var_os("CENTROIDAL_PYTHON") {
+        return PathBuf::from(python);
+    }
+    let output = std::process::Command::new(repo().join("scripts/python-env.sh"))
+        .output()
+        .expect("cannot run scripts/python-env.sh");
+    assert!(
+        output.status.success(),
+        "scripts/python-env.sh failed:\n{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let stdout = String::from_utf8(output.stdout).unwrap();
+    PathBuf::from(stdout.lines().last().expect("no interpreter path").trim())
+}
