@@ -145,30 +145,12 @@ impl NodeSettings {
                 other => return Err(type_error(name, "an integer", other)),
             },
             "record_max_seconds" => {
-                let t = match value {
-                    ParameterValue::Double(v) => *v,
-                    ParameterValue::Integer(v) => *v as f64,
-                    other => return Err(type_error(name, "a double", other)),
-                };
-                if !(t.is_finite() && t >= 0.0) {
-                    return Err(format!(
-                        "record_max_seconds = {t}: must be a finite number >= 0 (seconds per file; 0 = no split)"
-                    ));
-                }
-                self.record_max_seconds = t;
+                self.record_max_seconds =
+                    non_negative_seconds(name, value, "seconds per file; 0 = no split")?
             }
             "marker_time" => {
-                let t = match value {
-                    ParameterValue::Double(v) => *v,
-                    ParameterValue::Integer(v) => *v as f64,
-                    other => return Err(type_error(name, "a double", other)),
-                };
-                if !(t.is_finite() && t >= 0.0) {
-                    return Err(format!(
-                        "marker_time = {t}: must be a finite number >= 0 (seconds from the trajectory's start)"
-                    ));
-                }
-                self.marker_time = t;
+                self.marker_time =
+                    non_negative_seconds(name, value, "seconds from the trajectory's start")?
             }
             _ => {
                 let setting = match value {
@@ -205,6 +187,21 @@ impl NodeSettings {
         }
         texts
     }
+}
+
+/// A double (an integer is taken too) that must be finite and >= 0.
+fn non_negative_seconds(name: &str, value: &ParameterValue, meaning: &str) -> Result<f64, String> {
+    let t = match value {
+        ParameterValue::Double(v) => *v,
+        ParameterValue::Integer(v) => *v as f64,
+        other => return Err(type_error(name, "a double", other)),
+    };
+    if !(t.is_finite() && t >= 0.0) {
+        return Err(format!(
+            "{name} = {t}: must be a finite number >= 0 ({meaning})"
+        ));
+    }
+    Ok(t)
 }
 
 fn type_error(name: &str, expected: &str, got: &ParameterValue) -> String {
