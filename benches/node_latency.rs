@@ -1,7 +1,7 @@
 //! `cargo bench --bench node_latency`: latency from a CentroidalState message to its
 //! replanned CentroidalTrajectory through `centroidal node` over DDS on loopback,
 //! against the same replans solved in this process with no DDS
-//! (`centroidal::solve::Planner`).
+//! (`centroidal_core::solve::Planner`).
 //!
 //! The node binary is spawned on a random ROS domain with `replan_rate` 1000 (so the
 //! rate limit never delays a replan); a ros2-client participant publishes 1000 states at
@@ -20,9 +20,9 @@
 //! Under `cargo test --all-targets` (no `--bench` argument) only a smoke run of a few
 //! states is done.
 
-use centroidal::interface::{convert, messages as msg, Scenario};
-use centroidal::ros::{qos, type_name};
-use centroidal::solve::Planner;
+use centroidal_core::solve::Planner;
+use centroidal_msgs::{convert, messages as msg, Scenario};
+use centroidal_ros::{qos, type_name};
 use ros2_client::{Context, ContextOptions, Name, NodeName, NodeOptions};
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -70,14 +70,14 @@ fn main() {
     let count = if measuring { 1000 } else { 5 };
     let period = Duration::from_millis(20); // 50 Hz
     let scenario = Scenario::load(&repo().join("scenarios/capture_double_support.yaml")).unwrap();
-    let settings = scenario.settings().unwrap();
+    let settings = centroidal_session::settings::planner_settings(&scenario).unwrap();
 
     // In process, no DDS: the same replans as the node makes (the plan started 1 ms before
     // the first state, what remains of it from each state's stamp, warm-started from the
     // previous solve as the node does).
     let plan = convert::contact_plan(&scenario.plan).unwrap();
     let mut in_process = Vec::with_capacity(count);
-    let mut previous: Option<(f64, centroidal::solve::Trajectory)> = None;
+    let mut previous: Option<(f64, centroidal_core::solve::Trajectory)> = None;
     for k in 0..count {
         let s = convert::centroidal_state(&state(&scenario, k, 0.0)).unwrap();
         let plan_time = 1e-3 + k as f64 * 1e-6;

@@ -4,11 +4,10 @@
 //! Figures are medians of repeated runs, printed as tables and as ratios against the
 //! default configuration measured in the same run.
 
-use centroidal::cli::commands::validate;
-use centroidal::interface::Scenario;
-use centroidal::model::{CentroidalState, ContactPlan, PlannerSettings};
-use centroidal::solve::qp::QpOptions;
-use centroidal::solve::{PlanResult, Planner};
+use centroidal_core::model::{CentroidalState, ContactPlan, PlannerSettings};
+use centroidal_core::solve::qp::QpOptions;
+use centroidal_core::solve::{PlanResult, Planner};
+use centroidal_msgs::Scenario;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
@@ -40,8 +39,8 @@ static ALLOCATOR: CountingAllocator = CountingAllocator;
 
 fn load(path: &Path) -> (ContactPlan, CentroidalState, PlannerSettings) {
     let s = Scenario::load(path).unwrap();
-    let settings = s.settings().unwrap();
-    let (plan, state) = validate(&s).unwrap();
+    let settings = centroidal_session::settings::planner_settings(&s).unwrap();
+    let (plan, state) = s.validate().unwrap();
     (plan, state, settings)
 }
 

@@ -1,7 +1,7 @@
 //! `cargo bench --bench replay`: throughput of `centroidal replay` in plans per second
 //! on a long recording.
 //!
-//! The recording is made here with the node's own recorder (`centroidal::record::Recorder`):
+//! The recording is made here with the node's own recorder (`centroidal_record::Recorder`):
 //! 200 rounds of a CentroidalState then a ContactPlan (scenarios/capture_double_support,
 //! one 1 s phase, 51 knots; each round's state moved a little so that every solve is a
 //! real one), 10 ms apart in log time, plus a recorded final trajectory per plan as the
@@ -12,13 +12,14 @@
 //! Under `cargo test --all-targets` (no `--bench` argument) only a smoke run of 3 plans
 //! is done.
 
-use centroidal::interface::{convert, messages as msg, Scenario};
-use centroidal::record::writer::{planner_parameters, MessageTimes};
-use centroidal::record::{
+use centroidal_core::solve::Planner;
+use centroidal_msgs::{convert, messages as msg, Scenario};
+use centroidal_record::writer::MessageTimes;
+use centroidal_record::{
     schema, BagOptions, FileNaming, Recorder, RecorderOptions, CONTACT_PLAN_TOPIC, STATE_TOPIC,
     TRAJECTORY_TOPIC,
 };
-use centroidal::solve::Planner;
+use centroidal_session::NodeSettings;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -31,10 +32,14 @@ const MS: u64 = 1_000_000;
 fn record_session(path: &Path, plans: usize) -> f64 {
     let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let scenario = Scenario::load(&repo.join("scenarios/capture_double_support.yaml")).unwrap();
-    let settings = scenario.settings().unwrap();
+    let settings = centroidal_session::settings::planner_settings(&scenario).unwrap();
     let model = convert::contact_plan(&scenario.plan).unwrap();
     let mut options = BagOptions::new(FileNaming::Single(path.to_path_buf()));
-    options.parameters = planner_parameters(&settings);
+    options.parameters = NodeSettings {
+        planner: settings.clone(),
+        ..Default::default()
+    }
+    .parameter_texts();
     let recorder = Recorder::start(RecorderOptions::new(options), None).unwrap();
     let mut queued = Duration::ZERO;
     for k in 0..plans {

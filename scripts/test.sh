@@ -5,11 +5,11 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/system-deps.sh  # Debian packages: ROS 2 IDL tools for tests/msg_package.rs
 export CENTROIDAL_PYTHON="$(scripts/python-env.sh)"
-cargo build --release --locked --bins
+cargo build --release --locked --workspace --bins
 log=$(mktemp)
 trap 'rm -f "$log"' EXIT
 status=0
-cargo test --release --locked --no-fail-fast --all-targets 2>&1 | tee "$log" || status=$?
+cargo test --release --locked --no-fail-fast --workspace --all-targets 2>&1 | tee "$log" || status=$?
 awk '/^test result:/ { for (i = 1; i < NF; i++) { if ($(i + 1) ~ /^passed/) p += $i; if ($(i + 1) ~ /^failed/) f += $i } }
      END { printf "%d passed, %d failed\n", p, f }' "$log"
 exit "$status"

@@ -1,3 +1,6 @@
+//! The `centroidal` command line: thin wrappers over the workspace's crates.
+mod cli;
+
 fn main() {
-    std::process::exit(centroidal::cli::main_entry());
+    std::process::exit(cli::main_entry());
 }

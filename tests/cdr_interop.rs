@@ -12,8 +12,8 @@ use common::{python, repo};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use centroidal::interface::cdr::{from_cdr, to_cdr};
-use centroidal::interface::*;
+use centroidal_msgs::cdr::{from_cdr, to_cdr};
+use centroidal_msgs::*;
 use serde::{de::DeserializeOwned, Serialize};
 use serde_json::json;
 

@@ -1,8 +1,8 @@
 //! The closed-form contact wrench cones agree with the cones spanned by their
 //! generators (the corners' friction pyramids), tested by an LP over the generators.
 
-use centroidal::model::cone::inner_friction;
-use centroidal::model::{contact_wrench_cone, Contact, ContactKind};
+use centroidal_core::model::cone::inner_friction;
+use centroidal_core::model::{contact_wrench_cone, Contact, ContactKind};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,

@@ -7,16 +7,17 @@
 mod common;
 use common::*;
 
-use centroidal::interface::{cdr, convert, messages as msg, Scenario};
-use centroidal::record::scan::{self, Event};
-use centroidal::record::writer::{planner_parameters, MessageTimes};
-use centroidal::record::{
+use centroidal_core::solve::PlanStatus;
+use centroidal_msgs::{cdr, convert, messages as msg, Scenario};
+use centroidal_record::scan::{self, Event};
+use centroidal_record::writer::MessageTimes;
+use centroidal_record::{
     recover, replay, schema, BagOptions, BagWriter, FileNaming, Recorder, RecorderOptions,
 };
-use centroidal::record::{
+use centroidal_record::{
     COM_PATH_TOPIC, CONTACT_PLAN_TOPIC, MARKERS_TOPIC, STATE_TOPIC, TRAJECTORY_TOPIC,
 };
-use centroidal::solve::PlanStatus;
+use centroidal_session::NodeSettings;
 use serde::Serialize;
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -142,8 +143,8 @@ struct Session {
 
 fn planned_session() -> Session {
     let scenario = Scenario::load(&repo().join("scenarios/capture_double_support.yaml")).unwrap();
-    let settings = scenario.settings().unwrap();
-    let (plan, state_model) = centroidal::cli::commands::validate(&scenario).unwrap();
+    let settings = centroidal_session::settings::planner_settings(&scenario).unwrap();
+    let (plan, state_model) = scenario.validate().unwrap();
     let (_, result) = solve(plan, state_model, settings.clone());
     assert_eq!(result.status, PlanStatus::Converged, "{}", result.message);
     let mut state = scenario.state.clone();
@@ -173,7 +174,7 @@ fn planned_session() -> Session {
         &scenario.plan.plan_id,
         first.iteration,
         PlanStatus::IterationLimit,
-        centroidal::ros::planning::INTERMEDIATE_ITERATE_MESSAGE,
+        centroidal_session::planning::INTERMEDIATE_ITERATE_MESSAGE,
         0.001,
     );
     let stamp_at = |t: f64| msg::Time::from_seconds(header.stamp.seconds() + t);
@@ -241,7 +242,11 @@ fn planned_session() -> Session {
             .collect(),
     };
     Session {
-        parameters: planner_parameters(&settings),
+        parameters: NodeSettings {
+            planner: settings.clone(),
+            ..Default::default()
+        }
+        .parameter_texts(),
         scenario,
         state,
         intermediate,
@@ -396,7 +401,7 @@ fn a_killed_writer_keeps_its_closed_chunks_and_recover_makes_the_file_valid() {
     let dir = tmp("killed");
     let live = dir.join("live.mcap");
     let mut options = BagOptions::new(FileNaming::Single(live.clone()));
-    options.parameters = planner_parameters(&Default::default());
+    options.parameters = NodeSettings::default().parameter_texts();
     let mut bag = BagWriter::create(options).unwrap();
     let closed = write_states(&mut bag, 30, 10); // three closed chunks
                                                  // Messages of an open chunk: in the file only as a placeholder chunk header and

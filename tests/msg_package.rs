@@ -11,7 +11,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use centroidal::interface::*;
+use centroidal_msgs::*;
 use serde::Serialize;
 
 const PACKAGE: &str = "centroidal_msgs";

@@ -18,12 +18,12 @@
 mod node_support;
 use node_support::*;
 
-use centroidal::interface::{cdr, convert, messages as msg, Scenario};
-use centroidal::record::scan::{self, Event};
-use centroidal::record::writer::MessageTimes;
-use centroidal::record::{replay, schema, BagOptions, FileNaming, Recorder, RecorderOptions};
-use centroidal::ros::{qos, type_name};
-use centroidal::solve::Planner;
+use centroidal_core::solve::Planner;
+use centroidal_msgs::{cdr, convert, messages as msg, Scenario};
+use centroidal_record::scan::{self, Event};
+use centroidal_record::writer::MessageTimes;
+use centroidal_record::{replay, schema, BagOptions, FileNaming, Recorder, RecorderOptions};
+use centroidal_ros::{qos, type_name};
 use ros2_client::rcl_interfaces::{SetParametersRequest, SetParametersResponse};
 use ros2_client::{
     Client, Context, ContextOptions, Name, Node, NodeName, NodeOptions, Parameter, ParameterValue,
@@ -731,7 +731,7 @@ fn realtime_replay_drives_a_running_node_at_the_recorded_pace() {
         let planner = Planner::new(
             convert::contact_plan(&scenario.plan).unwrap(),
             convert::centroidal_state(&scenario.state).unwrap(),
-            scenario.settings().unwrap(),
+            centroidal_session::settings::planner_settings(&scenario).unwrap(),
         )
         .unwrap();
         let result = planner.solve(|_| std::ops::ControlFlow::Continue(()));

@@ -5,7 +5,7 @@
 
 mod node_support;
 
-use centroidal::interface::{messages as msg, Scenario};
+use centroidal_msgs::{messages as msg, Scenario};
 use node_support::*;
 use std::collections::HashMap;
 use std::time::{Duration, Instant};

@@ -9,10 +9,10 @@
 
 mod node_support;
 
-use centroidal::interface::cdr::{from_cdr, to_cdr};
-use centroidal::interface::{convert, messages as msg, Scenario};
-use centroidal::ros::visualization::{self, *};
-use centroidal::solve::{PlanStatus, Planner};
+use centroidal_core::solve::{PlanStatus, Planner};
+use centroidal_msgs::cdr::{from_cdr, to_cdr};
+use centroidal_msgs::{convert, messages as msg, Scenario};
+use centroidal_ros::visualization::{self, *};
 use node_support::*;
 use serde::{de::DeserializeOwned, Serialize};
 use serde_json::json;
@@ -24,7 +24,12 @@ fn solved_markers(scenario: &str, marker_time: f64) -> (visualization::Path, Mar
     let s = Scenario::load(&repo().join("scenarios").join(scenario)).unwrap();
     let plan = convert::contact_plan(&s.plan).unwrap();
     let state = convert::centroidal_state(&s.state).unwrap();
-    let planner = Planner::new(plan.clone(), state, s.settings().unwrap()).unwrap();
+    let planner = Planner::new(
+        plan.clone(),
+        state,
+        centroidal_session::settings::planner_settings(&s).unwrap(),
+    )
+    .unwrap();
     let result = planner.solve(|_| std::ops::ControlFlow::Continue(()));
     let best = result.best().unwrap();
     let trajectory = convert::trajectory_message(

@@ -2,7 +2,7 @@
 //! verification report on every iterate of every shipped scenario.
 
 mod common;
-use centroidal::solve::PlanStatus;
+use centroidal_core::solve::PlanStatus;
 use common::*;
 use nalgebra::Vector3;
 
@@ -157,7 +157,7 @@ fn every_iterate_of_every_shipped_scenario_is_verified_and_the_sequence_converge
 #[test]
 fn euler_integrator_is_verified_against_its_own_discretisation() {
     let (plan, state, mut settings) = scenario_from_yaml(JUMP);
-    settings.integrator = centroidal::model::Integrator::Euler;
+    settings.integrator = centroidal_core::model::Integrator::Euler;
     let (planner, result) = solve(plan, state, settings);
     assert!(
         matches!(
@@ -175,8 +175,8 @@ fn euler_integrator_is_verified_against_its_own_discretisation() {
 /// The continuous-time integral of |L|^2 under the held wrenches, by fine sampling of
 /// the exact zero-order-hold motion (independent of the planner's quadrature).
 fn integral_of_l_squared(
-    plan: &centroidal::model::ContactPlan,
-    t: &centroidal::solve::Trajectory,
+    plan: &centroidal_core::model::ContactPlan,
+    t: &centroidal_core::solve::Trajectory,
 ) -> f64 {
     let m = plan.mass;
     let g = plan.gravity;
@@ -212,7 +212,7 @@ fn simpson_quadrature_lowers_the_continuous_time_cost() {
     simpson
         .set(
             "cost_quadrature",
-            &centroidal::model::settings::SettingValue::Text("simpson".into()),
+            &centroidal_core::model::settings::SettingValue::Text("simpson".into()),
         )
         .unwrap();
     let (_, knots) = solve(plan.clone(), state, settings);
@@ -254,14 +254,15 @@ fn warm_started_replanning_converges_in_fewer_iterations() {
             .position(|&t| t >= 0.3 - 1e-9)
             .unwrap();
         let t = previous.times[j];
-        let measured = centroidal::model::CentroidalState {
+        let measured = centroidal_core::model::CentroidalState {
             com: previous.com[j] + Vector3::new(0.005, -0.003, 0.002),
             com_velocity: previous.com_velocity[j] + Vector3::new(0.02, 0.01, 0.0),
             angular_momentum: previous.angular_momentum[j],
         };
         let remaining = plan.remaining_after(t).unwrap();
         let (_, cold) = solve(remaining.clone(), measured, settings.clone());
-        let mut planner = centroidal::solve::Planner::new(remaining, measured, settings).unwrap();
+        let mut planner =
+            centroidal_core::solve::Planner::new(remaining, measured, settings).unwrap();
         planner.warm_start(previous, t);
         let warm = planner.solve(|_| std::ops::ControlFlow::Continue(()));
         assert!(

@@ -1,9 +1,9 @@
 //! No input panics the planner: random extreme values in every numeric field of a plan,
 //! a state and the settings go through validation and, when accepted, through P6.
 
-use centroidal::interface::{convert, messages as msg};
-use centroidal::model::PlannerSettings;
-use centroidal::solve::{PlanStatus, Planner};
+use centroidal_core::model::PlannerSettings;
+use centroidal_core::solve::{PlanStatus, Planner};
+use centroidal_msgs::{convert, messages as msg};
 use std::ops::ControlFlow;
 
 struct Rng(u64);

@@ -1,8 +1,8 @@
 use super::{EXIT_BAD_INPUT, EXIT_NO_PLAN, EXIT_OK};
-use crate::interface::{convert, messages as msg, Scenario};
-use crate::model::settings::SettingValue;
-use crate::model::{CentroidalState, ContactPlan, PlanError, PlannerSettings};
-use crate::solve::{self, PlanStatus};
+use centroidal_core::model::{CentroidalState, ContactPlan, PlanError, PlannerSettings};
+use centroidal_core::solve::{self, PlanStatus};
+use centroidal_msgs::{convert, messages as msg, Scenario};
+use centroidal_session::NodeSettings;
 use std::ops::ControlFlow;
 use std::path::Path;
 
@@ -15,38 +15,20 @@ pub struct LoadedScenario {
 
 pub fn load(path: &Path, overrides: &[String]) -> Result<LoadedScenario, String> {
     let scenario = Scenario::load(path).map_err(|e| e.to_string())?;
-    let mut settings = scenario.settings().map_err(|e| e.to_string())?;
-    for o in overrides {
-        let Some((name, value)) = o.split_once('=') else {
-            return Err(format!("--set {o}: expected NAME=VALUE"));
-        };
-        settings
-            .set(name.trim(), &SettingValue::parse(value))
-            .map_err(|e| format!("--set: {e}"))?;
+    let settings = NodeSettings::from_scenario(&scenario, overrides)?.planner;
+    for (name, _) in scenario.solver_values() {
+        if NodeSettings::is_node_only(&name) {
+            eprintln!(
+                "note: solver.{name} is a parameter of the node; it does not change the plan"
+            );
+        }
     }
-    for name in scenario.node_only_settings() {
-        eprintln!("note: solver.{name} is a parameter of the node; it does not change the plan");
-    }
-    let model = validate(&scenario);
+    let model = scenario.validate();
     Ok(LoadedScenario {
         scenario,
         settings,
         model,
     })
-}
-
-pub fn validate(scenario: &Scenario) -> Result<(ContactPlan, CentroidalState), PlanError> {
-    let g = scenario.gravity();
-    if !g.iter().all(|v| v.is_finite()) {
-        return Err(PlanError::new(
-            "gravity",
-            format!("{:?}", scenario.gravity),
-            "must be finite",
-        ));
-    }
-    let plan = convert::contact_plan_with_gravity(&scenario.plan, g)?;
-    let state = convert::centroidal_state(&scenario.state)?;
-    Ok((plan, state))
 }
 
 pub fn plan(

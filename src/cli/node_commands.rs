@@ -2,13 +2,14 @@
 //! process, over DDS on this machine, with no ROS install needed).
 
 use super::{EXIT_BAD_INPUT, EXIT_NO_PLAN, EXIT_OK};
-use crate::interface::{messages as msg, Scenario};
-use crate::model::{self, settings::SettingValue};
-use crate::ros::node::{NodeConfig, PlannerNode, ShutdownHandle};
-use crate::ros::params::{self, NodeSettings};
-use crate::ros::visualization::active_at;
-use crate::ros::{self, qos, type_name, TOPIC_NAMESPACE};
-use crate::solve::{self, Iterate, PlanResult, PlanStatus, Trajectory};
+use centroidal_core::model;
+use centroidal_core::solve::{self, Iterate, PlanResult, PlanStatus, Trajectory};
+use centroidal_msgs::{messages as msg, Scenario};
+use centroidal_ros::node::{NodeConfig, PlannerNode, ShutdownHandle};
+use centroidal_ros::params::{self, NodeSettings};
+use centroidal_ros::visualization::active_at;
+use centroidal_ros::{self as ros, qos, type_name, TOPIC_NAMESPACE};
+use centroidal_session::topics;
 use ros2_client::{Context, ContextOptions, Name, NodeName, NodeOptions};
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -81,21 +82,11 @@ fn node_config(
     })
 }
 
-/// `centroidal node [--namespace NS] [--params-file FILE]`: runs until SIGINT/SIGTERM.
-pub fn node(namespace: &str, params_file: Option<&Path>) -> i32 {
-    node_with_remaps(namespace, params_file, &[])
-}
-
 /// Help text for the `--remap` option of `centroidal node`.
 pub const REMAP_HELP: &str = "Rename one of the node's topics, FROM:=TO with absolute names, e.g. \
 --remap /centroidal/state:=/robot/centroidal_state (repeatable; the last one for a name wins). \
 Topics: /centroidal/contact_plan, /centroidal/state, /centroidal/trajectory, \
 /centroidal/com_path, /centroidal/markers";
-
-/// `centroidal node ... [--remap FROM:=TO]...`.
-pub fn node_with_remaps(namespace: &str, params_file: Option<&Path>, remaps: &[String]) -> i32 {
-    node_with_options(namespace, params_file, remaps, None)
-}
 
 /// `centroidal node ... [--remap FROM:=TO]... [--record FILE]`.
 pub fn node_with_options(
@@ -139,21 +130,9 @@ pub fn node_with_options(
 /// published so that the demo shows the sequence arriving.
 fn demo_settings(scenario: &Scenario) -> Result<NodeSettings, String> {
     // No replans: the demo's peer repeats its one state until the node answers.
-    let mut settings = NodeSettings {
-        publish_iterations: true,
-        replan_rate: 0.0,
-        ..Default::default()
-    };
-    let planner = scenario.settings().map_err(|e| e.to_string())?;
-    for name in model::PlannerSettings::NAMES {
-        let value = match planner.get(name) {
-            Some(SettingValue::Float(v)) => ros2_client::ParameterValue::Double(v),
-            Some(SettingValue::Int(v)) => ros2_client::ParameterValue::Integer(v),
-            Some(SettingValue::Text(v)) => ros2_client::ParameterValue::String(v),
-            None => continue,
-        };
-        settings.set(name, &value)?;
-    }
+    let mut settings = NodeSettings::from_scenario(scenario, &[])?;
+    settings.publish_iterations = true;
+    settings.replan_rate = 0.0;
     Ok(settings)
 }
 
@@ -195,11 +174,6 @@ fn trajectory_from_message(plan: &model::ContactPlan, m: &msg::CentroidalTraject
     }
 }
 
-/// `centroidal demo [--scenario FILE] [--plot DIR]`.
-pub fn demo(scenario_path: Option<&Path>, plot: Option<&Path>) -> i32 {
-    demo_with_record(scenario_path, plot, None)
-}
-
 /// `centroidal demo [--scenario FILE] [--plot DIR] [--record FILE]`: with `--record`
 /// the node records the session (what it receives and publishes) to FILE.
 pub fn demo_with_record(
@@ -231,8 +205,9 @@ fn run_demo(
             "the built-in scenario".to_string(),
         ),
     };
-    let (plan_model, state_model) =
-        super::commands::validate(&scenario).map_err(|e| format!("INVALID_PLAN: {e}"))?;
+    let (plan_model, state_model) = scenario
+        .validate()
+        .map_err(|e| format!("INVALID_PLAN: {e}"))?;
     if scenario.gravity.is_some() {
         eprintln!(
             "warning: the node plans with standard gravity; the scenario's gravity is ignored"
@@ -388,21 +363,21 @@ fn demo_peer(
     let name = |base: &str| Name::new(TOPIC_NAMESPACE, base).map_err(|e| format!("{e:?}"));
     let plan_topic = node
         .create_topic(
-            &name(ros::CONTACT_PLAN_TOPIC)?,
+            &name(topics::CONTACT_PLAN)?,
             type_name("ContactPlan"),
             &qos::latched(),
         )
         .map_err(dds)?;
     let state_topic = node
         .create_topic(
-            &name(ros::STATE_TOPIC)?,
+            &name(topics::STATE)?,
             type_name("CentroidalState"),
             &qos::state_writer(),
         )
         .map_err(dds)?;
     let trajectory_topic = node
         .create_topic(
-            &name(ros::TRAJECTORY_TOPIC)?,
+            &name(topics::TRAJECTORY)?,
             type_name("CentroidalTrajectory"),
             &qos::latched(),
         )
@@ -500,7 +475,7 @@ fn demo_peer(
 }
 
 /// The message text of intermediate iterates (see `ros::planning::solve_job`).
-const INTERMEDIATE: &str = crate::ros::planning::INTERMEDIATE_ITERATE_MESSAGE;
+const INTERMEDIATE: &str = centroidal_session::planning::INTERMEDIATE_ITERATE_MESSAGE;
 
 fn status_name(code: u8) -> &'static str {
     match code {

@@ -12,8 +12,8 @@
 //! Every picture is first rendered into a string and then written, so a failure is an
 //! `io::Error` from here, never a half-written file from a backend's `Drop`.
 
-use crate::model::{ContactKind, ContactPlan};
-use crate::solve::{Iterate, PlanResult};
+use centroidal_core::model::{ContactKind, ContactPlan};
+use centroidal_core::solve::{Iterate, PlanResult};
 use nalgebra::Vector3;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -955,8 +955,10 @@ fn draw_normal_forces(root: &Area, plan: &ContactPlan, result: &PlanResult) -> D
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::{CentroidalState, Contact, ContactPhase, FinalCondition, PlannerSettings};
-    use crate::solve::{PlanStatus, Planner, ProblemSize};
+    use centroidal_core::model::{
+        CentroidalState, Contact, ContactPhase, FinalCondition, PlannerSettings,
+    };
+    use centroidal_core::solve::{PlanStatus, Planner, ProblemSize};
     use nalgebra::UnitQuaternion;
     use std::ops::ControlFlow;
 

@@ -1,9 +1,9 @@
 //! `centroidal recover` and `centroidal replay` (see [`crate::record`]).
 
 use super::{EXIT_BAD_INPUT, EXIT_NO_PLAN, EXIT_OK};
-use crate::record::{recover, replay};
-use crate::ros::realtime_replay::{self, RealtimeOptions};
-use crate::solve::PlanStatus;
+use centroidal_core::solve::PlanStatus;
+use centroidal_record::{recover, replay};
+use centroidal_ros::realtime_replay::{self, RealtimeOptions};
 use std::io::Write;
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -158,7 +158,7 @@ fn short_status(code: u8) -> &'static str {
 pub fn replay_realtime(input: &Path, remaps: &[String]) -> i32 {
     let remaps = match remaps
         .iter()
-        .map(|r| r.parse::<crate::ros::Remap>())
+        .map(|r| r.parse::<centroidal_ros::Remap>())
         .collect::<Result<Vec<_>, _>>()
     {
         Ok(r) => r,
@@ -167,7 +167,7 @@ pub fn replay_realtime(input: &Path, remaps: &[String]) -> i32 {
             return EXIT_BAD_INPUT;
         }
     };
-    let domain_id = match crate::ros::domain_id_from_env() {
+    let domain_id = match centroidal_ros::domain_id_from_env() {
         Ok(d) => d,
         Err(e) => {
             eprintln!("error: {e}");

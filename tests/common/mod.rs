@@ -1,10 +1,9 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
-use centroidal::cli::commands::validate;
-use centroidal::interface::Scenario;
-use centroidal::model::{CentroidalState, ContactPlan, PlannerSettings};
-use centroidal::solve::{PlanResult, Planner};
+use centroidal_core::model::{CentroidalState, ContactPlan, PlannerSettings};
+use centroidal_core::solve::{PlanResult, Planner};
+use centroidal_msgs::Scenario;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
@@ -14,8 +13,8 @@ pub fn repo() -> PathBuf {
 
 pub fn scenario_from_yaml(text: &str) -> (ContactPlan, CentroidalState, PlannerSettings) {
     let s = Scenario::parse(text).expect("scenario parses");
-    let settings = s.settings().expect("settings valid");
-    let (plan, state) = validate(&s).expect("scenario valid");
+    let settings = centroidal_session::settings::planner_settings(&s).expect("settings valid");
+    let (plan, state) = s.validate().expect("scenario valid");
     (plan, state, settings)
 }
 

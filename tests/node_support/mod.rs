@@ -207,17 +207,17 @@ pub fn run_python(
 /// trajectory reader with the node's QoS (the reader's history depth may be raised).
 pub struct PlannerPeer {
     pub node: ros2_client::Node,
-    pub plan_writer: ros2_client::Publisher<centroidal::interface::messages::ContactPlan>,
-    pub state_writer: ros2_client::Publisher<centroidal::interface::messages::CentroidalState>,
-    pub reader: ros2_client::Subscription<centroidal::interface::messages::CentroidalTrajectory>,
+    pub plan_writer: ros2_client::Publisher<centroidal_msgs::messages::ContactPlan>,
+    pub state_writer: ros2_client::Publisher<centroidal_msgs::messages::CentroidalState>,
+    pub reader: ros2_client::Subscription<centroidal_msgs::messages::CentroidalTrajectory>,
     // Last, so that the node and its endpoints are dropped before the context.
     _context: ros2_client::Context,
 }
 
 impl PlannerPeer {
     pub fn new(domain: u16, name: &str, reader_depth: Option<usize>) -> PlannerPeer {
-        use centroidal::interface::messages as msg;
-        use centroidal::ros::{qos, type_name};
+        use centroidal_msgs::messages as msg;
+        use centroidal_ros::{qos, type_name};
         use ros2_client::{Context, ContextOptions, Name, NodeName, NodeOptions};
         let context = Context::with_options(ContextOptions::new().domain_id(domain)).unwrap();
         let mut node = context

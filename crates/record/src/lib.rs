@@ -1,0 +1,27 @@
+//! Sessions recorded to MCAP as rosbag2 records them, and replayed offline.
+//!
+//! - [`schema`]: the `ros2msg` schema texts of the recorded types.
+//! - [`writer`]: [`BagWriter`] (synchronous, split files) and [`Recorder`] (the node's
+//!   non-blocking recorder: a bounded queue in front of an I/O thread).
+//! - [`scan`]: a record-by-record reader that also walks files whose writer was killed.
+//! - [`recover`]: `centroidal recover`, a killed writer's file made valid again.
+//! - [`replay`]: `centroidal replay`, replanning a recording's plans offline (with
+//!   `--realtime` the inputs go back on DDS instead: `centroidal_ros::realtime_replay`).
+//!
+//! Nothing here depends on DDS: the node hands over CDR payloads and times.
+
+pub mod recover;
+pub mod replay;
+pub mod scan;
+pub mod schema;
+pub mod writer;
+
+pub use writer::{
+    BagOptions, BagWriter, FileNaming, MessageTimes, RecordError, Recorder, RecorderOptions,
+    RecorderStatus,
+};
+
+/// Topic names of INTERFACE.md, as recorded (absolute).
+pub use centroidal_session::topics::{
+    COM_PATH_TOPIC, CONTACT_PLAN_TOPIC, MARKERS_TOPIC, STATE_TOPIC, TRAJECTORY_TOPIC,
+};

@@ -1,0 +1,331 @@
+//! The node's parameters as one typed, validated struct: the planner's settings
+//! ([`PlannerSettings`], INTERFACE.md) plus the node's own. The ROS parameter
+//! declarations, a scenario's `solver:` keys, `--set`, a parameters file and the
+//! parameters written into recordings all take their names, types and checks from the
+//! two [`SettingSpec`] tables here and in the core: there is no other list.
+
+use centroidal_core::model::settings::{float_in, DescribedSettings, SettingKind, SettingSpec};
+use centroidal_core::model::{PlannerSettings, SettingValue, SettingsError};
+use centroidal_msgs::Scenario;
+use std::collections::BTreeMap;
+
+/// Everything the parameters control. The planner settings apply to the next solve.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NodeSettings {
+    pub planner: PlannerSettings,
+    /// Most replans per second triggered by new states; 0 = replan only on new plans.
+    pub replan_rate: f64,
+    /// Publish every feasible iterate as it comes, not only the last one.
+    pub publish_iterations: bool,
+    /// Where to record the node's topics (MCAP); empty = no recording. One file at
+    /// exactly this path, or numbered files `<path>_0.mcap`, `<path>_1.mcap`, ... when
+    /// `record_max_bytes` or `record_max_seconds` splits them (as rosbag2 names them).
+    pub record_path: String,
+    /// Start a new file once the current one holds this many bytes; 0 = never.
+    pub record_max_bytes: u64,
+    /// Start a new file once the current one spans this many seconds; 0 = never.
+    pub record_max_seconds: f64,
+    /// Which knot `/centroidal/markers` shows the wrenches of: seconds from the start of
+    /// each published trajectory (the last knot at or before it).
+    pub marker_time: f64,
+}
+
+pub const DEFAULT_REPLAN_RATE: f64 = 10.0;
+/// Above this a "rate limit" would no longer limit anything the solver can keep up with.
+pub const MAX_REPLAN_RATE: f64 = 1000.0;
+/// Below this a replan rate would mean a period of more than a day: 0 says "never".
+pub const MIN_REPLAN_RATE: f64 = 1e-5;
+/// Seconds parameters (split length, marker time) above this are a typo, not a plan.
+pub const MAX_SECONDS_PARAMETER: f64 = 1e7;
+
+/// The built-in parameter every ROS node has; accepted in a parameters file and a scenario.
+pub const USE_SIM_TIME: &str = "use_sim_time";
+
+impl Default for NodeSettings {
+    fn default() -> Self {
+        NodeSettings {
+            planner: PlannerSettings::default(),
+            replan_rate: DEFAULT_REPLAN_RATE,
+            publish_iterations: false,
+            record_path: String::new(),
+            record_max_bytes: 0,
+            record_max_seconds: 0.0,
+            marker_time: 0.0,
+        }
+    }
+}
+
+fn seconds(value: &SettingValue, meaning: &str) -> Result<f64, String> {
+    float_in(
+        value,
+        0.0,
+        MAX_SECONDS_PARAMETER,
+        &format!(" s ({meaning})"),
+    )
+}
+
+static NODE_SETTINGS: [SettingSpec<NodeSettings>; 6] = [
+    SettingSpec {
+        name: "replan_rate",
+        kind: SettingKind::Float,
+        doc: "most replans per second triggered by new states; 0 = replan only on new plans",
+        get: |s| SettingValue::Float(s.replan_rate),
+        set: |s, v| {
+            let rate = v.as_float()?;
+            if !(rate == 0.0 || (MIN_REPLAN_RATE..=MAX_REPLAN_RATE).contains(&rate)) {
+                return Err(format!(
+                    "must be 0 (only replan on new plans) or in [{MIN_REPLAN_RATE:e}, {MAX_REPLAN_RATE}] per second"
+                ));
+            }
+            s.replan_rate = rate;
+            Ok(())
+        },
+    },
+    SettingSpec {
+        name: "publish_iterations",
+        kind: SettingKind::Bool,
+        doc: "publish every feasible iterate as it comes, not only the final one",
+        get: |s| SettingValue::Bool(s.publish_iterations),
+        set: |s, v| {
+            s.publish_iterations = v.as_bool()?;
+            Ok(())
+        },
+    },
+    SettingSpec {
+        name: "record_path",
+        kind: SettingKind::Text,
+        doc: "MCAP file to record the node's topics to; empty = no recording",
+        get: |s| SettingValue::Text(s.record_path.clone()),
+        set: |s, v| {
+            s.record_path = v.as_text()?.to_string();
+            Ok(())
+        },
+    },
+    SettingSpec {
+        name: "record_max_bytes",
+        kind: SettingKind::Int,
+        doc: "start a new recording file after this many bytes; 0 = never",
+        get: |s| SettingValue::Int(i64::try_from(s.record_max_bytes).unwrap_or(i64::MAX)),
+        set: |s, v| {
+            let bytes = v.as_int()?;
+            if bytes < 0 {
+                return Err("must be >= 0 (bytes per file; 0 = no split)".into());
+            }
+            s.record_max_bytes = bytes as u64;
+            Ok(())
+        },
+    },
+    SettingSpec {
+        name: "record_max_seconds",
+        kind: SettingKind::Float,
+        doc: "start a new recording file after this many seconds; 0 = never",
+        get: |s| SettingValue::Float(s.record_max_seconds),
+        set: |s, v| {
+            s.record_max_seconds = seconds(v, "per file; 0 = no split")?;
+            Ok(())
+        },
+    },
+    SettingSpec {
+        name: "marker_time",
+        kind: SettingKind::Float,
+        doc: "seconds into each trajectory whose wrenches /centroidal/markers shows",
+        get: |s| SettingValue::Float(s.marker_time),
+        set: |s, v| {
+            s.marker_time = seconds(v, "from the trajectory's start")?;
+            Ok(())
+        },
+    },
+];
+
+/// A parameter of the node: where it lives and what it is.
+#[derive(Debug, Clone, Copy)]
+pub struct ParameterInfo {
+    pub name: &'static str,
+    pub kind: SettingKind,
+    pub doc: &'static str,
+    /// A planner setting (changes plans) rather than one of the node's own.
+    pub planner: bool,
+}
+
+impl NodeSettings {
+    /// Every parameter: the planner settings in INTERFACE.md's order, then the node's.
+    pub fn parameters() -> impl Iterator<Item = ParameterInfo> {
+        let planner = PlannerSettings::specs().iter().map(|s| ParameterInfo {
+            name: s.name,
+            kind: s.kind,
+            doc: s.doc,
+            planner: true,
+        });
+        let node = NODE_SETTINGS.iter().map(|s| ParameterInfo {
+            name: s.name,
+            kind: s.kind,
+            doc: s.doc,
+            planner: false,
+        });
+        planner.chain(node)
+    }
+
+    /// Every parameter name.
+    pub fn names() -> impl Iterator<Item = &'static str> {
+        Self::parameters().map(|p| p.name)
+    }
+
+    /// The node's own parameter names (not planner settings).
+    pub fn node_names() -> impl Iterator<Item = &'static str> {
+        NODE_SETTINGS.iter().map(|s| s.name)
+    }
+
+    pub fn is_node_only(name: &str) -> bool {
+        name == USE_SIM_TIME || NODE_SETTINGS.iter().any(|s| s.name == name)
+    }
+
+    /// A parameter's current value.
+    pub fn get(&self, name: &str) -> Option<SettingValue> {
+        match NODE_SETTINGS.iter().find(|s| s.name == name) {
+            Some(spec) => Some((spec.get)(self)),
+            None => self.planner.get(name),
+        }
+    }
+
+    /// Validates and applies one parameter; on error nothing changes. Returns whether
+    /// the value changed.
+    pub fn set(&mut self, name: &str, value: &SettingValue) -> Result<bool, SettingsError> {
+        let before = self.get(name);
+        match NODE_SETTINGS.iter().find(|s| s.name == name) {
+            Some(spec) => (spec.set)(self, value).map_err(|reason| SettingsError {
+                name: name.to_string(),
+                value: value.to_string(),
+                reason,
+            })?,
+            None => self.planner.set(name, value).map_err(|mut e| {
+                if e.reason.starts_with("unknown setting") {
+                    let known: Vec<_> = Self::names().collect();
+                    e.reason = format!("unknown setting; known: {}", known.join(", "));
+                }
+                e
+            })?,
+        }
+        Ok(before != self.get(name))
+    }
+
+    /// Every parameter with its current value.
+    pub fn values(&self) -> Vec<(&'static str, SettingValue)> {
+        Self::names()
+            .map(|n| (n, self.get(n).expect("every listed name has a value")))
+            .collect()
+    }
+
+    /// Every parameter as text (texts unquoted), as the recordings' metadata stores them
+    /// and [`SettingValue::parse`] reads them back.
+    pub fn parameter_texts(&self) -> BTreeMap<String, String> {
+        self.values()
+            .into_iter()
+            .map(|(n, v)| (n.to_string(), v.to_text()))
+            .collect()
+    }
+
+    /// The defaults overridden by a scenario's `solver:` mapping, then by `--set NAME=VALUE`
+    /// texts. Node parameters are accepted (they do not change a plan); unknown names and
+    /// invalid values are errors naming them.
+    pub fn from_scenario(scenario: &Scenario, overrides: &[String]) -> Result<Self, String> {
+        let mut settings = NodeSettings::default();
+        for (name, value) in scenario.solver_values() {
+            if name == USE_SIM_TIME {
+                continue;
+            }
+            settings
+                .set(&name, &value)
+                .map_err(|e| format!("solver: {e}"))?;
+        }
+        settings.apply_overrides(overrides)?;
+        Ok(settings)
+    }
+
+    /// Applies `NAME=VALUE` texts (`--set`).
+    pub fn apply_overrides(&mut self, overrides: &[String]) -> Result<(), String> {
+        for o in overrides {
+            let Some((name, value)) = o.split_once('=') else {
+                return Err(format!("--set {o}: expected NAME=VALUE"));
+            };
+            self.set(name.trim(), &SettingValue::parse(value))
+                .map_err(|e| format!("--set: {e}"))?;
+        }
+        Ok(())
+    }
+}
+
+/// The planner settings of a scenario (its `solver:` keys; node parameters accepted).
+pub fn planner_settings(scenario: &Scenario) -> Result<PlannerSettings, String> {
+    NodeSettings::from_scenario(scenario, &[]).map(|s| s.planner)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_parameter_round_trips_through_its_text() {
+        let mut s = NodeSettings::default();
+        s.set("time_step", &SettingValue::Float(0.05)).unwrap();
+        s.set("publish_iterations", &SettingValue::Bool(true))
+            .unwrap();
+        s.set("record_path", &SettingValue::Text("a b.mcap".into()))
+            .unwrap();
+        s.set("record_max_bytes", &SettingValue::Int(1 << 20))
+            .unwrap();
+        let texts = s.parameter_texts();
+        assert_eq!(texts.len(), NodeSettings::names().count());
+        let mut back = NodeSettings::default();
+        for (name, text) in &texts {
+            back.set(name, &SettingValue::parse(text))
+                .unwrap_or_else(|e| panic!("{e}"));
+        }
+        assert_eq!(back, s);
+        assert_eq!(texts["record_max_bytes"], "1048576");
+        assert_eq!(texts["time_step"], "0.05");
+    }
+
+    #[test]
+    fn refusals_name_the_parameter_and_change_nothing() {
+        let mut s = NodeSettings::default();
+        for (name, bad) in [
+            ("replan_rate", SettingValue::Float(-2.0)),
+            ("replan_rate", SettingValue::Float(1e-300)),
+            ("replan_rate", SettingValue::Float(f64::NAN)),
+            ("publish_iterations", SettingValue::Int(1)),
+            ("record_max_bytes", SettingValue::Int(-1)),
+            ("record_max_bytes", SettingValue::Float(1.5)),
+            ("record_max_seconds", SettingValue::Float(f64::INFINITY)),
+            ("marker_time", SettingValue::Float(-0.1)),
+            ("time_step", SettingValue::Float(-1.0)),
+            ("integrator", SettingValue::Text("rk4".into())),
+            ("time_stepp", SettingValue::Float(0.1)),
+        ] {
+            let e = s.set(name, &bad).unwrap_err();
+            assert_eq!(e.name, name);
+            assert!(e.to_string().contains(name), "{e}");
+            assert_eq!(s, NodeSettings::default(), "{name} changed on refusal");
+        }
+        assert_eq!(s.set("replan_rate", &SettingValue::Int(0)), Ok(true));
+        assert_eq!(s.set("replan_rate", &SettingValue::Int(0)), Ok(false));
+    }
+
+    #[test]
+    fn scenarios_take_node_parameters_and_refuse_unknown_keys() {
+        let yaml = |solver: &str| {
+            format!("plan: {{plan_id: p, mass: 1.0}}\nstate: {{}}\nsolver: {{{solver}}}\n")
+        };
+        let s =
+            Scenario::parse(&yaml("time_step: 0.05, replan_rate: 5, use_sim_time: true")).unwrap();
+        let settings = NodeSettings::from_scenario(&s, &["max_iterations=7".into()]).unwrap();
+        assert_eq!(settings.planner.time_step, 0.05);
+        assert_eq!(settings.planner.max_iterations, 7);
+        assert_eq!(settings.replan_rate, 5.0);
+        let s = Scenario::parse(&yaml("time_stepp: 0.05")).unwrap();
+        let e = NodeSettings::from_scenario(&s, &[]).unwrap_err();
+        assert!(
+            e.contains("time_stepp") && e.contains("known: time_step"),
+            "{e}"
+        );
+    }
+}
