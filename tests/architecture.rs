@@ -64,10 +64,19 @@ fn each_layer_depends_only_on_what_it_may_know() {
     for (krate, forbidden) in [
         (
             "centroidal-core",
-            [&dds[..], &files, &front_end, &["serde_norway", "cdr-encoding"]].concat(),
+            [
+                &dds[..],
+                &files,
+                &front_end,
+                &["serde_norway", "cdr-encoding"],
+            ]
+            .concat(),
         ),
         ("centroidal-msgs", [&dds[..], &files, &front_end].concat()),
-        ("centroidal-session", [&dds[..], &files, &front_end].concat()),
+        (
+            "centroidal-session",
+            [&dds[..], &files, &front_end].concat(),
+        ),
         ("centroidal-record", [&dds[..], &front_end].concat()),
         // ros2-client itself depends on clap, so only the plots are kept out here.
         ("centroidal-ros", vec!["plotters", "signal-hook"]),
@@ -89,6 +98,9 @@ fn workspace_crates_depend_only_downwards() {
     // And the tree really is resolved: the top sees every layer.
     let top = dependency_tree("centroidal");
     for krate in LAYERS {
-        assert!(top.contains(krate), "{krate} missing from the binary's tree");
+        assert!(
+            top.contains(krate),
+            "{krate} missing from the binary's tree"
+        );
     }
 }

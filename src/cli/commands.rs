@@ -1,6 +1,6 @@
 use super::{EXIT_BAD_INPUT, EXIT_NO_PLAN, EXIT_OK};
 use centroidal_core::model::{CentroidalState, ContactPlan, PlanError, PlannerSettings};
-use centroidal_core::solve::{self, PlanStatus};
+use centroidal_core::solve::{self, CaptureAnswer, PlanStatus};
 use centroidal_msgs::{convert, messages as msg, Scenario};
 use centroidal_session::NodeSettings;
 use std::ops::ControlFlow;
@@ -208,18 +208,20 @@ pub fn capturable(path: &Path, overrides: &[String]) -> i32 {
     };
     match solve::capturability(&plan, &state, &loaded.settings) {
         Ok(c) => {
-            println!(
-                "{}",
-                if c.capturable {
-                    "capturable"
-                } else {
-                    "not capturable"
+            // "unknown" is not "no": a robot stack must not read a solver failure as
+            // "cannot be brought to rest", so it has its own answer and exit code.
+            println!("{}", c.answer.name());
+            match c.answer {
+                CaptureAnswer::Capturable => EXIT_OK,
+                CaptureAnswer::NotCapturable => {
+                    eprintln!("{}", c.message);
+                    EXIT_OK
                 }
-            );
-            if !c.capturable {
-                eprintln!("{}", c.message);
+                CaptureAnswer::Unknown => {
+                    eprintln!("error: {}", c.message);
+                    EXIT_NO_PLAN
+                }
             }
-            EXIT_OK
         }
         Err(e) => {
             eprintln!("error: INVALID_PLAN: {e}");

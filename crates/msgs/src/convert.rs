@@ -11,6 +11,10 @@ pub const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;
 /// anything proportional to it is built.
 pub const MAX_PHASES: usize = 100_000;
 pub const MAX_CONTACTS: usize = 1_000;
+/// Contacts active at once in one phase: a humanoid with hands, knees and elbows on the
+/// environment, a hexapod, a robot leaning on several surfaces stay far below it; a plan
+/// with hundreds active at once is a mistake, and its QP grows with the count at every knot.
+pub const MAX_ACTIVE_CONTACTS: usize = 64;
 
 pub const STANDARD_GRAVITY: Vector3<f64> = Vector3::new(0.0, 0.0, -9.81);
 
@@ -231,6 +235,13 @@ pub fn contact_plan_with_gravity(
                 field,
                 duration,
                 format!("must be at least {MIN_PHASE_DURATION} s"),
+            ));
+        }
+        if ph.active_contacts.len() > MAX_ACTIVE_CONTACTS {
+            return Err(PlanError::new(
+                format!("plan.phases[{i}].active_contacts"),
+                format!("{} contacts", ph.active_contacts.len()),
+                format!("at most {MAX_ACTIVE_CONTACTS} contacts may be active in one phase"),
             ));
         }
         let mut active = Vec::with_capacity(ph.active_contacts.len());

@@ -239,20 +239,15 @@ pub fn check_knot_budget(
     plan: &model::ContactPlan,
     settings: &PlannerSettings,
 ) -> Result<(), model::PlanError> {
-    use centroidal_core::transcription::Schedule;
+    use centroidal_core::transcription::{budget, check_budget, Schedule};
+    // Counted in floating point first, so that a phase of 1e300 s gives a huge count
+    // instead of wrapping one.
+    let estimate = budget::estimate(plan, settings);
     let time_step = settings.time_step;
-    // In floating point first: `Schedule::knot_count` saturates each phase's steps but
-    // then adds 1, which wraps to 0 for a phase of, say, 1e300 s.
-    let estimate = 1.0
-        + plan
-            .phases
-            .iter()
-            .map(|p| (p.duration / time_step).ceil().max(1.0))
-            .sum::<f64>();
-    let knots = if estimate < 1e15 {
+    let knots = if estimate.knots < 1e15 {
         Schedule::knot_count(plan, time_step) as f64
     } else {
-        estimate
+        estimate.knots
     };
     if knots > settings.max_knots as f64 {
         return Err(model::PlanError::new(
@@ -264,7 +259,8 @@ pub fn check_knot_budget(
             ),
         ));
     }
-    Ok(())
+    // Then what the QP of those knots would take: many contacts active at every knot.
+    check_budget(plan, settings).map(|_| ())
 }
 
 /// The frame of trajectories planned from `plan`: its header's, "world" if empty.

@@ -61,6 +61,9 @@ pub struct PlannerSettings {
     pub max_knots: usize,
     /// Extension of INTERFACE.md: the quadrature of the cost.
     pub cost_quadrature: CostQuadrature,
+    /// Plans whose QP is estimated to need more heap than this (MB) are refused as
+    /// INVALID_PLAN before anything is allocated for them (`transcription::budget`).
+    pub max_memory_mb: f64,
 }
 
 impl Default for PlannerSettings {
@@ -76,6 +79,7 @@ impl Default for PlannerSettings {
             weight_wrench: 0.0,
             max_knots: 5_000,
             cost_quadrature: CostQuadrature::Knots,
+            max_memory_mb: DEFAULT_MAX_MEMORY_MB,
         }
     }
 }
@@ -251,7 +255,12 @@ fn weight(value: &SettingValue) -> Result<f64, String> {
     float_in(value, 0.0, MAX_WEIGHT, "")
 }
 
-static PLANNER_SETTINGS: [SettingSpec<PlannerSettings>; 10] = [
+/// One plan's QP may take this much heap by default: a quarter of the 4 GB an onboard
+/// computer of a small legged robot has, leaving the rest to the robot's stack. The
+/// shipped scenarios need 3 to 60 MB.
+pub const DEFAULT_MAX_MEMORY_MB: f64 = 1024.0;
+
+static PLANNER_SETTINGS: [SettingSpec<PlannerSettings>; 11] = [
     SettingSpec {
         name: "time_step",
         kind: SettingKind::Float,
@@ -361,6 +370,16 @@ static PLANNER_SETTINGS: [SettingSpec<PlannerSettings>; 10] = [
                 Ok("simpson") => CostQuadrature::Simpson,
                 _ => return Err("must be \"knots\" or \"simpson\"".into()),
             };
+            Ok(())
+        },
+    },
+    SettingSpec {
+        name: "max_memory_mb",
+        kind: SettingKind::Float,
+        doc: "plans whose QP is estimated to need more heap (MB) are refused as INVALID_PLAN before anything is allocated",
+        get: |s| SettingValue::Float(s.max_memory_mb),
+        set: |s, v| {
+            s.max_memory_mb = float_in(v, 1.0, 1e7, " MB")?;
             Ok(())
         },
     },

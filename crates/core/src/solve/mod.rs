@@ -11,7 +11,7 @@ pub mod result;
 pub mod trajectory;
 pub mod verify;
 
-pub use capturability::{capturability, Capturability};
+pub use capturability::{capturability, Capturability, CaptureAnswer};
 pub use p6::{plan, Planner};
 pub use result::{Iterate, PlanResult, PlanStatus, ProblemSize};
 pub use trajectory::Trajectory;

@@ -10,6 +10,7 @@
 //! humanoid. `Scaling` converts back.
 
 pub mod boundary;
+pub mod budget;
 pub mod com_box;
 pub mod cones;
 pub mod constraint_set;
@@ -20,6 +21,7 @@ pub mod problem;
 pub mod schedule;
 pub mod sparse;
 
+pub use budget::{check_budget, SizeEstimate};
 pub use constraint_set::{ConstraintGroup, ConstraintSet, GroupKind, Scaling};
 pub use cost::AngularMomentumLinearization;
 pub use layout::{VariableLayout, STATE_DIM};

@@ -15,7 +15,7 @@ pub struct Schedule {
     pub interval_phase: Vec<usize>,
 }
 
-fn steps_in_phase(duration: f64, time_step: f64) -> usize {
+pub(crate) fn steps_in_phase(duration: f64, time_step: f64) -> usize {
     ((duration / time_step) - STEP_SLACK).ceil().max(1.0) as usize
 }
 
