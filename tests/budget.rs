@@ -88,7 +88,12 @@ fn oversized_plans_are_refused_before_allocating_and_small_ones_are_planned() {
     let small = scratch("small.yaml", &many_contacts(4, 1.0));
     let ok = plan_with_rss(&small, &[]);
     assert_eq!(ok.code, 0, "{}", ok.stderr);
-    assert!(ok.stdout.contains("CONVERGED"), "{}{}", ok.stdout, ok.stderr);
+    assert!(
+        ok.stdout.contains("CONVERGED"),
+        "{}{}",
+        ok.stdout,
+        ok.stderr
+    );
 
     // 300 contacts all active for 20 s: refused by the per-phase contact count.
     let crowd = scratch("crowd.yaml", &many_contacts(300, 20.0));

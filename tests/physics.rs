@@ -114,12 +114,15 @@ fn flight_is_ballistic_and_keeps_l_constant_with_the_exact_integrator() {
 }
 
 #[test]
-fn every_iterate_of_every_shipped_scenario_is_verified_and_the_sequence_converges() {
+fn every_iterate_of_every_shipped_scenario_obeys_newton_euler_and_the_sequence_converges() {
     let scenarios = shipped_scenarios();
     assert!(!scenarios.is_empty());
     for path in scenarios {
         let (plan, state, settings) = load(&path);
-        let (planner, result) = solve(plan, state, settings);
+        let tolerance = settings.tolerance;
+        // Every iterate is checked as it comes, against physics written in the test
+        // (tests/common/physics.rs), not against the planner's own verification.
+        let (_, result, worst, checked) = solve_checked(plan, state, settings);
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
         assert_eq!(
             result.status,
@@ -127,38 +130,48 @@ fn every_iterate_of_every_shipped_scenario_is_verified_and_the_sequence_converge
             "{name}: {}",
             result.message
         );
-        assert!(!result.iterates.is_empty());
-        for it in &result.iterates {
-            // Recomputed here from the trajectory alone, not taken from the planner.
-            let report = planner.verify(&it.trajectory);
-            assert!(
-                report.passes(1e-6),
-                "{name} iteration {}: {report:?}",
-                it.iteration
-            );
-            assert_eq!(report, it.verification);
-            let l = &it.trajectory.angular_momentum;
-            for (j, lj) in l.iter().enumerate() {
-                let recomputed = it.trajectory.angular_momentum_origin[j]
-                    - planner.plan.mass
-                        * it.trajectory.com[j].cross(&it.trajectory.com_velocity[j]);
-                assert!((recomputed - lj).norm() <= 1e-9 * (1.0 + lj.norm()));
-            }
-            assert!(
-                (it.trajectory.cost() - it.trajectory.angular_momentum_cost).abs()
-                    <= 1e-12 * (1.0 + it.trajectory.cost())
-            );
-        }
+        assert!(checked >= 1, "{name}: no iterate");
+        eprintln!("{name}: {checked} iterates, largest violation {worst:.1e}");
         let last = result.best().unwrap();
-        assert!(last.step < planner.settings.tolerance);
+        assert!(last.step < tolerance, "{name}: step {}", last.step);
     }
 }
 
 #[test]
-fn euler_integrator_is_verified_against_its_own_discretisation() {
+fn the_independent_check_catches_what_it_must() {
+    // A trajectory that is off in any one way must fail the test's own physics: proof
+    // that the checks used above can fail.
+    let (plan, state, settings) = scenario_from_yaml(JUMP);
+    let integrator = settings.integrator;
+    let (_, result) = solve(plan.clone(), state, settings);
+    let good = result.best().unwrap().trajectory.clone();
+    assert!(common::physics::check(&plan, &state, integrator, &good).max() < 1e-6);
+    let mid = good.knots() / 2;
+    let mut pushed = good.clone();
+    pushed.com[mid].x += 1e-4;
+    assert!(common::physics::check(&plan, &state, integrator, &pushed).dynamics > 1e-5);
+    let mut spun = good.clone();
+    spun.angular_momentum[mid].z += 1e-3 * plan.mass;
+    assert!(common::physics::check(&plan, &state, integrator, &spun).dynamics > 1e-4);
+    let mut slipping = good.clone();
+    let w = &mut slipping.wrenches[1][0];
+    w.force.x += w.force.z; // far outside mu / sqrt(2) = 0.57
+    assert!(common::physics::check(&plan, &state, integrator, &slipping).cone > 1e-2);
+    let mut moving = good.clone();
+    let p = moving.knots() - 1;
+    moving.com_velocity[p].y = 1e-3;
+    assert!(common::physics::check(&plan, &state, integrator, &moving).boundary >= 1e-3);
+    let mut cheap = good;
+    cheap.angular_momentum_cost *= 0.5;
+    cheap.angular_momentum_cost -= 1e-3;
+    assert!(common::physics::check(&plan, &state, integrator, &cheap).cost > 1e-4);
+}
+
+#[test]
+fn euler_integrator_obeys_the_papers_discretisation() {
     let (plan, state, mut settings) = scenario_from_yaml(JUMP);
     settings.integrator = centroidal_core::model::Integrator::Euler;
-    let (planner, result) = solve(plan, state, settings);
+    let (_, result, worst, _) = solve_checked(plan, state, settings);
     assert!(
         matches!(
             result.status,
@@ -167,9 +180,7 @@ fn euler_integrator_is_verified_against_its_own_discretisation() {
         "{}",
         result.message
     );
-    for it in &result.iterates {
-        assert!(planner.verify(&it.trajectory).passes(1e-6));
-    }
+    assert!(worst <= 1e-6);
 }
 
 /// The continuous-time integral of |L|^2 under the held wrenches, by fine sampling of
@@ -216,7 +227,7 @@ fn simpson_quadrature_lowers_the_continuous_time_cost() {
         )
         .unwrap();
     let (_, knots) = solve(plan.clone(), state, settings);
-    let (planner, with_simpson) = solve(plan.clone(), state, simpson);
+    let (_, with_simpson, _, _) = solve_checked(plan.clone(), state, simpson);
     assert_eq!(
         with_simpson.status,
         PlanStatus::Converged,
@@ -225,9 +236,6 @@ fn simpson_quadrature_lowers_the_continuous_time_cost() {
     );
     let a = knots.best().unwrap();
     let b = with_simpson.best().unwrap();
-    for it in &with_simpson.iterates {
-        assert!(planner.verify(&it.trajectory).passes(1e-6));
-    }
     let (ia, ib) = (
         integral_of_l_squared(&plan, &a.trajectory),
         integral_of_l_squared(&plan, &b.trajectory),
@@ -260,19 +268,27 @@ fn warm_started_replanning_converges_in_fewer_iterations() {
             angular_momentum: previous.angular_momentum[j],
         };
         let remaining = plan.remaining_after(t).unwrap();
+        let remaining_plan = remaining.clone();
+        let settings_integrator = settings.integrator;
         let (_, cold) = solve(remaining.clone(), measured, settings.clone());
         let mut planner =
             centroidal_core::solve::Planner::new(remaining, measured, settings).unwrap();
         planner.warm_start(previous, t);
-        let warm = planner.solve(|_| std::ops::ControlFlow::Continue(()));
+        let integrator = settings_integrator;
+        let warm = planner.solve(|it| {
+            let v = common::physics::check(&remaining_plan, &measured, integrator, &it.trajectory);
+            assert!(
+                v.max() <= 1e-6,
+                "{name} warm iteration {}: {v:?}",
+                it.iteration
+            );
+            std::ops::ControlFlow::Continue(())
+        });
         assert!(
             matches!(warm.status, PlanStatus::Converged),
             "{name}: {}",
             warm.message
         );
-        for it in &warm.iterates {
-            assert!(planner.verify(&it.trajectory).passes(1e-6), "{name}");
-        }
         let (c, w) = (cold.best().unwrap(), warm.best().unwrap());
         println!(
             "{name}: cold {} iterations cost {:.3e}, warm {} iterations cost {:.3e}",

@@ -1,6 +1,8 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
+pub mod physics;
+
 use centroidal_core::model::{CentroidalState, ContactPlan, PlannerSettings};
 use centroidal_core::solve::{PlanResult, Planner};
 use centroidal_msgs::Scenario;
@@ -20,6 +22,32 @@ pub fn scenario_from_yaml(text: &str) -> (ContactPlan, CentroidalState, PlannerS
 
 pub fn load(path: &Path) -> (ContactPlan, CentroidalState, PlannerSettings) {
     scenario_from_yaml(&std::fs::read_to_string(path).unwrap())
+}
+
+/// Solves, checking every iterate as it comes with the independent physics of
+/// [`physics::check`]; returns the largest violation seen over all iterates.
+pub fn solve_checked(
+    plan: ContactPlan,
+    state: CentroidalState,
+    settings: PlannerSettings,
+) -> (Planner, PlanResult, f64, usize) {
+    let integrator = settings.integrator;
+    let planner = Planner::new(plan.clone(), state, settings).expect("plan valid");
+    let mut worst = 0.0f64;
+    let mut checked = 0;
+    let result = planner.solve(|it| {
+        let v = physics::check(&plan, &state, integrator, &it.trajectory);
+        assert!(
+            v.max() <= 1e-6,
+            "{} iteration {}: {v:?}",
+            plan.plan_id,
+            it.iteration
+        );
+        worst = worst.max(v.max());
+        checked += 1;
+        ControlFlow::Continue(())
+    });
+    (planner, result, worst, checked)
 }
 
 pub fn solve(
