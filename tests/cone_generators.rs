@@ -1,12 +1,10 @@
 //! The closed-form contact wrench cones agree with the cones spanned by their
 //! generators (the corners' friction pyramids), tested by an LP over the generators.
 
+mod common;
 use centroidal_core::model::cone::inner_friction;
 use centroidal_core::model::{contact_wrench_cone, Contact, ContactKind};
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
-};
+use common::physics::{distance_to_generated_cone, generators};
 use nalgebra::{UnitQuaternion, Vector3};
 
 /// Tiny deterministic generator (SplitMix64) so the test needs no extra crate.
@@ -24,66 +22,11 @@ impl Rng {
     }
 }
 
-/// World-frame wrench generators: at each corner, the 4 edges of the inner friction
-/// pyramid, as (force, corner x force) about the contact centre.
-fn generators(c: &Contact) -> Vec<[f64; 6]> {
-    let rot = c.rotation();
-    let mu = inner_friction(c.friction_coefficient);
-    let corners: Vec<Vector3<f64>> = match c.kind {
-        ContactKind::Point => vec![Vector3::zeros()],
-        ContactKind::Surface => [(1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)]
-            .iter()
-            .map(|(sx, sy)| Vector3::new(sx * c.half_length_x, sy * c.half_length_y, 0.0))
-            .collect(),
-    };
-    let mut out = vec![];
-    for corner in &corners {
-        for (a, b) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
-            let f_local = Vector3::new(a * mu, b * mu, 1.0);
-            let f = rot * f_local;
-            let t = rot * corner.cross(&f_local);
-            out.push([f.x, f.y, f.z, t.x, t.y, t.z]);
-        }
-    }
-    out
-}
-
-/// Is w = G lambda for some lambda >= 0? Solved as an LP with Clarabel.
-fn in_generated_cone(gens: &[[f64; 6]], w: &[f64]) -> bool {
-    let dim = w.len();
-    let k = gens.len();
-    // Equalities G lambda = w (dim rows), then -lambda <= 0 (k rows).
-    let (mut rows, mut cols, mut vals) = (vec![], vec![], vec![]);
-    for (j, g) in gens.iter().enumerate() {
-        for (i, &gi) in g.iter().enumerate().take(dim) {
-            rows.push(i);
-            cols.push(j);
-            vals.push(gi);
-        }
-        rows.push(dim + j);
-        cols.push(j);
-        vals.push(-1.0);
-    }
-    let a = CscMatrix::new_from_triplets(dim + k, k, rows, cols, vals);
-    let mut b = w.to_vec();
-    b.extend(std::iter::repeat_n(0.0, k));
-    let p = CscMatrix::zeros((k, k));
-    let q = vec![0.0; k];
-    let cones = [
-        SupportedConeT::ZeroConeT(dim),
-        SupportedConeT::NonnegativeConeT(k),
-    ];
-    let settings = DefaultSettingsBuilder::default()
-        .verbose(false)
-        .build()
-        .unwrap();
-    let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).unwrap();
-    solver.solve();
-    match solver.solution.status {
-        SolverStatus::Solved | SolverStatus::AlmostSolved => true,
-        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => false,
-        s => panic!("membership LP ended with {s:?}"),
-    }
+/// Is w in the cone spanned by the generators? The non-negative least-squares distance
+/// of tests/common/physics.rs, at a threshold far below the sampling's 1e-6 margin.
+fn in_generated_cone(gens: &[Vec<f64>], w: &[f64]) -> bool {
+    let scale = 1.0 + w.iter().map(|v| v.abs()).fold(0.0, f64::max);
+    distance_to_generated_cone(gens, w) < 1e-9 * scale
 }
 
 fn check_agreement(contact: &Contact, seed: u64) {
