@@ -198,8 +198,8 @@ pub fn check(
             .max((v1 - t.com_velocity[j + 1]).norm())
             .max((l1 - t.angular_momentum[j + 1]).norm() / m);
     }
-    for j in 0..=p {
-        let active = &plan.phases[phases[j]].active;
+    for (j, &phase) in phases.iter().enumerate() {
+        let active = &plan.phases[phase].active;
         for (i, (c, w)) in plan.contacts.iter().zip(&t.wrenches[j]).enumerate() {
             if !active.contains(&i) {
                 v.cone = v.cone.max((w.force.norm() + w.torque.norm()) / weight);
