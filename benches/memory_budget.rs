@@ -13,29 +13,12 @@ use centroidal_core::solve::Planner;
 use centroidal_core::transcription::budget;
 use centroidal_msgs::Scenario;
 use nalgebra::{UnitQuaternion, Vector3};
-use std::alloc::{GlobalAlloc, Layout, System};
 use std::ops::ControlFlow;
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
-struct CountingAllocator;
-static LIVE: AtomicUsize = AtomicUsize::new(0);
-static PEAK: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for CountingAllocator {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let p = unsafe { System.alloc(layout) };
-        if !p.is_null() {
-            let now = LIVE.fetch_add(layout.size(), Ordering::Relaxed) + layout.size();
-            PEAK.fetch_max(now, Ordering::Relaxed);
-        }
-        p
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) };
-        LIVE.fetch_sub(layout.size(), Ordering::Relaxed);
-    }
-}
+#[path = "support/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::{peak_since, reset_peak, CountingAllocator};
 
 #[global_allocator]
 static ALLOCATOR: CountingAllocator = CountingAllocator;
@@ -142,13 +125,12 @@ fn main() {
         // iterates after it only add trajectories.
         settings.max_iterations = 3;
         let estimate = budget::estimate(&plan, &settings);
-        let base = LIVE.load(Ordering::Relaxed);
-        PEAK.store(base, Ordering::Relaxed);
+        let base = reset_peak();
         let start = Instant::now();
         let planner = Planner::new(plan, state, settings).expect("plan within budget");
         let result = planner.solve(|_| ControlFlow::Continue(()));
         let ms = start.elapsed().as_secs_f64() * 1e3;
-        let peak = (PEAK.load(Ordering::Relaxed) - base) as f64;
+        let peak = peak_since(base) as f64;
         drop(result);
         drop(planner);
         let ratio = estimate.peak_bytes / peak;
