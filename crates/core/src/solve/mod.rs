@@ -3,6 +3,7 @@
 //! (eqs. 30-45, 55). Every P6 iterate is dynamically feasible and handed out as it comes.
 
 pub mod capturability;
+pub mod capture_region;
 pub mod infeasibility;
 pub mod initial_guess;
 pub mod p6;
@@ -12,6 +13,10 @@ pub mod trajectory;
 pub mod verify;
 
 pub use capturability::{capturability, Capturability};
+pub use capture_region::{
+    capture_region, capture_region_with, CaptureRegion, CaptureRegionOptions, Slice,
+    StateCoordinate,
+};
 pub use p6::{plan, Planner};
 pub use result::{Iterate, PlanResult, PlanStatus, ProblemSize};
 pub use trajectory::Trajectory;
