@@ -1,5 +1,7 @@
 //! The `centroidal` command line: thin wrappers over the library.
 
+pub mod capture_commands;
+pub mod capture_plot;
 pub mod commands;
 pub mod node_commands;
 pub mod plot;
@@ -47,6 +49,34 @@ pub enum Command {
     /// Decide with the LP P1 whether the state can be brought to rest over the plan.
     Capturable {
         scenario: PathBuf,
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        set: Vec<String>,
+    },
+    /// The capture region (the paper's Fig. 1): the initial states of a 2-D slice from
+    /// which P1 can bring the robot to rest over the plan, as an inner and an outer polygon
+    /// within --tolerance of each other.
+    CaptureRegion {
+        scenario: PathBuf,
+        /// The two state coordinates of the slice (the rest held at the state's values):
+        /// com.x,com.y or com_velocity.x,com_velocity.y (also com.z, com_velocity.z, or a
+        /// position and the velocity along the same axis).
+        #[arg(long, default_value = "com.x,com.y")]
+        slice: String,
+        /// Largest distance between the inner and outer polygons (m or m/s).
+        #[arg(long, default_value_t = 1e-3)]
+        tolerance: f64,
+        /// Half-width of the window around the state's point the region is bounded to.
+        #[arg(long, default_value_t = 10.0)]
+        window: f64,
+        /// Support LPs at most.
+        #[arg(long, default_value_t = 400)]
+        max_lps: usize,
+        /// Write the region as JSON (INTERFACE.md "Capture region output").
+        #[arg(long)]
+        output: Option<PathBuf>,
+        /// Write capture_region.svg (the region over the contacts) here.
+        #[arg(long)]
+        plot: Option<PathBuf>,
         #[arg(long = "set", value_name = "NAME=VALUE")]
         set: Vec<String>,
     },
@@ -133,6 +163,25 @@ pub fn main_entry() -> i32 {
             all_iterates,
         ),
         Command::Capturable { scenario, set } => commands::capturable(&scenario, &set),
+        Command::CaptureRegion {
+            scenario,
+            slice,
+            tolerance,
+            window,
+            max_lps,
+            output,
+            plot,
+            set,
+        } => capture_commands::capture_region(&capture_commands::CaptureRegionArgs {
+            scenario: &scenario,
+            slice: &slice,
+            tolerance,
+            window,
+            max_lps,
+            output: output.as_deref(),
+            plot: plot.as_deref(),
+            overrides: &set,
+        }),
         Command::Node {
             namespace,
             params_file,

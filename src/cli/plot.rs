@@ -27,20 +27,20 @@ pub const ANGULAR_MOMENTUM_FILE: &str = "angular_momentum.svg";
 pub const NORMAL_FORCES_FILE: &str = "normal_forces.svg";
 
 /// Result of drawing onto the SVG backend, whose error type is `io::Error`.
-type Drawn = Result<(), DrawingAreaErrorKind<io::Error>>;
-type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
+pub(super) type Drawn = Result<(), DrawingAreaErrorKind<io::Error>>;
+pub(super) type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
 /// Draws one picture onto its canvas.
-type Painter<'f> = &'f dyn Fn(&Area) -> Drawn;
+pub(super) type Painter<'f> = &'f dyn Fn(&Area) -> Drawn;
 /// The plotted quantity of an angular momentum sample: |L| or a component.
 type Quantity<'f> = &'f dyn Fn(&Vector3<f64>) -> f64;
 
 const FONT: &str = "sans-serif";
-const TITLE_SIZE: u32 = 24;
-const CAPTION_SIZE: u32 = 19;
-const LABEL_SIZE: u32 = 15;
-const MARGIN: u32 = 12;
-const X_LABEL_AREA: u32 = 48;
-const Y_LABEL_AREA: u32 = 72;
+pub(super) const TITLE_SIZE: u32 = 24;
+pub(super) const CAPTION_SIZE: u32 = 19;
+pub(super) const LABEL_SIZE: u32 = 15;
+pub(super) const MARGIN: u32 = 12;
+pub(super) const X_LABEL_AREA: u32 = 48;
+pub(super) const Y_LABEL_AREA: u32 = 72;
 /// Most iterations named in a legend; the others are still drawn.
 const MAX_LEGEND_ITERATIONS: usize = 8;
 
@@ -76,7 +76,7 @@ pub fn write_plots(
 }
 
 /// Draws onto a white canvas of `size` pixels and returns the SVG text.
-fn render(size: (u32, u32), draw: Painter) -> Result<String, String> {
+pub(super) fn render(size: (u32, u32), draw: Painter) -> Result<String, String> {
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
@@ -87,26 +87,26 @@ fn render(size: (u32, u32), draw: Painter) -> Result<String, String> {
     Ok(svg)
 }
 
-fn text(size: u32) -> TextStyle<'static> {
+pub(super) fn text(size: u32) -> TextStyle<'static> {
     (FONT, size).into_font().color(&BLACK)
 }
 
 /// Running min/max of finite values, widened to a usable axis range.
 #[derive(Debug, Clone, Copy)]
-struct Bounds {
+pub(super) struct Bounds {
     min: f64,
     max: f64,
 }
 
 impl Bounds {
-    fn empty() -> Self {
+    pub(super) fn empty() -> Self {
         Bounds {
             min: f64::INFINITY,
             max: f64::NEG_INFINITY,
         }
     }
 
-    fn include(&mut self, v: f64) {
+    pub(super) fn include(&mut self, v: f64) {
         if v.is_finite() {
             self.min = self.min.min(v);
             self.max = self.max.max(v);
@@ -115,7 +115,7 @@ impl Bounds {
 
     /// `fallback` when nothing finite was seen; then `frac` of the width (at least
     /// `min_pad`) added on each side, so a constant signal still gets a non-empty axis.
-    fn padded(self, frac: f64, min_pad: f64, fallback: Range<f64>) -> Range<f64> {
+    pub(super) fn padded(self, frac: f64, min_pad: f64, fallback: Range<f64>) -> Range<f64> {
         let (lo, hi) = if self.min <= self.max {
             (self.min, self.max)
         } else {
@@ -133,7 +133,11 @@ impl Bounds {
 
 /// Widens the ranges so one metre takes as many pixels on both axes of a plotting area
 /// of `pixels` (width, height): the geometry is not distorted.
-fn equal_scale(x: Range<f64>, y: Range<f64>, pixels: (u32, u32)) -> (Range<f64>, Range<f64>) {
+pub(super) fn equal_scale(
+    x: Range<f64>,
+    y: Range<f64>,
+    pixels: (u32, u32),
+) -> (Range<f64>, Range<f64>) {
     let (pw, ph) = (f64::from(pixels.0.max(1)), f64::from(pixels.1.max(1)));
     let metres_per_pixel = ((x.end - x.start) / pw).max((y.end - y.start) / ph);
     let centred = |r: Range<f64>, px: f64| {
@@ -155,7 +159,7 @@ fn iteration_color(index: usize, count: usize) -> HSLColor {
 }
 
 /// Distinct, dark enough colours for contacts (the "tab10" palette), repeating.
-fn contact_color(index: usize) -> RGBColor {
+pub(super) fn contact_color(index: usize) -> RGBColor {
     const COLORS: [(u8, u8, u8); 10] = [
         (31, 119, 180),
         (214, 39, 40),
@@ -762,7 +766,7 @@ where
 }
 
 /// A tick value with as many decimals as an axis `width` wide needs, without "-0".
-fn tick_label(value: f64, width: f64) -> String {
+pub(super) fn tick_label(value: f64, width: f64) -> String {
     let mut decimals = if width > 0.0 && width.is_finite() {
         (1.0 - width.log10()).ceil().clamp(0.0, 8.0) as usize
     } else {

@@ -1,0 +1,221 @@
+//! `centroidal capture-region`: the capturable initial states of a 2-D slice of the state
+//! space (the paper's Fig. 1), exact to a tolerance, as numbers, JSON and a plot.
+
+use super::commands::load;
+use super::{EXIT_BAD_INPUT, EXIT_NO_PLAN, EXIT_OK};
+use centroidal_core::solve::capture_region::{CaptureRegion, CaptureRegionOptions, Slice};
+use centroidal_core::solve::capture_region_with;
+use serde_json::{json, Value};
+use std::path::Path;
+
+/// What the command line passes on.
+pub struct CaptureRegionArgs<'a> {
+    pub scenario: &'a Path,
+    pub slice: &'a str,
+    pub tolerance: f64,
+    pub window: f64,
+    pub max_lps: usize,
+    pub output: Option<&'a Path>,
+    pub plot: Option<&'a Path>,
+    pub overrides: &'a [String],
+}
+
+/// Exit codes: 0 the region to the tolerance (or empty), 1 the tolerance was not reached
+/// (the polygons written are still an inner and an outer bound), 2 bad input.
+pub fn capture_region(args: &CaptureRegionArgs) -> i32 {
+    let loaded = match load(args.scenario, args.overrides) {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return EXIT_BAD_INPUT;
+        }
+    };
+    let slice = match Slice::parse(args.slice) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("error: --{e}");
+            return EXIT_BAD_INPUT;
+        }
+    };
+    let (plan, state) = match loaded.model {
+        Ok(m) => m,
+        Err(e) => {
+            eprintln!("error: INVALID_PLAN: {e}");
+            return EXIT_BAD_INPUT;
+        }
+    };
+    let options = CaptureRegionOptions {
+        tolerance: args.tolerance,
+        window: args.window,
+        max_lps: args.max_lps,
+        ..CaptureRegionOptions::default()
+    };
+    let region = match capture_region_with(&plan, &state, &loaded.settings, slice, &options) {
+        Ok(r) => r,
+        Err(e) => {
+            let what = if ["tolerance", "window", "max_lps"].contains(&e.field.as_str()) {
+                "error: --"
+            } else {
+                "error: INVALID_PLAN: "
+            };
+            eprintln!("{what}{e}");
+            return EXIT_BAD_INPUT;
+        }
+    };
+    print_summary(&plan.plan_id, &region);
+    if let Some(out) = args.output {
+        let text = serde_json::to_string_pretty(&region_json(&plan.plan_id, &region))
+            .expect("JSON values serialize");
+        if let Err(e) = std::fs::write(out, text) {
+            eprintln!("error: cannot write {}: {e}", out.display());
+            return EXIT_BAD_INPUT;
+        }
+        println!("wrote {}", out.display());
+    }
+    if let Some(dir) = args.plot {
+        match super::capture_plot::write_capture_plot(dir, &plan, &state, &region) {
+            Ok(file) => println!("wrote {}", file.display()),
+            Err(e) => {
+                eprintln!("error: cannot write the plot to {}: {e}", dir.display());
+                return EXIT_BAD_INPUT;
+            }
+        }
+    }
+    if region.converged {
+        EXIT_OK
+    } else {
+        EXIT_NO_PLAN
+    }
+}
+
+fn print_summary(plan_id: &str, region: &CaptureRegion) {
+    let [a, b] = region.slice.axes();
+    let unit = a.unit();
+    let area_unit = if a.unit() == b.unit() {
+        format!("{unit}^2")
+    } else {
+        format!("{} {}", a.unit(), b.unit())
+    };
+    println!(
+        "capture region of plan '{plan_id}' in ({}, {}): {} knots, {} variables + 2",
+        a.name(),
+        b.name(),
+        region.knots,
+        region.variables
+    );
+    if region.empty {
+        println!("empty: {}", region.message);
+    } else {
+        println!(
+            "inner: {} vertices, area {:.6} {area_unit}",
+            region.inner.len(),
+            region.inner_area()
+        );
+        println!(
+            "outer: {} vertices, area {:.6} {area_unit}",
+            region.outer.len(),
+            region.outer_area()
+        );
+        let p = region.state_point;
+        let verdict = if region.distance_to_inner(p) == 0.0 {
+            "inside inner: capturable"
+        } else if region.distance_to_outer(p) > 0.0 {
+            "outside outer: not capturable"
+        } else {
+            "between inner and outer (within the tolerance)"
+        };
+        println!("state point: [{:.4}, {:.4}], {verdict}", p[0], p[1]);
+    }
+    println!(
+        "tolerance: {:.3e} (requested {:.3e}){}",
+        region.tolerance,
+        region.requested_tolerance,
+        if region.converged {
+            ""
+        } else {
+            ": NOT reached"
+        }
+    );
+    if !region.message.is_empty() && !region.empty {
+        println!("note: {}", region.message);
+    }
+    if region.reaches_window {
+        let [lo, hi] = region.window;
+        println!(
+            "the region reaches the window [{:.3}, {:.3}] x [{:.3}, {:.3}] (--window):",
+            lo[0], hi[0], lo[1], hi[1]
+        );
+        for beyond in &region.beyond_window {
+            match beyond.support {
+                Some(v) => println!(
+                    "  towards [{}, {}] it ends at {v:.4}",
+                    beyond.direction[0], beyond.direction[1]
+                ),
+                None => println!(
+                    "  towards [{}, {}] it is unbounded",
+                    beyond.direction[0], beyond.direction[1]
+                ),
+            }
+        }
+    }
+    let per_lp = if region.lp_count > 0 {
+        1e3 * region.lp_seconds / region.lp_count as f64
+    } else {
+        0.0
+    };
+    println!(
+        "LPs: {} ({per_lp:.2} ms each, {} interior-point iterations); time {:.3} s",
+        region.lp_count, region.ipm_iterations, region.seconds
+    );
+}
+
+fn points(poly: &[[f64; 2]]) -> Value {
+    json!(poly.iter().map(|p| vec![p[0], p[1]]).collect::<Vec<_>>())
+}
+
+/// INTERFACE.md "Capture region output", plus what helps read it.
+pub fn region_json(plan_id: &str, region: &CaptureRegion) -> Value {
+    let [lo, hi] = region.window;
+    json!({
+        "slice": region.slice.names(),
+        "inner": points(&region.inner),
+        "outer": points(&region.outer),
+        "tolerance": finite_or_null(region.tolerance),
+        "empty": region.empty,
+        "plan_id": plan_id,
+        "requested_tolerance": region.requested_tolerance,
+        "converged": region.converged,
+        "message": region.message,
+        "state_point": [region.state_point[0], region.state_point[1]],
+        "inner_area": region.inner_area(),
+        "outer_area": region.outer_area(),
+        "window": {"lower": [lo[0], lo[1]], "upper": [hi[0], hi[1]]},
+        "reaches_window": region.reaches_window,
+        "unbounded_directions": points(&region.unbounded_directions()),
+        "beyond_window": region.beyond_window.iter().map(|b| json!({
+            "direction": [b.direction[0], b.direction[1]],
+            "support": b.support,
+        })).collect::<Vec<_>>(),
+        "supports": region.supports.iter().map(|s| json!({
+            "direction": [s.direction[0], s.direction[1]],
+            "point": [s.point[0], s.point[1]],
+            "offset": s.offset,
+            "verified": s.verified,
+        })).collect::<Vec<_>>(),
+        "lp_count": region.lp_count,
+        "ipm_iterations": region.ipm_iterations,
+        "lp_seconds": region.lp_seconds,
+        "seconds": region.seconds,
+        "max_certificate_margin": region.max_certificate_margin,
+        "max_verification_residual": region.max_verification_residual,
+        "knots": region.knots,
+    })
+}
+
+fn finite_or_null(v: f64) -> Value {
+    if v.is_finite() {
+        json!(v)
+    } else {
+        Value::Null
+    }
+}
