@@ -195,6 +195,7 @@ pub fn region_json(plan_id: &str, region: &CaptureRegion) -> Value {
         "beyond_window": region.beyond_window.iter().map(|b| json!({
             "direction": [b.direction[0], b.direction[1]],
             "support": b.support,
+            "point": b.point.map(|p| vec![p[0], p[1]]),
         })).collect::<Vec<_>>(),
         "supports": region.supports.iter().map(|s| json!({
             "direction": [s.direction[0], s.direction[1]],

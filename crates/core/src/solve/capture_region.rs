@@ -300,6 +300,8 @@ pub struct BeyondWindow {
     pub direction: Point,
     /// The support value `max d . s` without the window; `None`: unbounded.
     pub support: Option<f64>,
+    /// The support point without the window, when bounded.
+    pub point: Option<Point>,
 }
 
 /// The capture region of one slice.
@@ -639,14 +641,16 @@ fn check_beyond_window(
         if !touched {
             continue;
         }
-        let support = match free.support_value(direction, region)? {
-            Some(Ok(v)) => Some(v),
-            Some(Err(())) => None,
+        let (support, point) = match free.support_value(direction, region)? {
+            Some(Ok(point)) => (Some(geometry::dot(direction, point)), Some(point)),
+            Some(Err(())) => (None, None),
             None => continue,
         };
-        region
-            .beyond_window
-            .push(BeyondWindow { direction, support });
+        region.beyond_window.push(BeyondWindow {
+            direction,
+            support,
+            point,
+        });
     }
     Ok(())
 }
@@ -936,13 +940,13 @@ impl SliceLp {
         }
     }
 
-    /// `max d . s`: `Some(Ok(value))`, `Some(Err(()))` when unbounded, `None` when the
-    /// solver gave no answer.
+    /// The maximiser of `d . s`: `Some(Ok(point))`, `Some(Err(()))` when unbounded,
+    /// `None` when the solver gave no answer.
     fn support_value(
         &mut self,
         direction: Point,
         region: &mut CaptureRegion,
-    ) -> Result<Option<Result<f64, ()>>, PlanError> {
+    ) -> Result<Option<Result<Point, ()>>, PlanError> {
         let q = self.objective(direction);
         loop {
             let answer = match self.solve(&q, region) {
@@ -956,8 +960,7 @@ impl SliceLp {
                 return Ok(Some(Err(())));
             }
             if is_solved(answer.status) {
-                let point = [answer.x[self.n], answer.x[self.n + 1]];
-                return Ok(Some(Ok(geometry::dot(direction, point))));
+                return Ok(Some(Ok([answer.x[self.n], answer.x[self.n + 1]])));
             }
             if !self.switch_to_robust() {
                 return Ok(None);
