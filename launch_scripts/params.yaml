@@ -19,4 +19,5 @@ centroidal_planner:
     replan_rate: 10.0               # most replans per second from new states; 0 = only on new plans
     publish_iterations: false       # publish every feasible iterate as it comes
     marker_time: 0.0                # /centroidal/markers shows the wrenches of the knot this many s into each trajectory
+    capture_region_rate: 0.0        # most capture regions (CoM x/y) per second on /centroidal/capture_region; 0 = none
     record_path: ""                 # MCAP recording of the topics (not implemented yet by the node)

@@ -18,14 +18,16 @@ pub const CENTROIDAL_STATE: &str = "centroidal_msgs/msg/CentroidalState";
 pub const CENTROIDAL_TRAJECTORY: &str = "centroidal_msgs/msg/CentroidalTrajectory";
 pub const PATH: &str = "nav_msgs/msg/Path";
 pub const MARKER_ARRAY: &str = "visualization_msgs/msg/MarkerArray";
+pub const POLYGON_STAMPED: &str = "geometry_msgs/msg/PolygonStamped";
 
 /// Every top-level type the recorder knows how to describe.
-pub const RECORDED_TYPES: [&str; 5] = [
+pub const RECORDED_TYPES: [&str; 6] = [
     CONTACT_PLAN,
     CENTROIDAL_STATE,
     CENTROIDAL_TRAJECTORY,
     PATH,
     MARKER_ARRAY,
+    POLYGON_STAMPED,
 ];
 
 /// Schema encoding of the MCAP Schema records (MCAP registry, rosbag2's default).
@@ -86,6 +88,12 @@ const DEFINITIONS: &[(&str, &str)] = &[
         "std_msgs/Header header\nPose pose\n",
     ),
     ("geometry_msgs/Wrench", "Vector3 force\nVector3 torque\n"),
+    ("geometry_msgs/Point32", "float32 x\nfloat32 y\nfloat32 z\n"),
+    ("geometry_msgs/Polygon", "Point32[] points\n"),
+    (
+        "geometry_msgs/PolygonStamped",
+        "std_msgs/Header header\nPolygon polygon\n",
+    ),
     (
         "nav_msgs/Path",
         "std_msgs/Header header\ngeometry_msgs/PoseStamped[] poses\n",

@@ -11,11 +11,14 @@
 //!   trajectory, for rviz2 and Foxglove.
 //! - [`recording`]: the `record_path` parameter: what the node receives and publishes,
 //!   recorded to MCAP without ever blocking the planning.
+//! - [`capture_region`]: `/centroidal/capture_region`, the capture region of the latest
+//!   solve as `geometry_msgs/PolygonStamped` (the `capture_region_rate` parameter).
 //! - [`realtime_replay`]: `centroidal replay --realtime`, a recording's inputs published
 //!   again on DDS at their recorded pace.
 //!
 //! The planner core (`model`, `transcription`, `solve`) knows nothing of this module.
 
+pub mod capture_region;
 pub mod node;
 pub mod params;
 pub mod realtime_replay;

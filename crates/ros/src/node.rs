@@ -7,6 +7,7 @@
 //! the trajectory publisher), the recorder's (see [`super::recording`]), and RustDDS's
 //! own threads.
 
+use super::capture_region::{self, CaptureRegionPublisher};
 use super::params::NodeSettings;
 use super::recording::{self, Recording};
 use super::visualization::{self, MarkerArray, Path};
@@ -176,6 +177,7 @@ pub struct PlannerNode {
     scheduler: Scheduler,
     recording: Arc<Recording>,
     names: TopicNames,
+    capture_region: CaptureRegionPublisher,
     log: Logger,
     node: Node,
     _context: Context,
@@ -243,10 +245,17 @@ impl PlannerNode {
         recording.set_logger(log.clone());
 
         // The default names, then the command line's remappings.
-        let topic_names: Vec<(&str, String)> = [CONTACT_PLAN, STATE, TRAJECTORY, COM_PATH, MARKERS]
-            .iter()
-            .map(|base| (*base, remapped(&default_topic(base), &config.remaps)))
-            .collect();
+        let topic_names: Vec<(&str, String)> = [
+            CONTACT_PLAN,
+            STATE,
+            TRAJECTORY,
+            COM_PATH,
+            MARKERS,
+            capture_region::CAPTURE_REGION,
+        ]
+        .iter()
+        .map(|base| (*base, remapped(&default_topic(base), &config.remaps)))
+        .collect();
         let full_name = |base: &str| {
             topic_names
                 .iter()
@@ -324,6 +333,21 @@ impl PlannerNode {
                 .map_err(|e| dds("the markers publisher", e))?,
         };
 
+        let capture_region_topic = node
+            .create_topic(
+                &topic_name(capture_region::CAPTURE_REGION)?,
+                ros2_client::MessageTypeName::new("geometry_msgs", "PolygonStamped"),
+                &qos::latched(),
+            )
+            .map_err(|e| dds("the capture region topic", e))?;
+        let capture_region = CaptureRegionPublisher::start(
+            node.create_publisher(&capture_region_topic, None)
+                .map_err(|e| dds("the capture region publisher", e))?,
+            Arc::clone(&recording),
+            full_name(capture_region::CAPTURE_REGION),
+            log.clone(),
+        )?;
+
         poll.registry()
             .register(&mut plan_subscription, PLAN_READY, Interest::READABLE)
             .map_err(io)?;
@@ -395,6 +419,7 @@ impl PlannerNode {
             scheduler: Scheduler::new(),
             recording,
             names,
+            capture_region,
             log,
             node,
             _context: context,
@@ -437,6 +462,8 @@ impl PlannerNode {
                 .scheduler
                 .next_job(Instant::now(), &settings, &self.log)
             {
+                self.capture_region
+                    .offer(&job, settings.capture_region_rate);
                 if self
                     .solver_requests
                     .send(SolverRequest::Solve(Box::new(job)))
@@ -542,6 +569,7 @@ impl PlannerNode {
             plan_subscription,
             state_subscription,
             recording,
+            capture_region,
             node,
             _context,
             ..
@@ -550,6 +578,7 @@ impl PlannerNode {
         current_generation.store(u64::MAX, Ordering::SeqCst);
         drop(solver_requests);
         let _ = solver_thread.join();
+        capture_region.stop();
         // Everything published is queued by now: finish the files (summary, footer).
         recording.close();
         drop(plan_subscription);

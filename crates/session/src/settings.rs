@@ -28,6 +28,9 @@ pub struct NodeSettings {
     /// Which knot `/centroidal/markers` shows the wrenches of: seconds from the start of
     /// each published trajectory (the last knot at or before it).
     pub marker_time: f64,
+    /// Most capture regions (CoM x/y, the paper's Fig. 1) per second published on
+    /// `/centroidal/capture_region` for the plan and state of the latest solve; 0 = none.
+    pub capture_region_rate: f64,
 }
 
 pub const DEFAULT_REPLAN_RATE: f64 = 10.0;
@@ -51,6 +54,7 @@ impl Default for NodeSettings {
             record_max_bytes: 0,
             record_max_seconds: 0.0,
             marker_time: 0.0,
+            capture_region_rate: 0.0,
         }
     }
 }
@@ -64,7 +68,7 @@ fn seconds(value: &SettingValue, meaning: &str) -> Result<f64, String> {
     )
 }
 
-static NODE_SETTINGS: [SettingSpec<NodeSettings>; 6] = [
+static NODE_SETTINGS: [SettingSpec<NodeSettings>; 7] = [
     SettingSpec {
         name: "replan_rate",
         kind: SettingKind::Float,
@@ -132,6 +136,22 @@ static NODE_SETTINGS: [SettingSpec<NodeSettings>; 6] = [
         get: |s| SettingValue::Float(s.marker_time),
         set: |s, v| {
             s.marker_time = seconds(v, "from the trajectory's start")?;
+            Ok(())
+        },
+    },
+    SettingSpec {
+        name: "capture_region_rate",
+        kind: SettingKind::Float,
+        doc: "most capture regions (CoM x/y) per second on /centroidal/capture_region, for the plan and state of the latest solve; 0 = none",
+        get: |s| SettingValue::Float(s.capture_region_rate),
+        set: |s, v| {
+            let rate = v.as_float()?;
+            if !(rate == 0.0 || (MIN_REPLAN_RATE..=MAX_REPLAN_RATE).contains(&rate)) {
+                return Err(format!(
+                    "must be 0 (no capture regions) or in [{MIN_REPLAN_RATE:e}, {MAX_REPLAN_RATE}] per second"
+                ));
+            }
+            s.capture_region_rate = rate;
             Ok(())
         },
     },

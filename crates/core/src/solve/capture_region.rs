@@ -413,6 +413,19 @@ pub fn capture_region_with(
     slice: Slice,
     options: &CaptureRegionOptions,
 ) -> Result<CaptureRegion, PlanError> {
+    capture_region_until(plan, state, settings, slice, options, &|| false)
+}
+
+/// As [`capture_region_with`], asking `stop` before every LP: when it says so, the
+/// polygons so far are returned (still an inner and an outer bound, `converged` false).
+pub fn capture_region_until(
+    plan: &ContactPlan,
+    state: &CentroidalState,
+    settings: &PlannerSettings,
+    slice: Slice,
+    options: &CaptureRegionOptions,
+    stop: &dyn Fn() -> bool,
+) -> Result<CaptureRegion, PlanError> {
     let start = Instant::now();
     options.validate()?;
     let problem = TranscribedProblem::new(plan, state, settings)?;
@@ -509,6 +522,10 @@ pub fn capture_region_with(
                 d
             }
         };
+        if stop() {
+            region.message = "stopped before the tolerance was reached".to_string();
+            break;
+        }
         let outcome = lp.support(direction, &checker, &mut region)?;
         match outcome {
             Support::Found(s) => {
@@ -577,7 +594,7 @@ pub fn capture_region_with(
         region.outer = outer_polygon(&region.window, &region.supports);
         region.tolerance = geometry::hausdorff(&region.outer, &region.inner).0;
     }
-    if !region.empty {
+    if !region.empty && !stop() {
         check_beyond_window(&problem, state, slice, &mut region)?;
     }
     region.max_verification_residual = region

@@ -14,8 +14,8 @@ pub mod verify;
 
 pub use capturability::{capturability, Capturability};
 pub use capture_region::{
-    capture_region, capture_region_with, CaptureRegion, CaptureRegionOptions, Slice,
-    StateCoordinate,
+    capture_region, capture_region_until, capture_region_with, CaptureRegion, CaptureRegionOptions,
+    Slice, StateCoordinate,
 };
 pub use p6::{plan, Planner};
 pub use result::{Iterate, PlanResult, PlanStatus, ProblemSize};
