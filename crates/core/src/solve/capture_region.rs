@@ -39,7 +39,7 @@
 //!   The residual `rho = A' z + q` is recomputed here from the unscaled data, and `h` is
 //!   `b' z + sum_i |rho_i| |x_i|` with x the support solution: the dual bound plus the
 //!   first-order error the residual makes for trajectories of the size of the one found.
-//!   The margin (reported as `max_certificate_margin`) is 1e-9 to 1e-7 on the shipped
+//!   The margin (reported as `max_certificate_margin`) is 1e-10 to 1e-7 on the shipped
 //!   scenarios, far below any tolerance worth asking for (at least 1e-6 is accepted).
 //! - `tolerance` is the Hausdorff distance between `inner` and `outer` (the largest
 //!   distance from a point of `outer` to `inner`), computed from the polygons, so it
