@@ -3,6 +3,7 @@
 //! - [`schema`]: the `ros2msg` schema texts of the recorded types.
 //! - [`writer`]: [`BagWriter`] (synchronous, split files) and [`Recorder`] (the node's
 //!   non-blocking recorder: a bounded queue in front of an I/O thread).
+//! - [`qos`]: the QoS profiles stored per topic, in rosbag2's YAML.
 //! - [`scan`]: a record-by-record reader that also walks files whose writer was killed.
 //! - [`recover`]: `centroidal recover`, a killed writer's file made valid again.
 //! - [`replay`]: `centroidal replay`, replanning a recording's plans offline (with
@@ -10,6 +11,7 @@
 //!
 //! Nothing here depends on DDS: the node hands over CDR payloads and times.
 
+pub mod qos;
 pub mod recover;
 pub mod replay;
 pub mod scan;

@@ -21,14 +21,16 @@
 //! parameters) at the start of every file and after every parameter change; and at the
 //! end a Metadata record `rosbag2` with `serialized_metadata`, as rosbag2 writes it.
 //!
-//! QoS: `offered_qos_profiles` is the empty string. Its YAML format depends on the
-//! rosbag2 version that reads it (Humble/Iron parse enums as integers, Jazzy and later
-//! as strings, and each misreads the other's), while every version turns the empty
-//! string into "no recorded profiles" and plays with default QoS. A user playing the
-//! latched topics back with their original QoS passes `--qos-profile-overrides-path`.
+//! QoS: each channel's `offered_qos_profiles` is the YAML of its writers' QoS as
+//! rosbag2 records it ([`super::qos`]): the node's own QoS for what it publishes, the
+//! remote writers' QoS as discovery reported them for what it receives (set per topic
+//! with [`BagWriter::set_topic_qos`] before its first message). A topic without one
+//! gets the empty string, which rosbag2 plays with default QoS. The `rosbag2` record
+//! names the ROS distribution (`ros_distro`, and the older `ROS_DISTRO` key).
 //! `topic_type_hash` (RIHS01) is omitted: computing it needs rosidl's canonical type
 //! description, and rosbag2 treats a missing hash as unknown.
 
+use super::qos::{profiles_yaml, OfferedQos};
 use super::schema;
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions};
@@ -59,6 +61,7 @@ pub const PARAMETER_PREFIX: &str = "parameter.";
 /// rosbag2's Metadata record and its key.
 pub const ROSBAG2_METADATA_NAME: &str = "rosbag2";
 pub const ROSBAG2_METADATA_KEY: &str = "serialized_metadata";
+pub const ROSBAG2_DISTRO_KEY: &str = "ROS_DISTRO";
 /// The BagMetadata version of the `serialized_metadata` YAML: 8 (Iron) is the newest
 /// whose `offered_qos_profiles` is a plain string, which every later reader still
 /// accepts (it switches on the version), and Humble's reader takes too (it reads the
@@ -189,6 +192,11 @@ pub struct BagOptions {
     pub compression: Option<Compression>,
     /// The node's parameters, written into every file's `centroidal` record.
     pub parameters: BTreeMap<String, String>,
+    /// The ROS distribution the writer was built for (`ros_distro` of the rosbag2
+    /// metadata), e.g. "jazzy"; empty when unknown.
+    pub ros_distro: String,
+    /// Offered QoS per topic, for the channels created from then on.
+    pub topic_qos: BTreeMap<String, Vec<OfferedQos>>,
 }
 
 impl BagOptions {
@@ -200,6 +208,8 @@ impl BagOptions {
             chunk_size: 1024 * 1024,
             compression: Some(Compression::Zstd),
             parameters: BTreeMap::new(),
+            ros_distro: String::new(),
+            topic_qos: BTreeMap::new(),
         }
     }
 
@@ -241,6 +251,8 @@ type McapWriter = mcap::Writer<BufWriter<SizeTrackingFile>>;
 #[derive(Debug, Clone, Default)]
 struct TopicCount {
     type_name: String,
+    /// The channel's `offered_qos_profiles`.
+    qos: String,
     messages: u64,
 }
 
@@ -375,8 +387,21 @@ impl BagWriter {
             self.finish_current()?;
             self.open_next()?;
         }
-        let file = self.current()?;
         let key = (topic.to_string(), type_name.to_string());
+        // Rendered only for a new channel, not per message.
+        let new_channel = self
+            .current
+            .as_ref()
+            .is_some_and(|f| !f.channels.contains_key(&key));
+        let qos = if new_channel {
+            self.options
+                .topic_qos
+                .get(topic)
+                .map_or_else(String::new, |q| profiles_yaml(q))
+        } else {
+            String::new()
+        };
+        let file = self.current()?;
         let channel_id = match file.channels.get(&key) {
             Some(&id) => id,
             None => {
@@ -387,8 +412,7 @@ impl BagWriter {
                     .writer
                     .add_schema(type_name, schema::SCHEMA_ENCODING, text.as_bytes())
                     .map_err(|e| io_error(&path, e))?;
-                let metadata =
-                    BTreeMap::from([("offered_qos_profiles".to_string(), String::new())]);
+                let metadata = BTreeMap::from([("offered_qos_profiles".to_string(), qos.clone())]);
                 let id = file
                     .writer
                     .add_channel(schema_id, topic, MESSAGE_ENCODING, &metadata)
@@ -415,9 +439,18 @@ impl BagWriter {
         file.last_log_time = file.last_log_time.max(times.log_time);
         file.messages += 1;
         let count = file.topics.entry(topic.to_string()).or_default();
-        count.type_name = type_name.to_string();
+        if new_channel {
+            count.type_name = type_name.to_string();
+            count.qos = qos;
+        }
         count.messages += 1;
         Ok(())
+    }
+
+    /// The QoS of `topic`'s writers, stored with its channel in this and later files
+    /// (a channel already in the open file keeps what it was created with).
+    pub fn set_topic_qos(&mut self, topic: &str, profiles: Vec<OfferedQos>) {
+        self.options.topic_qos.insert(topic.to_string(), profiles);
     }
 
     fn split_due(&self, log_time: u64) -> bool {
@@ -469,7 +502,7 @@ impl BagWriter {
         let Some(mut file) = self.current.take() else {
             return Ok(());
         };
-        let record = rosbag2_metadata(&file);
+        let record = rosbag2_metadata(&file, &self.options);
         let result = file
             .writer
             .write_metadata(&record)
@@ -497,7 +530,7 @@ fn yaml_string(s: &str) -> String {
 }
 
 /// rosbag2's BagMetadata of one file, as `YAML::Dump` of version 8 lays it out.
-fn rosbag2_metadata(file: &OpenFile) -> Metadata {
+fn rosbag2_metadata(file: &OpenFile, options: &BagOptions) -> Metadata {
     let start = file.first_log_time.unwrap_or(0);
     let duration = file.last_log_time.saturating_sub(start);
     let name = file
@@ -517,20 +550,26 @@ fn rosbag2_metadata(file: &OpenFile) -> Metadata {
     }
     for (topic, count) in &file.topics {
         yaml.push_str(&format!(
-            "  - topic_metadata:\n      name: {}\n      type: {}\n      serialization_format: {MESSAGE_ENCODING}\n      offered_qos_profiles: \"\"\n      type_description_hash: \"\"\n    message_count: {}\n",
+            "  - topic_metadata:\n      name: {}\n      type: {}\n      serialization_format: {MESSAGE_ENCODING}\n      offered_qos_profiles: {}\n      type_description_hash: \"\"\n    message_count: {}\n",
             yaml_string(topic),
             yaml_string(&count.type_name),
+            yaml_string(&count.qos),
             count.messages
         ));
     }
     yaml.push_str(&format!(
-        "compression_format: \"\"\ncompression_mode: \"\"\nrelative_file_paths:\n  - {name}\nfiles:\n  - path: {name}\n    starting_time:\n      nanoseconds_since_epoch: {start}\n    duration:\n      nanoseconds: {duration}\n    message_count: {}\ncustom_data: {{}}\nros_distro: \"\"\n",
+        "compression_format: \"\"\ncompression_mode: \"\"\nrelative_file_paths:\n  - {name}\nfiles:\n  - path: {name}\n    starting_time:\n      nanoseconds_since_epoch: {start}\n    duration:\n      nanoseconds: {duration}\n    message_count: {}\ncustom_data: {{}}\nros_distro: {}\n",
         file.messages,
+        yaml_string(&options.ros_distro),
         name = yaml_string(&name),
     ));
     Metadata {
         name: ROSBAG2_METADATA_NAME.into(),
-        metadata: BTreeMap::from([(ROSBAG2_METADATA_KEY.to_string(), yaml)]),
+        metadata: BTreeMap::from([
+            (ROSBAG2_METADATA_KEY.to_string(), yaml),
+            // Read by the MCAP plugin of Humble and Iron, which have no serialized_metadata.
+            (ROSBAG2_DISTRO_KEY.to_string(), options.ros_distro.clone()),
+        ]),
     }
 }
 
@@ -586,6 +625,7 @@ enum Command {
         times: MessageTimes,
     },
     Parameters(BTreeMap<String, String>, u64),
+    TopicQos(String, Vec<OfferedQos>),
     Flush(Option<mpsc::Sender<()>>),
 }
 
@@ -727,6 +767,15 @@ impl Recorder {
             .is_some_and(|s| s.try_send(Command::Parameters(parameters, since)).is_ok())
     }
 
+    /// The QoS of `topic`'s writers, for its channel (send it before the topic's first
+    /// message). Returns false if the queue is full (then the channel has none).
+    pub fn offer_qos(&self, topic: &str, profiles: Vec<OfferedQos>) -> bool {
+        self.sender.as_ref().is_some_and(|s| {
+            s.try_send(Command::TopicQos(topic.to_string(), profiles))
+                .is_ok()
+        })
+    }
+
     /// Asks the thread to close the open chunk now; returns at once.
     pub fn flush(&self) -> bool {
         self.sender
@@ -834,6 +883,12 @@ fn recorder_thread(
             Some(Command::Parameters(parameters, since)) => bag
                 .as_mut()
                 .map_or(Ok(()), |b| b.write_parameters(parameters, since)),
+            Some(Command::TopicQos(topic, profiles)) => {
+                if let Some(b) = bag.as_mut() {
+                    b.set_topic_qos(&topic, profiles);
+                }
+                Ok(())
+            }
             Some(Command::Message {
                 topic,
                 type_name,
@@ -926,7 +981,8 @@ mod tests {
         )
         .unwrap();
         let file = bag.current.as_ref().unwrap();
-        let yaml = &rosbag2_metadata(file).metadata[ROSBAG2_METADATA_KEY];
+        let record = rosbag2_metadata(file, &bag.options);
+        let yaml = &record.metadata[ROSBAG2_METADATA_KEY];
         let v: serde_norway::Value = serde_norway::from_str(yaml).unwrap();
         assert_eq!(v["version"].as_u64(), Some(8));
         assert_eq!(v["message_count"].as_u64(), Some(1));
