@@ -686,8 +686,8 @@ fn replay_reproduces_the_recording_and_follows_overridden_settings() {
     record_session(&session, &file);
 
     let report = replay::replay(&file, &replay::ReplayOptions::default(), &mut |_, _| {}).unwrap();
-    assert_eq!(report.plans.len(), 1, "{:?}", report.notes);
-    let p = &report.plans[0];
+    assert_eq!(report.jobs.len(), 1, "{:?}", report.notes);
+    let p = &report.jobs[0];
     let recorded = p
         .recorded
         .as_ref()
@@ -772,9 +772,9 @@ fn replay_reads_a_rosbag2_file_written_by_rosbags() {
         &mut |_, _| {},
     )
     .unwrap();
-    assert_eq!(report.plans.len(), 1, "{:?}", report.notes);
+    assert_eq!(report.jobs.len(), 1, "{:?}", report.notes);
     assert_eq!(report.states, 1);
-    let p = &report.plans[0];
+    let p = &report.jobs[0];
     assert!(p.recorded.is_none());
     assert_eq!(p.replayed.status, PlanStatus::Converged.code());
     // Same inputs, same solver: the trajectory the session recorded.

@@ -81,6 +81,8 @@ struct Peer {
     state_writer: Publisher<msg::CentroidalState>,
     reader: Subscription<msg::CentroidalTrajectory>,
     parameters: Client<SetParametersRequest, SetParametersResponse>,
+    /// The stamp of every state published, in order (repeats included).
+    sent_states: std::cell::RefCell<Vec<msg::Time>>,
     node: Node,
     _context: Context,
 }
@@ -131,6 +133,7 @@ impl Peer {
                 )
                 .unwrap(),
             parameters,
+            sent_states: Default::default(),
             node,
             _context: context,
         };
@@ -169,7 +172,7 @@ impl Peer {
             log,
             || {
                 if last_state.elapsed() > Duration::from_millis(200) {
-                    self.state_writer.publish(state.clone()).unwrap();
+                    self.publish_state(state.clone());
                     last_state = Instant::now();
                 }
                 while let Ok(Some((t, _))) = self.reader.take() {
@@ -181,6 +184,11 @@ impl Peer {
             },
         );
         got.unwrap()
+    }
+
+    fn publish_state(&self, state: msg::CentroidalState) {
+        self.sent_states.borrow_mut().push(state.header.stamp);
+        self.state_writer.publish(state).unwrap();
     }
 
     /// SetParameters, as `ros2 param set` sends it; retried until answered (a request
@@ -370,14 +378,12 @@ fn a_killed_node_leaves_its_closed_chunks_and_recover_makes_the_file_valid() {
 
     // States at 50 Hz for 2.5 s (replanned at 10 Hz): the recorder closes a chunk at
     // least every second while messages flow, so the first ones are safe on disk.
-    let mut sent = Vec::new();
     let start = Instant::now();
     let mut k = 0;
     while start.elapsed() < Duration::from_millis(2500) {
         k += 1;
-        let state = stamped_state(&scenario, t0 + 0.004 * k as f64);
-        sent.push(state.header.stamp);
-        peer.state_writer.publish(state).unwrap();
+        peer.publish_state(stamped_state(&scenario, t0 + 0.004 * k as f64));
+        // The pace of a state estimator (50 Hz), not a wait for the node.
         std::thread::sleep(Duration::from_millis(20));
     }
     while let Ok(Some(_)) = peer.reader.take() {}
@@ -402,11 +408,13 @@ fn a_killed_node_leaves_its_closed_chunks_and_recover_makes_the_file_valid() {
         trajectories.len(),
         killed.report.stopped
     );
-    // The states are the ones sent, in order (best effort may drop some), and cover at
-    // least half a second of the 2.5 s: a whole second of chunks was closed.
+    // The states are the ones sent, in the order sent (the first one is sent again
+    // until the node answers, so it may be recorded more than once; the reader may
+    // drop some), and cover at least half a second of the 2.5 s: a whole second of
+    // chunks was closed.
     let recorded: Vec<msg::Time> = states.iter().map(|(_, s)| s.header.stamp).collect();
-    let mut remaining =
-        std::iter::once(stamped_state(&scenario, t0).header.stamp).chain(sent.iter().copied());
+    let sent = peer.sent_states.borrow().clone();
+    let mut remaining = sent.iter().copied();
     for stamp in &recorded {
         assert!(
             remaining.any(|s| s == *stamp),
@@ -633,8 +641,8 @@ fn replay_of_every_bag_reproduces_its_trajectories() {
         let plan = &plans[0].1;
         let same = replay::replay(bag, &Default::default(), &mut progress).unwrap();
         assert!(same.notes.is_empty(), "{}: {:?}", bag.display(), same.notes);
-        assert_eq!(same.plans.len(), 1, "{}", bag.display());
-        let p = &same.plans[0];
+        assert_eq!(same.jobs.len(), 1, "{}", bag.display());
+        let p = &same.jobs[0];
         let recorded = p.recorded.as_ref().expect("the recorded final trajectory");
         assert_eq!(p.replayed.status, recorded.status, "{}", bag.display());
         assert_eq!(p.replayed.status, msg::CentroidalTrajectory::CONVERGED);
@@ -653,12 +661,12 @@ fn replay_of_every_bag_reproduces_its_trajectories() {
             bag,
             &replay::ReplayOptions {
                 overrides: vec!["time_step=0.01".into()],
-                output: None,
+                ..Default::default()
             },
             &mut progress,
         )
         .unwrap();
-        let q = &finer.plans[0];
+        let q = &finer.jobs[0];
         assert_eq!(q.replayed.status, msg::CentroidalTrajectory::CONVERGED);
         assert_eq!(
             q.replayed.knots,
@@ -703,7 +711,8 @@ fn realtime_replay_drives_a_running_node_at_the_recorded_pace() {
     let input = dir.join("input.mcap");
     let t0 = 1_700_000_400.0;
     let gaps = [0.0, 0.05, 0.45, 0.85];
-    let base_ns = 1_700_000_000_000_000_000u64;
+    // Logged after the states' stamps, as a recorder receives them.
+    let base_ns = 1_700_000_400_500_000_000u64;
     let at = |s: f64| MessageTimes {
         log_time: base_ns + (s * 1e9) as u64,
         publish_time: base_ns + (s * 1e9) as u64,
@@ -843,7 +852,7 @@ fn realtime_replay_drives_a_running_node_at_the_recorded_pace() {
     // The first solve (the plan from the first state) is the offline replay's.
     let offline = replay::replay(&input, &Default::default(), &mut |_, _| {}).unwrap();
     let first = got.iter().find(|t| t.header.stamp == stamps[0]).unwrap();
-    let expected = &offline.plans[0].trajectory;
+    let expected = &offline.jobs[0].trajectory;
     assert_eq!(first.knots.len(), expected.knots.len());
     let worst = first
         .knots

@@ -83,8 +83,10 @@ pub enum Command {
     /// Rewrite an MCAP file whose writer was killed (no summary, unfinished chunk) into
     /// a valid one, keeping every message of its closed chunks.
     Recover { input: PathBuf, output: PathBuf },
-    /// Replan the ContactPlan messages of a recording offline, from the newest state at
-    /// each plan, and compare with the recorded trajectories. With --realtime, publish
+    /// Redo a recorded session offline with the node's code: every recorded trajectory
+    /// solved again from the same state, plan and warm start, and compared with the
+    /// recorded one; a recording of the inputs only is replanned by simulating the
+    /// node's scheduling from the log times. With --realtime, publish
     /// the recorded plans and states on DDS instead, at their recorded pace, for a
     /// running `centroidal node` (ROS_DOMAIN_ID selects the domain).
     Replay {
@@ -95,6 +97,10 @@ pub enum Command {
         /// Override a recorded solver setting, e.g. --set time_step=0.01 (repeatable).
         #[arg(long = "set", value_name = "NAME=VALUE", conflicts_with = "realtime")]
         set: Vec<String>,
+        /// Simulate the node's scheduling from the log times even when the recording
+        /// holds the node's trajectories (which are then compared where they match).
+        #[arg(long, conflicts_with = "realtime")]
+        simulate: bool,
         /// Republish the recorded inputs on DDS at their recorded pace (by log time),
         /// then exit.
         #[arg(long)]
@@ -159,7 +165,11 @@ pub fn main_entry() -> i32 {
             ..
         } => record_commands::replay_realtime(&input, &remap),
         Command::Replay {
-            input, output, set, ..
-        } => record_commands::replay(&input, output.as_deref(), &set),
+            input,
+            output,
+            set,
+            simulate,
+            ..
+        } => record_commands::replay(&input, output.as_deref(), &set, simulate),
     }
 }

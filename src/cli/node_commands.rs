@@ -64,10 +64,9 @@ fn node_config(
         format!("{}/{}", namespace.trim_end_matches('/'), ros::NODE_NAME)
     };
     let mut settings = NodeSettings::default();
-    let use_sim_time = match params_file {
-        Some(p) => params::apply_params_file(p, &fully_qualified, &mut settings)?,
-        None => None,
-    };
+    if let Some(p) = params_file {
+        params::apply_params_file(p, &fully_qualified, &mut settings)?;
+    }
     let trimmed = namespace.trim_end_matches('/');
     Ok(NodeConfig {
         namespace: if trimmed.is_empty() {
@@ -77,7 +76,6 @@ fn node_config(
         },
         domain_id: ros::domain_id_from_env()?,
         settings,
-        use_sim_time,
         remaps,
     })
 }

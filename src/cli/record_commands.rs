@@ -50,10 +50,15 @@ fn status_name(code: u8) -> &'static str {
     .map_or("?", |s| s.name())
 }
 
-pub fn replay(input: &Path, output: Option<&Path>, overrides: &[String]) -> i32 {
+pub fn replay(input: &Path, output: Option<&Path>, overrides: &[String], simulate: bool) -> i32 {
     let options = replay::ReplayOptions {
         overrides: overrides.to_vec(),
         output: output.map(Path::to_path_buf),
+        mode: if simulate {
+            replay::ReplayMode::Simulate
+        } else {
+            replay::ReplayMode::Auto
+        },
     };
     // Progress on stderr at most twice a second, and only on long replays.
     let started = Instant::now();
@@ -64,7 +69,7 @@ pub fn replay(input: &Path, output: Option<&Path>, overrides: &[String]) -> i32 
         if now.duration_since(started) > Duration::from_secs(1)
             && (now.duration_since(last) > Duration::from_millis(500) || done == total)
         {
-            eprint!("\rreplay: {done}/{total} plans");
+            eprint!("\rreplay: {done}/{total}");
             let _ = std::io::stderr().flush();
             last = now;
             shown = true;
@@ -84,14 +89,20 @@ pub fn replay(input: &Path, output: Option<&Path>, overrides: &[String]) -> i32 
         eprintln!("note: {note}");
     }
     println!(
-        "{} plans, {} states read from {}",
-        report.plans.len(),
+        "{} plans, {} states read from {}; {} ({} solves)",
+        report.plans,
         report.states,
-        input.display()
+        input.display(),
+        match report.mode {
+            replay::ReplayMode::Redo => "redid every recorded answer",
+            _ => "simulated the node's scheduling from the log times",
+        },
+        report.jobs.len()
     );
     println!(
-        "{:<24} {:>15} {:>11} {:>11} {:>25} {:>17} {:>12}",
+        "{:<24} {:>9} {:>15} {:>11} {:>11} {:>25} {:>17} {:>12}",
         "plan_id",
+        "from [s]",
         "status old/new",
         "knots",
         "iterations",
@@ -100,7 +111,7 @@ pub fn replay(input: &Path, output: Option<&Path>, overrides: &[String]) -> i32 
         "max dCoM [m]"
     );
     let mut all_solved = true;
-    for p in &report.plans {
+    for p in &report.jobs {
         let new = &p.replayed;
         let (status, knots, iterations, cost, time) = match &p.recorded {
             Some(old) => (
@@ -122,12 +133,10 @@ pub fn replay(input: &Path, output: Option<&Path>, overrides: &[String]) -> i32 
             .max_com_difference
             .map_or("-".to_string(), |d| format!("{d:.3e}"));
         println!(
-            "{:<24} {status:>15} {knots:>11} {iterations:>11} {cost:>25} {time:>17} {difference:>12}",
-            p.plan_id
+            "{:<24} {:>9.3} {status:>15} {knots:>11} {iterations:>11} {cost:>25} {time:>17} {difference:>12}",
+            p.plan_id, p.plan_time
         );
-        if new.status != PlanStatus::Converged.code()
-            && new.status != PlanStatus::IterationLimit.code()
-        {
+        if !p.solved() {
             all_solved = false;
             println!("    {}: {}", status_name(new.status), p.message);
         }

@@ -5,22 +5,39 @@
 //! - [`params`]: the node's ROS parameters (the solver settings plus node settings),
 //!   validated by [`PlannerSettings::set`](centroidal_core::model::PlannerSettings::set), and the
 //!   ROS-style parameters YAML (`--params-file`).
-//! - [`planning`]: what to solve when, without DDS: the time origin of a plan, replanning
-//!   from the newest state at a bounded rate, and the solver thread's work.
+//! - `centroidal_session::planning`: what to solve when, without DDS (shared with replay).
 //! - [`visualization`]: `nav_msgs/Path` and `visualization_msgs/MarkerArray` of every
 //!   trajectory, for rviz2 and Foxglove.
 //! - [`recording`]: the `record_path` parameter: what the node receives and publishes,
 //!   recorded to MCAP without ever blocking the planning.
 //! - [`realtime_replay`]: `centroidal replay --realtime`, a recording's inputs published
 //!   again on DDS at their recorded pace.
+//! - [`clock`]: the node's ROS clock (wall, or `/clock` with `use_sim_time`).
+//! - [`wire`]: received samples as the bytes that came off the wire; input topics with
+//!   a bounded DDS cache.
 //!
 //! The planner core (`model`, `transcription`, `solve`) knows nothing of this module.
 
+pub mod clock;
 pub mod node;
 pub mod params;
 pub mod realtime_replay;
 pub mod recording;
 pub mod visualization;
+pub mod wire;
+
+#[cfg(any(
+    all(feature = "humble", feature = "jazzy"),
+    all(feature = "humble", feature = "kilted"),
+    all(feature = "jazzy", feature = "kilted")
+))]
+compile_error!(
+    "choose one ROS 2 distribution: `--no-default-features --features humble` (or kilted); jazzy is the default"
+);
+
+/// The ROS 2 distribution this build speaks to (the `humble`, `jazzy` or `kilted`
+/// feature), as recordings name it in `ros_distro`.
+pub const ROS_DISTRO: &str = ros2_client::distributions::COMPILED_ROS_DISTRO.as_str();
 
 use ros2_client::log::LogLevel;
 use ros2_client::rosout::NodeLoggingHandle;

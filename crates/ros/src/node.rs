@@ -1,38 +1,55 @@
-//! The DDS side of the node: one ros2-client participant with the three topics of
+//! The DDS side of the node: one ros2-client participant with the topics of
 //! INTERFACE.md, the parameter services (through the spinner), and a main loop that
 //! hands work to the solver thread so that DDS keeps being serviced during a solve.
+//! What is solved when is `centroidal_session::planning`, shared with replay.
 //!
-//! Threads: the main loop (this module, `mio` polling the two subscriptions and a
-//! waker), the spinner (parameter services, graph bookkeeping), the solver (which owns
-//! the trajectory publisher), the recorder's (see [`super::recording`]), and RustDDS's
-//! own threads.
+//! Threads: the main loop (this module, `mio` polling the subscriptions and a waker),
+//! the spinner (parameter services, graph bookkeeping), the solver (which owns the
+//! trajectory publisher), the recorder's (see [`super::recording`]), and RustDDS's own.
+//!
+//! Nothing a peer sends queues without bound: the input topics keep at most
+//! [`wire::MAX_CACHED_SAMPLES`] samples in the DDS cache, each wake-up takes at most
+//! [`MAX_TAKES_PER_WAKE`] per topic, states overwrite each other in the scheduler, the
+//! solver's mailbox holds one job and one INVALID_PLAN answer (a newer answer replaces
+//! an unpublished one, counted in the log), and warnings a peer can trigger at any rate
+//! are logged once a second with a count ([`Throttle`]).
 
+use super::clock::{self, Clock, NodeClock};
 use super::params::NodeSettings;
 use super::recording::{self, Recording};
 use super::visualization::{self, MarkerArray, Path};
+use super::wire::{self, WireBytes};
 use super::{default_topic, qos, remapped, split_topic_name, type_name, Logger, Remap, NODE_NAME};
 use centroidal_core::model;
-use centroidal_msgs::{convert, messages as msg};
+use centroidal_msgs::messages as msg;
+use centroidal_record::qos::{self as record_qos, OfferedQos};
 use centroidal_record::{schema, MessageTimes};
 use centroidal_session::planning::{self, ActivePlan, Scheduler, SolveJob, StampedState};
 use centroidal_session::topics::{COM_PATH, CONTACT_PLAN, MARKERS, STATE, TRAJECTORY};
+use centroidal_session::Throttle;
 use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token, Waker};
+use ros2_client::dds::rustdds::{self, policy};
 use ros2_client::{
-    Context, ContextOptions, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher,
+    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher,
     Subscription,
 };
+use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::{mpsc, Arc, Mutex};
+use std::sync::{mpsc, Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 const PLAN_READY: Token = Token(0);
 const STATE_READY: Token = Token(1);
 const WOKEN: Token = Token(2);
+const CLOCK_READY: Token = Token(3);
 
 /// Most samples taken from one subscription per wake-up, so a flooding peer cannot
 /// starve the rest of the loop (the remainder is taken on the next round).
-const MAX_TAKES_PER_WAKE: usize = 64;
+pub const MAX_TAKES_PER_WAKE: usize = 64;
+
+/// Seconds between two log lines of the same kind of peer-triggered warning.
+const WARN_INTERVAL: f64 = 1.0;
 
 /// How the node is started.
 #[derive(Debug, Clone)]
@@ -42,8 +59,6 @@ pub struct NodeConfig {
     pub domain_id: u16,
     /// Initial parameter values (defaults, then a parameters file).
     pub settings: NodeSettings,
-    /// `use_sim_time` from a parameters file.
-    pub use_sim_time: Option<bool>,
     /// Topic remappings (`--remap FROM:=TO`), applied to the default names.
     pub remaps: Vec<Remap>,
 }
@@ -54,7 +69,6 @@ impl Default for NodeConfig {
             namespace: "/".into(),
             domain_id: 0,
             settings: NodeSettings::default(),
-            use_sim_time: None,
             remaps: Vec::new(),
         }
     }
@@ -79,11 +93,72 @@ impl ShutdownHandle {
     }
 }
 
-enum SolverRequest {
+/// What the main loop hands the solver thread: at most one of each, never a queue.
+#[derive(Default)]
+struct Mailbox {
+    /// Posted only while the solver is idle, so it never replaces another.
+    job: Option<Box<SolveJob>>,
+    /// An INVALID_PLAN answer (a trajectory with no plan behind it), published with an
+    /// empty path and markers that clear the view. A newer one replaces it: the topic
+    /// is latched with depth 1, so only the newest would stay visible anyway.
+    answer: Option<Box<msg::CentroidalTrajectory>>,
+    /// Answers replaced before they were published, not yet logged.
+    replaced_answers: u64,
+    closed: bool,
+}
+
+enum Request {
     Solve(Box<SolveJob>),
-    /// A trajectory with no plan behind it (INVALID_PLAN): published with an empty
-    /// path and markers that clear the view.
-    Publish(Box<msg::CentroidalTrajectory>),
+    Publish(Box<msg::CentroidalTrajectory>, u64),
+}
+
+#[derive(Default)]
+struct SolverMailbox {
+    inner: Mutex<Mailbox>,
+    ready: Condvar,
+}
+
+impl SolverMailbox {
+    fn lock(&self) -> std::sync::MutexGuard<'_, Mailbox> {
+        self.inner.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    fn post_job(&self, job: SolveJob) {
+        self.lock().job = Some(Box::new(job));
+        self.ready.notify_one();
+    }
+
+    fn post_answer(&self, answer: msg::CentroidalTrajectory) {
+        let mut mailbox = self.lock();
+        if mailbox.answer.replace(Box::new(answer)).is_some() {
+            mailbox.replaced_answers += 1;
+        }
+        self.ready.notify_one();
+    }
+
+    fn close(&self) {
+        self.lock().closed = true;
+        self.ready.notify_one();
+    }
+
+    /// The next request (answers first: they are older than any job posted after
+    /// them), or `None` once closed and empty.
+    fn next(&self) -> Option<Request> {
+        let mut mailbox = self.lock();
+        loop {
+            if let Some(answer) = mailbox.answer.take() {
+                let replaced = std::mem::take(&mut mailbox.replaced_answers);
+                return Some(Request::Publish(answer, replaced));
+            }
+            if let Some(job) = mailbox.job.take() {
+                return Some(Request::Solve(job));
+            }
+            if mailbox.closed {
+                return None;
+            }
+            mailbox = self.ready.wait(mailbox).unwrap_or_else(|p| p.into_inner());
+        }
+    }
 }
 
 /// The full (remapped) names of the node's topics, as they are recorded.
@@ -159,13 +234,64 @@ impl Outputs {
     }
 }
 
+/// The QoS the remote writers of a DDS topic offered, as discovery reported them, in
+/// rosbag2's terms. DDS does not announce history, so it is "unknown" (as rosbag2
+/// records remote publishers too); policies a writer left out take the DDS defaults
+/// for writers (reliable, volatile, automatic liveliness, infinite durations).
+fn offered_qos(context: &Context, dds_topic: &str) -> Vec<OfferedQos> {
+    let duration = |d: rustdds::Duration| {
+        (d != rustdds::Duration::INFINITE).then(|| d.to_nanoseconds().max(0) as u64)
+    };
+    context
+        .domain_participant()
+        .discovered_writers()
+        .iter()
+        .filter(|w| w.publication_topic_data.topic_name == dds_topic)
+        .map(|w| {
+            let q = w.publication_topic_data.qos();
+            let (liveliness, lease) = match q.liveliness() {
+                Some(policy::Liveliness::Automatic { lease_duration }) => {
+                    (record_qos::Liveliness::Automatic, duration(lease_duration))
+                }
+                Some(policy::Liveliness::ManualByParticipant { lease_duration }) => (
+                    record_qos::Liveliness::ManualByNode,
+                    duration(lease_duration),
+                ),
+                Some(policy::Liveliness::ManualByTopic { lease_duration }) => (
+                    record_qos::Liveliness::ManualByTopic,
+                    duration(lease_duration),
+                ),
+                None => (record_qos::Liveliness::Automatic, None),
+            };
+            OfferedQos {
+                history: record_qos::History::Unknown,
+                reliability: match q.reliability() {
+                    Some(policy::Reliability::BestEffort) => record_qos::Reliability::BestEffort,
+                    _ => record_qos::Reliability::Reliable,
+                },
+                durability: match q.durability() {
+                    Some(policy::Durability::Volatile) | None => record_qos::Durability::Volatile,
+                    Some(_) => record_qos::Durability::TransientLocal,
+                },
+                deadline_ns: q.deadline().and_then(|policy::Deadline(d)| duration(d)),
+                lifespan_ns: q.lifespan().and_then(|l| duration(l.duration)),
+                liveliness,
+                liveliness_lease_ns: lease,
+            }
+        })
+        .collect()
+}
+
 /// The running node. Create with [`PlannerNode::new`], then [`PlannerNode::run`].
 pub struct PlannerNode {
     poll: Poll,
     shutdown: ShutdownHandle,
-    plan_subscription: Subscription<msg::ContactPlan>,
-    state_subscription: Subscription<msg::CentroidalState>,
-    solver_requests: mpsc::Sender<SolverRequest>,
+    plan_subscription: Subscription<WireBytes>,
+    state_subscription: Subscription<WireBytes>,
+    /// `/clock`, subscribed while `use_sim_time` is true.
+    clock_subscription: Option<Subscription<Clock>>,
+    clock: NodeClock,
+    mailbox: Arc<SolverMailbox>,
     solver_done: mpsc::Receiver<()>,
     solver_thread: JoinHandle<()>,
     spinner_thread: JoinHandle<()>,
@@ -176,16 +302,12 @@ pub struct PlannerNode {
     scheduler: Scheduler,
     recording: Arc<Recording>,
     names: TopicNames,
+    /// Peer-triggered warnings, by kind (a fixed set of names).
+    throttles: BTreeMap<&'static str, Throttle>,
+    started: Instant,
     log: Logger,
     node: Node,
-    _context: Context,
-}
-
-fn wall_time() -> f64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_secs_f64())
-        .unwrap_or(0.0)
+    context: Context,
 }
 
 fn lock(settings: &Mutex<NodeSettings>) -> std::sync::MutexGuard<'_, NodeSettings> {
@@ -204,15 +326,39 @@ impl PlannerNode {
         let poll = Poll::new().map_err(|e| format!("cannot create a poll: {e}"))?;
         let io = |e: std::io::Error| format!("cannot register with the poll: {e}");
         let waker = Arc::new(Waker::new(poll.registry(), WOKEN).map_err(io)?);
+
+        // The default names, then the command line's remappings.
+        let topic_names: Vec<(&str, String)> = [CONTACT_PLAN, STATE, TRAJECTORY, COM_PATH, MARKERS]
+            .iter()
+            .map(|base| (*base, remapped(&default_topic(base), &config.remaps)))
+            .collect();
+        let full_name = |base: &str| {
+            topic_names
+                .iter()
+                .find(|(b, _)| *b == base)
+                .map(|(_, n)| n.clone())
+                .unwrap_or_else(|| default_topic(base))
+        };
+        let names = TopicNames {
+            contact_plan: full_name(CONTACT_PLAN),
+            state: full_name(STATE),
+            trajectory: full_name(TRAJECTORY),
+            com_path: full_name(COM_PATH),
+            markers: full_name(MARKERS),
+        };
         // Logs to stderr until the node (and its /rosout) exists.
-        let recording = Arc::new(Recording::new(Logger::stderr_only()));
+        let recording = Arc::new(Recording::new(
+            Logger::stderr_only(),
+            vec![
+                names.trajectory.clone(),
+                names.com_path.clone(),
+                names.markers.clone(),
+            ],
+        ));
 
         let mut options = NodeOptions::new().enable_rosout(true);
         for (name, value) in super::params::declarations(&config.settings) {
             options = options.declare_parameter(&name, value);
-        }
-        if let Some(sim) = config.use_sim_time {
-            options = options.declare_parameter("use_sim_time", ParameterValue::Boolean(sim));
         }
         let validated = Arc::clone(&settings);
         let applied = Arc::clone(&settings);
@@ -229,7 +375,7 @@ impl PlannerNode {
                 if changed {
                     eprintln!("[INFO] [{NODE_NAME}] parameter {name} = {value:?} (applies to the next solve)");
                     recorded.parameters_changed(&settings);
-                    // The main loop follows record_path (and reads the rate) on waking.
+                    // The main loop follows record_path, the clock and the rate on waking.
                     let _ = parameter_waker.wake();
                 }
                 Ok(())
@@ -242,38 +388,25 @@ impl PlannerNode {
         let log = Logger::with_rosout(node.logging_handle());
         recording.set_logger(log.clone());
 
-        // The default names, then the command line's remappings.
-        let topic_names: Vec<(&str, String)> = [CONTACT_PLAN, STATE, TRAJECTORY, COM_PATH, MARKERS]
-            .iter()
-            .map(|base| (*base, remapped(&default_topic(base), &config.remaps)))
-            .collect();
-        let full_name = |base: &str| {
-            topic_names
-                .iter()
-                .find(|(b, _)| *b == base)
-                .map(|(_, n)| n.clone())
-                .unwrap_or_else(|| default_topic(base))
-        };
         let topic_name = |base: &str| {
             let full = full_name(base);
             let (namespace, name) = split_topic_name(&full)?;
             Name::new(&namespace, &name).map_err(|e| format!("topic {full}: {e:?}"))
         };
         let dds = |what: &str, e: ros2_client::CreateError| format!("cannot create {what}: {e:?}");
-        let plan_topic = node
-            .create_topic(
-                &topic_name(CONTACT_PLAN)?,
-                type_name("ContactPlan"),
-                &qos::latched(),
-            )
-            .map_err(|e| dds("the contact plan topic", e))?;
-        let state_topic = node
-            .create_topic(
-                &topic_name(STATE)?,
-                type_name("CentroidalState"),
-                &qos::state_reader(),
-            )
-            .map_err(|e| dds("the state topic", e))?;
+        // The inputs: a bounded DDS cache, the samples' bytes as they came.
+        let plan_topic = wire::bounded_topic(
+            &context,
+            &names.contact_plan,
+            &type_name("ContactPlan"),
+            &qos::latched(),
+        )?;
+        let state_topic = wire::bounded_topic(
+            &context,
+            &names.state,
+            &type_name("CentroidalState"),
+            &qos::state_reader(),
+        )?;
         let trajectory_topic = node
             .create_topic(
                 &topic_name(TRAJECTORY)?,
@@ -282,10 +415,10 @@ impl PlannerNode {
             )
             .map_err(|e| dds("the trajectory topic", e))?;
         let mut plan_subscription = node
-            .create_subscription::<msg::ContactPlan>(&plan_topic, None)
+            .create_subscription::<WireBytes>(&plan_topic, None)
             .map_err(|e| dds("the contact plan subscription", e))?;
         let mut state_subscription = node
-            .create_subscription::<msg::CentroidalState>(&state_topic, None)
+            .create_subscription::<WireBytes>(&state_topic, None)
             .map_err(|e| dds("the state subscription", e))?;
         let trajectory_publisher: Publisher<msg::CentroidalTrajectory> = node
             .create_publisher(&trajectory_topic, None)
@@ -294,24 +427,17 @@ impl PlannerNode {
         let com_path_topic = node
             .create_topic(
                 &topic_name(COM_PATH)?,
-                ros2_client::MessageTypeName::new("nav_msgs", "Path"),
+                MessageTypeName::new("nav_msgs", "Path"),
                 &qos::latched(),
             )
             .map_err(|e| dds("the CoM path topic", e))?;
         let markers_topic = node
             .create_topic(
                 &topic_name(MARKERS)?,
-                ros2_client::MessageTypeName::new("visualization_msgs", "MarkerArray"),
+                MessageTypeName::new("visualization_msgs", "MarkerArray"),
                 &qos::latched(),
             )
             .map_err(|e| dds("the markers topic", e))?;
-        let names = TopicNames {
-            contact_plan: full_name(CONTACT_PLAN),
-            state: full_name(STATE),
-            trajectory: full_name(TRAJECTORY),
-            com_path: full_name(COM_PATH),
-            markers: full_name(MARKERS),
-        };
         let outputs = Outputs {
             recording: Arc::clone(&recording),
             names: names.clone(),
@@ -349,14 +475,16 @@ impl PlannerNode {
             .map_err(|e| format!("cannot start the spinner thread: {e}"))?;
 
         let current_generation = Arc::new(AtomicU64::new(0));
-        let (solver_requests, requests) = mpsc::channel();
+        let mailbox = Arc::new(SolverMailbox::default());
         let (done, solver_done) = mpsc::channel();
         let solver_log = log.clone();
         let generation = Arc::clone(&current_generation);
+        let requests = Arc::clone(&mailbox);
         let solver_thread = std::thread::Builder::new()
             .name("solver".into())
             .spawn(move || {
-                solver_loop(requests, outputs, &generation, &solver_log, || {
+                solver_loop(&requests, outputs, &generation, &solver_log, || {
+                    // One per job, and a job is posted only when the solver is idle.
                     let _ = done.send(());
                     let _ = waker.wake();
                 })
@@ -365,28 +493,34 @@ impl PlannerNode {
 
         let s = lock(&settings).clone();
         log.info(&format!(
-            "{} on ROS domain {}: {}, {} -> {}, {}, {} (time_step {} s, integrator {}, replan_rate {} Hz, publish_iterations {})",
+            "{} on ROS domain {} ({}): {}, {} -> {}, {}, {} (time_step {} s, integrator {}, replan_rate {} Hz, publish_iterations {}, use_sim_time {}, max_state_age {} s, clock_tolerance {} s)",
             node.fully_qualified_name(),
             config.domain_id,
-            full_name(CONTACT_PLAN),
-            full_name(STATE),
-            full_name(TRAJECTORY),
-            full_name(COM_PATH),
-            full_name(MARKERS),
+            super::ROS_DISTRO,
+            names.contact_plan,
+            names.state,
+            names.trajectory,
+            names.com_path,
+            names.markers,
             s.planner.time_step,
             s.planner.integrator.name(),
             s.replan_rate,
-            s.publish_iterations
+            s.publish_iterations,
+            s.use_sim_time,
+            s.max_state_age,
+            s.clock_tolerance,
         ));
         // Recording starts before the first message can be taken.
         recording.follow(&s);
 
-        Ok(PlannerNode {
+        let mut this = PlannerNode {
             poll,
             shutdown,
             plan_subscription,
             state_subscription,
-            solver_requests,
+            clock_subscription: None,
+            clock: NodeClock::default(),
+            mailbox,
             solver_done,
             solver_thread,
             spinner_thread,
@@ -395,10 +529,14 @@ impl PlannerNode {
             scheduler: Scheduler::new(),
             recording,
             names,
+            throttles: BTreeMap::new(),
+            started: Instant::now(),
             log,
             node,
-            _context: context,
-        })
+            context,
+        };
+        this.follow_clock(&s);
+        Ok(this)
     }
 
     pub fn shutdown_handle(&self) -> ShutdownHandle {
@@ -409,123 +547,234 @@ impl PlannerNode {
         self.node.fully_qualified_name()
     }
 
+    /// Seconds of the monotonic clock the replan rate is measured on.
+    fn steady_now(&self) -> f64 {
+        self.started.elapsed().as_secs_f64()
+    }
+
+    fn warn_throttled(&mut self, kind: &'static str, text: &str) {
+        let now = self.steady_now();
+        self.throttles
+            .entry(kind)
+            .or_default()
+            .warn(now, WARN_INTERVAL, text, &self.log);
+    }
+
+    /// Follows `use_sim_time`: subscribes to /clock while it is true, as rclcpp's
+    /// TimeSource does.
+    fn follow_clock(&mut self, settings: &NodeSettings) {
+        if settings.use_sim_time == self.clock.use_sim_time() {
+            return;
+        }
+        self.clock.set_use_sim_time(settings.use_sim_time);
+        if settings.use_sim_time {
+            match self.subscribe_clock() {
+                Ok(mut subscription) => {
+                    match self.poll.registry().register(
+                        &mut subscription,
+                        CLOCK_READY,
+                        Interest::READABLE,
+                    ) {
+                        Ok(()) => {
+                            self.log.info(
+                                "use_sim_time: the node's clock is /clock (rosgraph_msgs/Clock); states wait for the first one",
+                            );
+                            self.clock_subscription = Some(subscription);
+                        }
+                        Err(e) => self
+                            .log
+                            .error(&format!("use_sim_time: cannot poll /clock: {e}")),
+                    }
+                }
+                Err(e) => self.log.error(&format!("use_sim_time: {e}")),
+            }
+        } else if let Some(mut subscription) = self.clock_subscription.take() {
+            let _ = self.poll.registry().deregister(&mut subscription);
+            self.log
+                .info("use_sim_time off: the node's clock is the wall clock");
+        }
+        // Another time line: what was held was measured on the old one.
+        self.scheduler.on_clock_reset();
+    }
+
+    fn subscribe_clock(&mut self) -> Result<Subscription<Clock>, String> {
+        // Best effort, so that both rclcpp's ClockQoS publishers and reliable ones match.
+        let topic = wire::bounded_topic(
+            &self.context,
+            clock::CLOCK_TOPIC,
+            &MessageTypeName::new(clock::CLOCK_PACKAGE, clock::CLOCK_TYPE),
+            &qos::state_reader(),
+        )?;
+        self.node
+            .create_subscription::<Clock>(&topic, None)
+            .map_err(|e| format!("cannot subscribe to /clock: {e:?}"))
+    }
+
     /// Runs until [`ShutdownHandle::request`], then stops the solver, the spinner and
     /// the participant in order, so that peers see the node leave.
     pub fn run(mut self) -> Result<(), String> {
         let mut events = Events::with_capacity(16);
-        let result = loop {
-            let rate = lock(&self.settings).replan_rate;
-            let timeout = self.scheduler.wait_before_replan(Instant::now(), rate);
+        loop {
+            let settings = lock(&self.settings).clone();
+            let timeout = self
+                .scheduler
+                .wait_before_replan(self.steady_now(), &settings)
+                // Bounded so that no rate can make the conversion overflow.
+                .map(|w| Duration::from_secs_f64(w.clamp(0.0, 86_400.0)));
             if let Err(e) = self.poll.poll(&mut events, timeout) {
                 if e.kind() != std::io::ErrorKind::Interrupted {
-                    break Err(format!("poll failed: {e}"));
+                    self.log.info("shutting down");
+                    self.stop();
+                    return Err(format!("poll failed: {e}"));
                 }
             }
             if self.shutdown.is_requested() {
-                break Ok(());
+                break;
             }
             while self.solver_done.try_recv().is_ok() {
                 self.scheduler.on_solver_done();
             }
-            // States first: a state and a plan arriving together then solve at once
-            // instead of logging that the plan waits.
-            self.take_states();
-            self.take_plans();
             let settings = lock(&self.settings).clone();
+            self.follow_clock(&settings);
             self.recording.follow(&settings);
+            // The clock first (states are judged by it), then states: a state and a
+            // plan arriving together then solve at once instead of logging that the
+            // plan waits.
+            self.take_clock();
+            self.take_states(&settings);
+            self.take_plans(&settings);
             if let Some(job) = self
                 .scheduler
-                .next_job(Instant::now(), &settings, &self.log)
+                .next_job(self.steady_now(), &settings, &self.log)
             {
-                if self
-                    .solver_requests
-                    .send(SolverRequest::Solve(Box::new(job)))
-                    .is_err()
-                {
-                    break Err("the solver thread has stopped".into());
-                }
+                self.mailbox.post_job(job);
             }
-        };
+        }
         self.log.info("shutting down");
         self.stop();
-        result
+        Ok(())
     }
 
-    fn take_states(&mut self) {
+    fn take_clock(&mut self) {
+        let Some(subscription) = &self.clock_subscription else {
+            return;
+        };
+        let mut jumped = false;
         for _ in 0..MAX_TAKES_PER_WAKE {
-            match self.state_subscription.take() {
-                Ok(Some((message, info))) => {
-                    // Recorded as received, valid or not.
-                    self.recording.record(
-                        &self.names.state,
-                        schema::CENTROIDAL_STATE,
-                        &message,
-                        MessageTimes::received_now(source_time_ns(&info)),
+            match subscription.take() {
+                Ok(Some((clock, _))) => jumped |= self.clock.on_clock(&clock),
+                Ok(None) => break,
+                Err(_) => break,
+            }
+        }
+        if jumped {
+            self.log
+                .warn("/clock went back (a simulation restarted?): the states held are forgotten");
+            self.scheduler.on_clock_reset();
+        }
+        let _ = self.shutdown.waker.wake();
+    }
+
+    fn take_states(&mut self, settings: &NodeSettings) {
+        for _ in 0..MAX_TAKES_PER_WAKE {
+            let sample = match self.state_subscription.take() {
+                Ok(Some(sample)) => sample,
+                Ok(None) => return,
+                Err(e) => {
+                    self.warn_throttled(
+                        "state_read",
+                        &format!("cannot read a state from DDS: {e:?}"),
                     );
-                    match StampedState::from_message(&message, wall_time()) {
-                        Ok(state) => self.scheduler.on_state(state),
-                        Err(e) => self.log.warn(&format!("ignoring a state: {e}")),
+                    continue;
+                }
+            };
+            let (body, info) = sample;
+            let received = wire::decode::<msg::CentroidalState>(body);
+            // Recorded as received, valid or not.
+            let (context, dds_topic) = (&self.context, format!("rt{}", self.names.state));
+            self.recording.record_received(
+                &self.names.state,
+                schema::CENTROIDAL_STATE,
+                received.payload,
+                MessageTimes::received_now(source_time_ns(&info)),
+                || offered_qos(context, &dds_topic),
+            );
+            let message = match received.message {
+                Ok(m) => m,
+                Err(e) => {
+                    self.warn_throttled(
+                        "state_decode",
+                        &format!("ignoring a state that does not decode: {e}"),
+                    );
+                    continue;
+                }
+            };
+            let now = self.clock.now_ns();
+            match StampedState::from_message(&message, now.unwrap_or(0)) {
+                Ok(state) => {
+                    let verdict = self.scheduler.on_state(state, now, settings);
+                    if let Some(reason) = verdict.reason(settings) {
+                        let kind = match verdict {
+                            planning::StateVerdict::Older { .. } => "state_older",
+                            planning::StateVerdict::Future { .. } => "state_future",
+                            _ => "state_no_clock",
+                        };
+                        self.warn_throttled(kind, &reason);
                     }
                 }
-                Ok(None) => return,
-                Err(e) => self
-                    .log
-                    .warn(&format!("cannot read a state from DDS: {e:?}")),
+                Err(e) => self.warn_throttled("state_invalid", &format!("ignoring a state: {e}")),
             }
         }
         // More may be waiting: come back without blocking.
         let _ = self.shutdown.waker.wake();
     }
 
-    fn take_plans(&mut self) {
+    fn take_plans(&mut self, settings: &NodeSettings) {
         for _ in 0..MAX_TAKES_PER_WAKE {
-            match self.plan_subscription.take() {
-                Ok(Some((message, info))) => {
-                    self.recording.record(
-                        &self.names.contact_plan,
-                        schema::CONTACT_PLAN,
-                        &message,
-                        MessageTimes::received_now(source_time_ns(&info)),
-                    );
-                    self.on_plan(message)
-                }
+            let (body, info) = match self.plan_subscription.take() {
+                Ok(Some(sample)) => sample,
                 Ok(None) => return,
-                Err(e) => self
-                    .log
-                    .warn(&format!("cannot read a contact plan from DDS: {e:?}")),
+                Err(e) => {
+                    self.warn_throttled(
+                        "plan_read",
+                        &format!("cannot read a contact plan from DDS: {e:?}"),
+                    );
+                    continue;
+                }
+            };
+            let received = wire::decode::<msg::ContactPlan>(body);
+            let (context, dds_topic) = (&self.context, format!("rt{}", self.names.contact_plan));
+            self.recording.record_received(
+                &self.names.contact_plan,
+                schema::CONTACT_PLAN,
+                received.payload,
+                MessageTimes::received_now(source_time_ns(&info)),
+                || offered_qos(context, &dds_topic),
+            );
+            match received.message {
+                Ok(message) => self.on_plan(message, settings),
+                // Nothing to answer: without a plan_id the sender cannot be told.
+                Err(e) => self.warn_throttled(
+                    "plan_decode",
+                    &format!("ignoring a contact plan that does not decode: {e}"),
+                ),
             }
         }
         let _ = self.shutdown.waker.wake();
     }
 
-    fn on_plan(&mut self, message: msg::ContactPlan) {
-        let planner_settings = lock(&self.settings).planner.clone();
-        let validated = convert::contact_plan(&message).and_then(|plan| {
-            planning::check_knot_budget(&plan, &planner_settings)?;
-            Ok(plan)
-        });
-        match validated {
-            Ok(plan) => {
-                let start =
-                    (!message.header.stamp.is_zero()).then(|| message.header.stamp.seconds());
-                self.scheduler.on_plan(
-                    ActivePlan {
-                        plan_id: message.plan_id.clone(),
-                        frame_id: planning::frame_id(&message),
-                        plan,
-                        start,
-                    },
-                    &self.log,
-                );
-            }
+    fn on_plan(&mut self, message: msg::ContactPlan, settings: &NodeSettings) {
+        match ActivePlan::from_message(&message, &settings.planner) {
+            Ok(plan) => self.scheduler.on_plan(plan, &self.log),
             Err(e) => {
-                self.log
-                    .warn(&format!("plan '{}': INVALID_PLAN: {e}", message.plan_id));
+                self.warn_throttled(
+                    "plan_invalid",
+                    &format!("plan '{}': INVALID_PLAN: {e}", message.plan_id),
+                );
                 self.scheduler.on_invalid_plan();
-                let answer = planning::invalid_plan_message(&message, &e, wall_time());
-                let _ = self
-                    .solver_requests
-                    .send(SolverRequest::Publish(Box::new(answer)));
+                let now = self.clock.now_ns().unwrap_or(0);
+                self.mailbox
+                    .post_answer(planning::invalid_plan_message(&message, &e, now));
             }
         }
         // A solve of the previous plan stops at its next iterate.
@@ -535,44 +784,60 @@ impl PlannerNode {
 
     fn stop(self) {
         let PlannerNode {
-            solver_requests,
+            mailbox,
             solver_thread,
             spinner_thread,
             current_generation,
             plan_subscription,
             state_subscription,
+            clock_subscription,
             recording,
             node,
-            _context,
+            context,
             ..
         } = self;
         // Stop a running solve, then let the solver thread drain and exit.
         current_generation.store(u64::MAX, Ordering::SeqCst);
-        drop(solver_requests);
+        mailbox.close();
         let _ = solver_thread.join();
         // Everything published is queued by now: finish the files (summary, footer).
         recording.close();
         drop(plan_subscription);
         drop(state_subscription);
+        drop(clock_subscription);
         // Dropping the node stops its spinner.
         drop(node);
         let _ = spinner_thread.join();
-        drop(_context);
+        drop(context);
     }
 }
 
 fn solver_loop(
-    requests: mpsc::Receiver<SolverRequest>,
+    mailbox: &SolverMailbox,
     outputs: Outputs,
     current_generation: &AtomicU64,
     log: &Logger,
     on_done: impl Fn(),
 ) {
     let mut warm = planning::WarmStart::default();
-    while let Ok(request) = requests.recv() {
+    let mut replaced = Throttle::default();
+    let started = Instant::now();
+    while let Some(request) = mailbox.next() {
         match request {
-            SolverRequest::Publish(m) => outputs.publish(*m, None, 0.0, log),
-            SolverRequest::Solve(job) => {
+            Request::Publish(m, dropped) => {
+                if dropped > 0 {
+                    replaced.warn(
+                        started.elapsed().as_secs_f64(),
+                        WARN_INTERVAL,
+                        &format!(
+                            "{dropped} INVALID_PLAN answer(s) were replaced by a newer one before they could be published"
+                        ),
+                        log,
+                    );
+                }
+                outputs.publish(*m, None, 0.0, log)
+            }
+            Request::Solve(job) => {
                 let generation = job.generation;
                 if current_generation.load(Ordering::SeqCst) == generation {
                     let superseded = || current_generation.load(Ordering::SeqCst) != generation;
@@ -587,5 +852,30 @@ fn solver_loop(
                 on_done();
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_mailbox_holds_one_answer_and_counts_the_replaced_ones() {
+        let mailbox = SolverMailbox::default();
+        for k in 0..1000 {
+            mailbox.post_answer(msg::CentroidalTrajectory {
+                plan_id: format!("bad_{k}"),
+                ..Default::default()
+            });
+        }
+        mailbox.close();
+        match mailbox.next() {
+            Some(Request::Publish(m, replaced)) => {
+                assert_eq!(m.plan_id, "bad_999");
+                assert_eq!(replaced, 999);
+            }
+            _ => panic!("the newest answer first"),
+        }
+        assert!(mailbox.next().is_none(), "closed and empty");
     }
 }

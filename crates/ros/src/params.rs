@@ -13,7 +13,7 @@
 //! ```
 
 use centroidal_core::model::{SettingKind, SettingValue};
-pub use centroidal_session::settings::{NodeSettings, USE_SIM_TIME};
+pub use centroidal_session::settings::NodeSettings;
 use ros2_client::ParameterValue;
 use std::path::Path;
 
@@ -93,14 +93,14 @@ fn yaml_parameter(
 }
 
 /// Reads the `ros__parameters` of this node from a ROS 2 parameters YAML and applies
-/// them to `settings`. Sections for `centroidal_planner`, the fully qualified name and
-/// the wildcards `/**` and `**` apply, in file order; other nodes' sections are ignored.
-/// Returns `use_sim_time` if the file sets it.
+/// them to `settings` (`use_sim_time` included). Sections for `centroidal_planner`, the
+/// fully qualified name and the wildcards `/**` and `**` apply, in file order; other
+/// nodes' sections are ignored.
 pub fn apply_params_file(
     path: &Path,
     fully_qualified_name: &str,
     settings: &mut NodeSettings,
-) -> Result<Option<bool>, String> {
+) -> Result<(), String> {
     let name = path.display();
     let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {name}: {e}"))?;
     apply_params_yaml(&text, fully_qualified_name, settings).map_err(|e| format!("{name}: {e}"))
@@ -110,7 +110,7 @@ pub fn apply_params_yaml(
     text: &str,
     fully_qualified_name: &str,
     settings: &mut NodeSettings,
-) -> Result<Option<bool>, String> {
+) -> Result<(), String> {
     use serde_norway::Value;
     let doc: Value = serde_norway::from_str(text).map_err(|e| e.to_string())?;
     let Value::Mapping(sections) = doc else {
@@ -120,7 +120,6 @@ pub fn apply_params_yaml(
         .rsplit('/')
         .next()
         .unwrap_or(fully_qualified_name);
-    let mut use_sim_time = None;
     let mut matched = false;
     for (key, section) in &sections {
         let Some(key) = key.as_str() else { continue };
@@ -145,15 +144,6 @@ pub fn apply_params_yaml(
                     "{key}.ros__parameters: parameter names must be strings"
                 ));
             };
-            if pname == USE_SIM_TIME {
-                match pvalue {
-                    Value::Bool(b) => use_sim_time = Some(*b),
-                    other => {
-                        return Err(format!("{USE_SIM_TIME}: expected a boolean, got {other:?}"))
-                    }
-                }
-                continue;
-            }
             let declared = settings.get(pname).map(to_parameter);
             if declared.is_none() {
                 let known: Vec<_> = NodeSettings::names().collect();
@@ -171,7 +161,7 @@ pub fn apply_params_yaml(
             "no section for this node (expected `{base_name}:`, `{fully_qualified_name}:` or `/**:`)"
         ));
     }
-    Ok(use_sim_time)
+    Ok(())
 }
 
 #[cfg(test)]
@@ -231,8 +221,8 @@ other_node:
   ros__parameters:
     time_step: 1.0
 ";
-        let sim = apply_params_yaml(yaml, "/centroidal_planner", &mut s).unwrap();
-        assert_eq!(sim, Some(false));
+        apply_params_yaml(yaml, "/centroidal_planner", &mut s).unwrap();
+        assert!(!s.use_sim_time);
         assert_eq!(s.planner.time_step, 0.05);
         assert_eq!(s.planner.max_iterations, 12);
         assert!(s.publish_iterations);

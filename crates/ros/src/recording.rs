@@ -3,30 +3,49 @@
 //! it receives), the solver thread (what it publishes) and the parameter callback (what
 //! changes) all write to.
 //!
-//! Recording never blocks planning: [`Recorder::record`] only queues, and a file is
-//! closed (summary, footer) on a thread of its own when `record_path` changes. Only
-//! [`Recording::close`], at shutdown, waits for the files to be finished.
+//! Recording never blocks planning: [`Recorder::record`] only queues, and a replaced
+//! file is closed (summary, footer) by one closing thread behind a queue of
+//! [`CLOSING_QUEUE`] files, so a peer switching `record_path` in a loop costs neither
+//! threads nor memory without bound (past the queue the main loop closes the file
+//! itself, which slows only the switching). Only [`Recording::close`], at shutdown,
+//! waits for the files to be finished.
+//!
+//! Each channel carries the QoS its writers offered (`offered_qos_profiles`): the
+//! node's own QoS for what it publishes, the remote writers' as discovery reported them
+//! for what it receives (given with the topic's first message to each recorder).
 
 use super::params::NodeSettings;
 use super::Logger;
+use centroidal_record::qos::OfferedQos;
 use centroidal_record::{BagOptions, FileNaming, MessageTimes, Recorder, RecorderOptions};
+use std::collections::BTreeSet;
 use std::path::PathBuf;
+use std::sync::mpsc::{self, SyncSender, TrySendError};
 use std::sync::{Mutex, RwLock};
 use std::thread::JoinHandle;
+
+/// Replaced files waiting for the closing thread.
+pub const CLOSING_QUEUE: usize = 4;
 
 /// The recorder now in use, and the path it was opened for.
 struct Active {
     path: String,
     recorder: Recorder,
+    /// Received topics whose writers' QoS this recorder has been given.
+    qos_given: Mutex<BTreeSet<String>>,
 }
 
 /// Shared by the node's threads (see the module documentation).
 pub struct Recording {
     active: RwLock<Option<Active>>,
-    /// Threads finishing replaced files; joined at shutdown so no file is left open.
-    closing: Mutex<Vec<JoinHandle<()>>>,
+    /// The closing thread and its queue; taken at shutdown.
+    closer: Mutex<Option<(SyncSender<Active>, JoinHandle<()>)>>,
     /// Replaced once the node (and its /rosout) exists; see [`Self::set_logger`].
     log: Mutex<Logger>,
+    /// The topics the node publishes, recorded with [`OfferedQos::latched`].
+    published: Vec<String>,
+    /// The ROS distribution of the build (`ros_distro` of the files).
+    ros_distro: String,
 }
 
 /// How files are named for `record_path` (see [`NodeSettings::record_path`]): exactly
@@ -41,11 +60,14 @@ pub fn file_naming(settings: &NodeSettings) -> FileNaming {
 }
 
 impl Recording {
-    pub fn new(log: Logger) -> Recording {
+    /// `published`: the full names of the topics the node publishes (all latched).
+    pub fn new(log: Logger, published: Vec<String>) -> Recording {
         Recording {
             active: RwLock::new(None),
-            closing: Mutex::new(Vec::new()),
+            closer: Mutex::new(None),
             log: Mutex::new(log),
+            published,
+            ros_distro: super::ROS_DISTRO.to_string(),
         }
     }
 
@@ -86,22 +108,53 @@ impl Recording {
         };
         let old = std::mem::replace(&mut *self.write(), replacement);
         if let Some(old) = old {
-            let log = self.log();
-            let spawned = std::thread::Builder::new()
-                .name("recorder-close".into())
-                .spawn(move || finish(old, &log));
-            match spawned {
-                Ok(handle) => self.lock_closing().push(handle),
-                // No thread: finish it here rather than leave the file unfinished.
-                Err(e) => self.log().warn(&format!(
-                    "cannot start a thread to close the recording ({e}); closing it on the main loop"
-                )),
-            }
+            self.close_in_background(old);
         }
     }
 
-    fn lock_closing(&self) -> std::sync::MutexGuard<'_, Vec<JoinHandle<()>>> {
-        self.closing.lock().unwrap_or_else(|p| p.into_inner())
+    fn lock_closer(
+        &self,
+    ) -> std::sync::MutexGuard<'_, Option<(SyncSender<Active>, JoinHandle<()>)>> {
+        self.closer.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// Hands a replaced recorder to the closing thread (started on first use); when its
+    /// queue is full, or no thread can be started, finishes it here.
+    fn close_in_background(&self, old: Active) {
+        let mut closer = self.lock_closer();
+        if closer.is_none() {
+            let (sender, queue) = mpsc::sync_channel::<Active>(CLOSING_QUEUE);
+            let log = self.log();
+            match std::thread::Builder::new()
+                .name("recorder-close".into())
+                .spawn(move || {
+                    for active in queue {
+                        finish(active, &log);
+                    }
+                }) {
+                Ok(handle) => *closer = Some((sender, handle)),
+                Err(e) => {
+                    drop(closer);
+                    self.log().warn(&format!(
+                        "cannot start a thread to close recordings ({e}); closing it on the main loop"
+                    ));
+                    finish(old, &self.log());
+                    return;
+                }
+            }
+        }
+        let sender = &closer.as_ref().expect("started above").0;
+        match sender.try_send(old) {
+            Ok(()) => {}
+            Err(TrySendError::Full(old)) | Err(TrySendError::Disconnected(old)) => {
+                drop(closer);
+                self.log().warn(&format!(
+                    "{CLOSING_QUEUE} recordings are already waiting to be closed; closing {:?} on the main loop",
+                    old.path
+                ));
+                finish(old, &self.log());
+            }
+        }
     }
 
     fn start(&self, settings: &NodeSettings) -> Option<Active> {
@@ -110,6 +163,11 @@ impl Recording {
         bag.max_bytes = settings.record_max_bytes;
         bag.max_seconds = settings.record_max_seconds;
         bag.parameters = settings.parameter_texts();
+        bag.ros_distro = self.ros_distro.clone();
+        for topic in &self.published {
+            bag.topic_qos
+                .insert(topic.clone(), vec![OfferedQos::latched()]);
+        }
         let log = self.log();
         // Called on the recorder thread, once for an I/O error (recording stops) and
         // once per overflow episode (messages dropped, recording goes on).
@@ -134,6 +192,7 @@ impl Recording {
                 Some(Active {
                     path: settings.record_path.clone(),
                     recorder,
+                    qos_given: Mutex::new(BTreeSet::new()),
                 })
             }
             Err(e) => {
@@ -155,6 +214,30 @@ impl Recording {
     ) {
         if let Some(active) = self.read().as_ref() {
             active.recorder.record(topic, type_name, message, times);
+        }
+    }
+
+    /// Queues a received message as it came off the wire (`payload`: the full CDR
+    /// payload). With the topic's first message to this recorder, its writers' QoS
+    /// (`offered`, asked only then) goes to the channel.
+    pub fn record_received(
+        &self,
+        topic: &str,
+        type_name: &str,
+        payload: Vec<u8>,
+        times: MessageTimes,
+        offered: impl FnOnce() -> Vec<OfferedQos>,
+    ) {
+        if let Some(active) = self.read().as_ref() {
+            let first = active
+                .qos_given
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .insert(topic.to_string());
+            if first {
+                active.recorder.offer_qos(topic, offered());
+            }
+            active.recorder.record_cdr(topic, type_name, payload, times);
         }
     }
 
@@ -183,8 +266,10 @@ impl Recording {
         if let Some(active) = active {
             finish(active, &self.log());
         }
-        let closing = std::mem::take(&mut *self.lock_closing());
-        for handle in closing {
+        // Dropping the queue ends the closing thread once it has finished the rest.
+        let closer = self.lock_closer().take();
+        if let Some((queue, handle)) = closer {
+            drop(queue);
             let _ = handle.join();
         }
     }
@@ -257,7 +342,7 @@ mod tests {
     fn following_record_path_opens_switches_and_stops() {
         let dir = std::env::temp_dir().join(format!("centroidal-follow-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
-        let recording = Recording::new(Logger::stderr_only());
+        let recording = Recording::new(Logger::stderr_only(), Vec::new());
         let mut s = NodeSettings::default();
         recording.follow(&s);
         assert!(recording.read().is_none());

@@ -41,3 +41,32 @@ impl Log for SilentLog {
     fn info(&self, _: &str) {}
     fn warn(&self, _: &str) {}
 }
+
+/// A warning that a peer can trigger at any rate (bad states, a flood of refused
+/// plans): the first one is logged, then at most one line per `interval` seconds with
+/// the count of those not logged in between, so the log stays readable and bounded.
+#[derive(Debug, Clone, Default)]
+pub struct Throttle {
+    last_logged: Option<f64>,
+    suppressed: u64,
+}
+
+impl Throttle {
+    /// Logs `text` at `now` (seconds) unless one was logged less than `interval` ago.
+    pub fn warn(&mut self, now: f64, interval: f64, text: &str, log: &dyn Log) {
+        if self.last_logged.is_some_and(|t| now - t < interval) {
+            self.suppressed += 1;
+            return;
+        }
+        if self.suppressed > 0 {
+            log.warn(&format!(
+                "{text} (and {} more like it since the last such line)",
+                self.suppressed
+            ));
+        } else {
+            log.warn(text);
+        }
+        self.suppressed = 0;
+        self.last_logged = Some(now);
+    }
+}

@@ -28,6 +28,14 @@ pub struct NodeSettings {
     /// Which knot `/centroidal/markers` shows the wrenches of: seconds from the start of
     /// each published trajectory (the last knot at or before it).
     pub marker_time: f64,
+    /// The node's clock is `/clock` (rosgraph_msgs/Clock) instead of the wall clock: the
+    /// time of unstamped states and the reference for `clock_tolerance`.
+    pub use_sim_time: bool,
+    /// A new plan stamped T0 is not planned from a state older than T0 - max_state_age
+    /// (s); a state in [T0 - max_state_age, T0) is planned as the state at T0.
+    pub max_state_age: f64,
+    /// A state stamped more than this many seconds after the node's clock is refused.
+    pub clock_tolerance: f64,
 }
 
 pub const DEFAULT_REPLAN_RATE: f64 = 10.0;
@@ -37,8 +45,17 @@ pub const MAX_REPLAN_RATE: f64 = 1000.0;
 pub const MIN_REPLAN_RATE: f64 = 1e-5;
 /// Seconds parameters (split length, marker time) above this are a typo, not a plan.
 pub const MAX_SECONDS_PARAMETER: f64 = 1e7;
+/// Default of `max_state_age`: a state estimator publishes at 50 Hz or more, so half a
+/// second is many samples, and far less than a previous session's last state (seconds).
+pub const DEFAULT_MAX_STATE_AGE: f64 = 0.5;
+/// Default of `clock_tolerance`: NTP keeps machines within milliseconds, and a
+/// simulator's /clock lags the stamps it produced by at most a few of its periods.
+pub const DEFAULT_CLOCK_TOLERANCE: f64 = 0.5;
+/// Largest `max_state_age` and `clock_tolerance`: a day. Beyond that the checks would
+/// mean nothing, and every sum with a time stays far inside f64's exact range.
+pub const MAX_TIME_WINDOW: f64 = 86_400.0;
 
-/// The built-in parameter every ROS node has; accepted in a parameters file and a scenario.
+/// The built-in parameter every ROS node has (one of the node's settings here).
 pub const USE_SIM_TIME: &str = "use_sim_time";
 
 impl Default for NodeSettings {
@@ -51,6 +68,9 @@ impl Default for NodeSettings {
             record_max_bytes: 0,
             record_max_seconds: 0.0,
             marker_time: 0.0,
+            use_sim_time: false,
+            max_state_age: DEFAULT_MAX_STATE_AGE,
+            clock_tolerance: DEFAULT_CLOCK_TOLERANCE,
         }
     }
 }
@@ -64,7 +84,7 @@ fn seconds(value: &SettingValue, meaning: &str) -> Result<f64, String> {
     )
 }
 
-static NODE_SETTINGS: [SettingSpec<NodeSettings>; 6] = [
+static NODE_SETTINGS: [SettingSpec<NodeSettings>; 9] = [
     SettingSpec {
         name: "replan_rate",
         kind: SettingKind::Float,
@@ -135,6 +155,36 @@ static NODE_SETTINGS: [SettingSpec<NodeSettings>; 6] = [
             Ok(())
         },
     },
+    SettingSpec {
+        name: USE_SIM_TIME,
+        kind: SettingKind::Bool,
+        doc: "the node's clock is /clock (rosgraph_msgs/Clock), not the wall clock",
+        get: |s| SettingValue::Bool(s.use_sim_time),
+        set: |s, v| {
+            s.use_sim_time = v.as_bool()?;
+            Ok(())
+        },
+    },
+    SettingSpec {
+        name: "max_state_age",
+        kind: SettingKind::Float,
+        doc: "a new plan stamped T0 waits for a state stamped at or after T0 - max_state_age (s); one in [T0 - max_state_age, T0) is planned as the state at T0",
+        get: |s| SettingValue::Float(s.max_state_age),
+        set: |s, v| {
+            s.max_state_age = float_in(v, 0.0, MAX_TIME_WINDOW, " s")?;
+            Ok(())
+        },
+    },
+    SettingSpec {
+        name: "clock_tolerance",
+        kind: SettingKind::Float,
+        doc: "a state stamped more than this many seconds after the node's clock is refused",
+        get: |s| SettingValue::Float(s.clock_tolerance),
+        set: |s, v| {
+            s.clock_tolerance = float_in(v, 0.0, MAX_TIME_WINDOW, " s")?;
+            Ok(())
+        },
+    },
 ];
 
 /// A parameter of the node: where it lives and what it is.
@@ -176,7 +226,7 @@ impl NodeSettings {
     }
 
     pub fn is_node_only(name: &str) -> bool {
-        name == USE_SIM_TIME || NODE_SETTINGS.iter().any(|s| s.name == name)
+        NODE_SETTINGS.iter().any(|s| s.name == name)
     }
 
     /// A parameter's current value.
@@ -230,9 +280,6 @@ impl NodeSettings {
     pub fn from_scenario(scenario: &Scenario, overrides: &[String]) -> Result<Self, String> {
         let mut settings = NodeSettings::default();
         for (name, value) in scenario.solver_values() {
-            if name == USE_SIM_TIME {
-                continue;
-            }
             settings
                 .set(&name, &value)
                 .map_err(|e| format!("solver: {e}"))?;
