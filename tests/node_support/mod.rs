@@ -261,3 +261,176 @@ impl PlannerPeer {
         std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
     }
 }
+
+/// Independent checks of a received trajectory against INTERFACE.md's conventions,
+/// written here from the formulas (not with the planner's own verification).
+pub mod physics {
+    use centroidal_msgs::messages as msg;
+
+    type V = [f64; 3];
+    const G: V = [0.0, 0.0, -9.81];
+
+    fn v(p: &msg::Point) -> V {
+        [p.x, p.y, p.z]
+    }
+    fn w(p: &msg::Vector3) -> V {
+        [p.x, p.y, p.z]
+    }
+    fn add(a: V, b: V) -> V {
+        [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+    }
+    fn sub(a: V, b: V) -> V {
+        [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+    }
+    fn scale(s: f64, a: V) -> V {
+        [s * a[0], s * a[1], s * a[2]]
+    }
+    fn cross(a: V, b: V) -> V {
+        [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ]
+    }
+    fn max_abs(a: V) -> f64 {
+        a.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+    }
+
+    /// Rotates a world vector into the frame of the quaternion (x, y, z, w).
+    fn to_local(q: &msg::Quaternion, a: V) -> V {
+        let (x, y, z, s) = (q.x, q.y, q.z, q.w);
+        // Rows of R (body axes in world coordinates) applied as R^T a.
+        let r = [
+            [
+                1.0 - 2.0 * (y * y + z * z),
+                2.0 * (x * y - s * z),
+                2.0 * (x * z + s * y),
+            ],
+            [
+                2.0 * (x * y + s * z),
+                1.0 - 2.0 * (x * x + z * z),
+                2.0 * (y * z - s * x),
+            ],
+            [
+                2.0 * (x * z - s * y),
+                2.0 * (y * z + s * x),
+                1.0 - 2.0 * (x * x + y * y),
+            ],
+        ];
+        [
+            r[0][0] * a[0] + r[1][0] * a[1] + r[2][0] * a[2],
+            r[0][1] * a[0] + r[1][1] * a[1] + r[2][1] * a[2],
+            r[0][2] * a[0] + r[1][2] * a[1] + r[2][2] * a[2],
+        ]
+    }
+
+    /// Largest mismatch between each knot and the exact (zero-order hold) integration
+    /// of the previous one: m, m/s, and L2 per unit mass.
+    pub fn dynamics_residual(t: &msg::CentroidalTrajectory, plan: &msg::ContactPlan) -> f64 {
+        let m = plan.mass;
+        let centre = |name: &str| {
+            plan.contacts
+                .iter()
+                .find(|c| c.name == name)
+                .map(|c| v(&c.pose.position))
+                .expect("a contact of the plan")
+        };
+        let positions: Vec<V> = t.contact_names.iter().map(|n| centre(n)).collect();
+        let mut worst = 0.0f64;
+        for pair in t.knots.windows(2) {
+            let (k0, k1) = (&pair[0], &pair[1]);
+            let dt = k1.time_from_start.seconds() - k0.time_from_start.seconds();
+            let (r, rd) = (v(&k0.com), w(&k0.com_velocity));
+            let l2 = add(w(&k0.angular_momentum), scale(m, cross(r, rd)));
+            let mut force = [0.0; 3];
+            let mut torque = [0.0; 3];
+            for (wr, p) in k0.wrenches.iter().zip(&positions) {
+                force = add(force, w(&wr.force));
+                torque = add(torque, add(w(&wr.torque), cross(*p, w(&wr.force))));
+            }
+            let a = add(scale(1.0 / m, force), G);
+            let r1 = add(add(r, scale(dt, rd)), scale(dt * dt / 2.0, a));
+            let rd1 = add(rd, scale(dt, a));
+            let lever = add(
+                add(scale(dt, r), scale(dt * dt / 2.0, rd)),
+                scale(dt * dt * dt / 6.0, a),
+            );
+            let l21 = add(add(l2, scale(dt, torque)), scale(m, cross(lever, G)));
+            let (gr, grd) = (v(&k1.com), w(&k1.com_velocity));
+            let gl2 = add(w(&k1.angular_momentum), scale(m, cross(gr, grd)));
+            worst = worst
+                .max(max_abs(sub(r1, gr)))
+                .max(max_abs(sub(rd1, grd)))
+                .max(max_abs(sub(l21, gl2)) / m);
+        }
+        worst
+    }
+
+    /// Largest violation, in body weights, of the linear friction pyramid (mu / sqrt 2)
+    /// and of the centre-of-pressure bounds of each rectangle, over all wrenches.
+    pub fn cone_violation(t: &msg::CentroidalTrajectory, plan: &msg::ContactPlan) -> f64 {
+        let weight = plan.mass * 9.81;
+        let mut worst = 0.0f64;
+        for knot in &t.knots {
+            for (name, wr) in t.contact_names.iter().zip(&knot.wrenches) {
+                let c = plan.contacts.iter().find(|c| &c.name == name).unwrap();
+                let q = &c.pose.orientation;
+                let f = to_local(q, w(&wr.force));
+                let tau = to_local(q, w(&wr.torque));
+                let mu = c.friction_coefficient / 2f64.sqrt();
+                let mut rows = vec![-f[2], f[0].abs() - mu * f[2], f[1].abs() - mu * f[2]];
+                if c.contact_type == msg::Contact::SURFACE {
+                    rows.push(tau[0].abs() - c.half_length_y * f[2]);
+                    rows.push(tau[1].abs() - c.half_length_x * f[2]);
+                }
+                for r in rows {
+                    worst = worst.max(r / weight);
+                }
+            }
+        }
+        worst
+    }
+
+    /// Nanoseconds of a ROS time.
+    pub fn ns(t: &msg::Time) -> i64 {
+        t.sec as i64 * 1_000_000_000 + t.nanosec as i64
+    }
+
+    /// Nanoseconds of a duration.
+    pub fn duration_ns(d: &msg::Duration) -> i64 {
+        d.sec as i64 * 1_000_000_000 + d.nanosec as i64
+    }
+
+    /// Largest difference between knot 0 and a state (CoM, velocity, momentum).
+    pub fn start_error(t: &msg::CentroidalTrajectory, s: &msg::CentroidalState) -> f64 {
+        let k = &t.knots[0];
+        max_abs(sub(v(&k.com), v(&s.com)))
+            .max(max_abs(sub(w(&k.com_velocity), w(&s.com_velocity))))
+            .max(max_abs(sub(w(&k.angular_momentum), w(&s.angular_momentum))))
+    }
+
+    /// The CoM velocity of the last knot (the plan ends at rest).
+    pub fn final_speed(t: &msg::CentroidalTrajectory) -> f64 {
+        max_abs(w(&t.knots.last().unwrap().com_velocity))
+    }
+}
+
+impl NodeProcess {
+    /// Waits until the node's log contains `needle` (the log is the node's stderr, a
+    /// file); returns the log. Panics with the log after `limit`.
+    pub fn wait_for_log(&mut self, needle: &str, limit: Duration) -> String {
+        let start = Instant::now();
+        loop {
+            let log = self.log();
+            if log.contains(needle) {
+                return log;
+            }
+            self.assert_alive();
+            assert!(
+                start.elapsed() < limit,
+                "no {needle:?} in the node's log within {limit:?}:\n{log}"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
