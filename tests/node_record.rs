@@ -867,3 +867,269 @@ fn realtime_replay_drives_a_running_node_at_the_recorded_pace() {
         .fold(0.0, f64::max);
     assert!(worst <= 1e-4, "CoM differs by {worst:.3e} m");
 }
+
+/// A session with many replans, recorded by the node, then redone offline: every
+/// recorded trajectory (the final answer of each solve and its intermediate iterates)
+/// comes back with the same iterations, status and knots, the CoM equal to round-off,
+/// including replans warm-started from the previous answer and a parameter change
+/// mid-session. The same inputs without the trajectories are replanned by the
+/// simulation of the node's scheduling: each answer from a recorded state, at most
+/// replan_rate per second of log time, with exact dynamics.
+#[test]
+fn replay_redoes_a_session_with_many_replans() {
+    let domain = domain(4);
+    let dir = tmp("replans");
+    let file = dir.join("replans.mcap");
+    let params = params_file(
+        &dir,
+        "    replan_rate: 10.0\n    publish_iterations: true\n    time_step: 0.05\n",
+    );
+    let node = NodeProcess::start(
+        domain,
+        "record-replans",
+        &[
+            "--record",
+            file.to_str().unwrap(),
+            "--params-file",
+            params.to_str().unwrap(),
+        ],
+    );
+    let log = || node.log();
+    let mut scenario = Scenario::load(&scenario_path()).unwrap();
+    scenario.plan.phases[0].duration = 4.0;
+    scenario.state.com_velocity = msg::Vector3 {
+        x: 0.05,
+        y: 0.02,
+        z: 0.0,
+    };
+    let peer = Peer::new(domain);
+    peer.wait_for_node(&log);
+    let t0 = wall_time();
+    let first = peer.solve(
+        &scenario,
+        "many_replans",
+        &stamped_state(&scenario, t0),
+        &log,
+    );
+    assert_eq!(
+        first.status,
+        msg::CentroidalTrajectory::CONVERGED,
+        "{}",
+        first.message
+    );
+
+    // 50 Hz states along the answers (pushed a little each time), for as long as it
+    // takes to get 12 replans; halfway a parameter changes.
+    let mut latest = first;
+    let mut finals = 0;
+    let mut changed = false;
+    let start = Instant::now();
+    let mut k = 0u32;
+    while finals < 12 {
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "{finals} replans:\n{}",
+            log()
+        );
+        k += 1;
+        let now = wall_time();
+        let at = (now - latest.header.stamp.seconds()).max(0.0);
+        let knot = latest
+            .knots
+            .iter()
+            .rfind(|kn| kn.time_from_start.seconds() <= at)
+            .unwrap();
+        let mut state = stamped_state(&scenario, now);
+        state.com = knot.com;
+        state.com_velocity = knot.com_velocity;
+        state.com_velocity.y += 0.002 * (k as f64 * 0.7).sin();
+        state.angular_momentum = knot.angular_momentum;
+        peer.publish_state(state);
+        while let Ok(Some((t, _))) = peer.reader.take() {
+            if t.plan_id == "many_replans"
+                && !t
+                    .message
+                    .starts_with(centroidal_session::planning::INTERMEDIATE_ITERATE_MESSAGE)
+            {
+                finals += 1;
+                latest = t;
+            }
+        }
+        if finals >= 6 && !changed {
+            let (ok, reason) = peer.set("weight_com_tracking", ParameterValue::Double(2e-3));
+            assert!(ok, "{reason}");
+            changed = true;
+        }
+        // The pace of a 50 Hz state estimator, not a wait for the node.
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    drop(peer);
+    let node_log = node.terminate(Duration::from_secs(15));
+    assert!(node_log.contains("recording closed"), "{node_log}");
+
+    let report = replay::replay(&file, &Default::default(), &mut |_, _| {}).unwrap();
+    assert_eq!(report.mode, replay::ReplayMode::Redo);
+    assert!(report.notes.is_empty(), "{:?}", report.notes);
+    let recorded: Vec<(u64, msg::CentroidalTrajectory)> =
+        scanned(&file).decoded("/centroidal/trajectory");
+    let recorded_finals = recorded
+        .iter()
+        .filter(|(_, t)| {
+            !t.message
+                .starts_with(centroidal_session::planning::INTERMEDIATE_ITERATE_MESSAGE)
+        })
+        .count();
+    assert_eq!(report.jobs.len(), recorded_finals, "every answer redone");
+    // What the node sent, checked on its own: each answer starts at the recorded state
+    // it is stamped with, with exact dynamics and wrenches in their cones.
+    let sent_states: Vec<(u64, msg::CentroidalState)> = scanned(&file).decoded("/centroidal/state");
+    let sent_plan = &scanned(&file).decoded::<msg::ContactPlan>("/centroidal/contact_plan")[0].1;
+    for (_, t) in recorded.iter().filter(|(_, t)| {
+        !t.message
+            .starts_with(centroidal_session::planning::INTERMEDIATE_ITERATE_MESSAGE)
+    }) {
+        assert_eq!(
+            t.status,
+            msg::CentroidalTrajectory::CONVERGED,
+            "{}",
+            t.message
+        );
+        let (_, state) = sent_states
+            .iter()
+            .find(|(_, s)| s.header.stamp == t.header.stamp)
+            .expect("an answer stamped with a recorded state");
+        assert!(physics::start_error(t, state) < 1e-8);
+        assert!(physics::dynamics_residual(t, sent_plan) < 1e-6);
+        assert!(physics::cone_violation(t, sent_plan) < 1e-6);
+    }
+    let replans = report.jobs.iter().filter(|j| j.plan_time > 0.0).count();
+    assert!(replans >= 10, "{replans} replans");
+    for job in &report.jobs {
+        let old = job.recorded.as_ref().unwrap();
+        let d = job.max_com_difference.unwrap();
+        eprintln!(
+            "from {:.3} s: iterations {}/{}, iterates {:?}, dCoM {d:.1e} m",
+            job.plan_time, old.iteration, job.replayed.iteration, job.iterates
+        );
+        assert!(job.reproduces(1e-9), "not reproduced: {job:?}");
+        assert_eq!(job.iterates.0, job.iterates.1, "intermediate iterates");
+        assert!((job.replayed.cost - old.cost).abs() <= 1e-9 * old.cost.abs().max(1.0));
+    }
+    let parameters = scanned(&file).parameters;
+    assert!(
+        parameters
+            .iter()
+            .any(|p| p["parameter.weight_com_tracking"] == "0.002"),
+        "the change is recorded"
+    );
+
+    // The inputs alone, as `ros2 bag record` of the input topics would hold them.
+    let inputs = dir.join("inputs.mcap");
+    let mut bag =
+        centroidal_record::BagWriter::create(BagOptions::new(FileNaming::Single(inputs.clone())))
+            .unwrap();
+    scan::scan(&file, |e| {
+        if let Event::Message(m) = e {
+            let ty = m.channel.schema.as_ref().unwrap().name.clone();
+            if ty == schema::CONTACT_PLAN || ty == schema::CENTROIDAL_STATE {
+                bag.write(
+                    &m.channel.topic,
+                    &ty,
+                    &m.data,
+                    MessageTimes {
+                        log_time: m.log_time,
+                        publish_time: m.publish_time,
+                    },
+                )
+                .unwrap();
+            }
+        }
+        Ok(())
+    })
+    .unwrap();
+    bag.finish().unwrap();
+    let states: Vec<(u64, msg::CentroidalState)> = scanned(&inputs).decoded("/centroidal/state");
+    let plan: msg::ContactPlan = scanned(&inputs)
+        .decoded::<msg::ContactPlan>("/centroidal/contact_plan")[0]
+        .1
+        .clone();
+    let simulated = replay::replay(&inputs, &Default::default(), &mut |_, _| {}).unwrap();
+    assert_eq!(simulated.mode, replay::ReplayMode::Simulate);
+    assert!(simulated.notes.is_empty(), "{:?}", simulated.notes);
+    for job in &simulated.jobs {
+        eprintln!(
+            "simulated: started {} ns, done {} ns, from {:.3} s, {} iterations",
+            job.started, job.log_time, job.plan_time, job.replayed.iteration
+        );
+    }
+    // How many solves fit depends on how fast this machine solves now (the simulation
+    // times its own solves), so the count is not asserted; what is asserted is that the
+    // simulated node never idles when the node would have worked: each solve starts as
+    // soon as the solver is free, a newer state has arrived and the rate allows it, from
+    // the newest state that has arrived, and the last one is from the newest state.
+    assert!(simulated.jobs.len() >= 3, "{} solves", simulated.jobs.len());
+    let arrived = |stamp: &msg::Time| {
+        states
+            .iter()
+            .find(|(_, s)| s.header.stamp == *stamp)
+            .map(|(t, _)| *t)
+            .expect("planned from a recorded state")
+    };
+    let stamp_ns = |s: &msg::CentroidalState| physics::ns(&s.header.stamp);
+    for (j, job) in simulated.jobs.iter().enumerate() {
+        let t = &job.trajectory;
+        assert_eq!(
+            t.status,
+            msg::CentroidalTrajectory::CONVERGED,
+            "{}",
+            t.message
+        );
+        let (_, state) = states
+            .iter()
+            .find(|(_, s)| s.header.stamp == t.header.stamp)
+            .unwrap();
+        assert!(physics::start_error(t, state) < 1e-8);
+        assert!(physics::dynamics_residual(t, &plan) < 1e-6);
+        assert!(physics::cone_violation(t, &plan) < 1e-6);
+        let newest_arrived = states
+            .iter()
+            .filter(|(at, _)| *at <= job.started)
+            .map(|(_, s)| stamp_ns(s))
+            .max()
+            .unwrap();
+        assert_eq!(
+            physics::ns(&t.header.stamp),
+            newest_arrived,
+            "solve {j} not from the newest state that had arrived"
+        );
+        if j == 0 {
+            continue;
+        }
+        let p = &simulated.jobs[j - 1];
+        let p_ns = physics::ns(&p.trajectory.header.stamp);
+        let newer = states
+            .iter()
+            .filter(|(_, s)| stamp_ns(s) > p_ns)
+            .map(|(at, _)| *at)
+            .min()
+            .expect("a newer state");
+        // The first solve of a plan is not rate-limited; replans are 1 / replan_rate
+        // (0.1 s) apart, plus the 1 us the simulation adds to the due time.
+        let rate = if j >= 2 { p.started + 100_000_000 } else { 0 };
+        let due = p.log_time.max(newer).max(rate);
+        assert!(
+            job.started >= due && job.started <= due + 5_000,
+            "solve {j} started at {} ns, due at {due} ns",
+            job.started
+        );
+        assert!(arrived(&t.header.stamp) <= job.started);
+    }
+    let newest = states.iter().map(|(_, s)| stamp_ns(s)).max().unwrap();
+    let last = &simulated.jobs.last().unwrap().trajectory;
+    assert_eq!(
+        physics::ns(&last.header.stamp),
+        newest,
+        "the newest state planned from"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -89,6 +89,8 @@ pub struct JobReplay {
     pub plan_id: String,
     /// Log time (ns) of the answer: the recorded one (redo) or the simulated one.
     pub log_time: u64,
+    /// Log time (ns) the solve started at (redo: the answer's less its solve time).
+    pub started: u64,
     /// Seconds into the plan the solve started at.
     pub plan_time: f64,
     /// The recorded final answer to the same solve, if the file has one.
@@ -670,6 +672,9 @@ fn job_report(
     JobReplay {
         plan_id: trajectory.plan_id.clone(),
         log_time: recorded.log_time,
+        started: recorded
+            .log_time
+            .saturating_sub((recorded.summary.solve_time.max(0.0) * 1e9) as u64),
         plan_time,
         recorded: Some(recorded.summary.clone()),
         replayed: TrajectorySummary::of(&trajectory),
@@ -784,6 +789,7 @@ fn simulate(
         report.jobs.push(JobReplay {
             plan_id: last.plan_id.clone(),
             log_time: done,
+            started: now,
             plan_time,
             recorded: recorded.map(|r| r.summary.clone()),
             replayed: TrajectorySummary::of(&last),
@@ -832,6 +838,7 @@ fn simulate(
                         report.jobs.push(JobReplay {
                             plan_id: answer.plan_id.clone(),
                             log_time: now,
+                            started: now,
                             plan_time: 0.0,
                             recorded: None,
                             replayed: TrajectorySummary::of(&answer),
