@@ -119,12 +119,12 @@ fn measure(
         .map(|_| run(plan, state, settings, options))
         .collect();
     let r = &runs[0].result;
-    let its = &r.iterates;
+    let its = &r.history;
     let qp = median(
         runs.iter()
             .map(|x| {
-                x.result.iterates.iter().map(|i| i.qp_time).sum::<f64>()
-                    / x.result.iterates.len().max(1) as f64
+                x.result.history.iter().map(|i| i.qp_time).sum::<f64>()
+                    / x.result.history.len().max(1) as f64
             })
             .collect(),
     );
@@ -133,7 +133,7 @@ fn measure(
         runs.iter()
             .map(|x| {
                 x.result.transcription_time
-                    + x.result.iterates.iter().map(|i| i.build_time).sum::<f64>()
+                    + x.result.history.iter().map(|i| i.build_time).sum::<f64>()
             })
             .collect(),
     );

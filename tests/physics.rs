@@ -264,6 +264,7 @@ fn warm_started_replanning_converges_in_fewer_iterations() {
         let mut planner =
             centroidal_core::solve::Planner::new(remaining, measured, settings).unwrap();
         planner.warm_start(previous, t);
+        planner.keep = centroidal_core::solve::KeepIterates::All;
         let warm = planner.solve(|_| std::ops::ControlFlow::Continue(()));
         assert!(
             matches!(warm.status, PlanStatus::Converged),

@@ -55,7 +55,7 @@ pub fn plan(
     };
     let plan_id = loaded.scenario.plan.plan_id.clone();
     let settings = loaded.settings.clone();
-    let planner = match loaded
+    let mut planner = match loaded
         .model
         .and_then(|(plan, state)| solve::Planner::new(plan, state, settings))
     {
@@ -76,6 +76,10 @@ pub fn plan(
             return EXIT_BAD_INPUT;
         }
     };
+    // The plots draw every iterate; otherwise only the answer is kept.
+    if all_iterates || plot.is_some() {
+        planner.keep = solve::KeepIterates::All;
+    }
     let size = planner.size();
     println!(
         "plan '{}': {} phases, {} knots, {} variables, {} equalities, {} inequalities (integrator {}, time_step {} s)",

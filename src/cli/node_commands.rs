@@ -323,7 +323,9 @@ fn run_demo(
         let result = PlanResult {
             status,
             message: last.message.clone(),
+            best: iterates.last().cloned(),
             iterates,
+            history: Vec::new(),
             size: Default::default(),
             transcription_time: 0.0,
             solve_time: last.solve_time,

@@ -1030,7 +1030,8 @@ mod tests {
             max_iterations: 3,
             ..PlannerSettings::default()
         };
-        let planner = Planner::new(plan, state, settings).expect("valid plan");
+        let mut planner = Planner::new(plan, state, settings).expect("valid plan");
+        planner.keep = centroidal_core::solve::KeepIterates::All;
         let result = planner.solve(|_| ControlFlow::Continue(()));
         assert!(!result.iterates.is_empty(), "{}", result.message);
         (planner.plan, result)
@@ -1143,7 +1144,9 @@ mod tests {
         let result = PlanResult {
             status: PlanStatus::Infeasible,
             message: "not capturable".into(),
+            best: None,
             iterates: vec![],
+            history: vec![],
             size: ProblemSize::default(),
             transcription_time: 0.0,
             solve_time: 0.0,

@@ -27,7 +27,9 @@ pub fn solve(
     state: CentroidalState,
     settings: PlannerSettings,
 ) -> (Planner, PlanResult) {
-    let planner = Planner::new(plan, state, settings).expect("plan valid");
+    let mut planner = Planner::new(plan, state, settings).expect("plan valid");
+    // The tests check the physics of every iterate, not only the answer.
+    planner.keep = centroidal_core::solve::KeepIterates::All;
     let result = planner.solve(|_| ControlFlow::Continue(()));
     (planner, result)
 }

@@ -12,6 +12,7 @@ use super::recording::{self, Recording};
 use super::visualization::{self, MarkerArray, Path};
 use super::{default_topic, qos, remapped, split_topic_name, type_name, Logger, Remap, NODE_NAME};
 use centroidal_core::model;
+use centroidal_core::solve::StopSignal;
 use centroidal_msgs::{convert, messages as msg};
 use centroidal_record::{schema, MessageTimes};
 use centroidal_session::planning::{self, ActivePlan, Scheduler, SolveJob, StampedState};
@@ -356,7 +357,7 @@ impl PlannerNode {
         let solver_thread = std::thread::Builder::new()
             .name("solver".into())
             .spawn(move || {
-                solver_loop(requests, outputs, &generation, &solver_log, || {
+                solver_loop(requests, outputs, generation, &solver_log, || {
                     let _ = done.send(());
                     let _ = waker.wake();
                 })
@@ -564,7 +565,7 @@ impl PlannerNode {
 fn solver_loop(
     requests: mpsc::Receiver<SolverRequest>,
     outputs: Outputs,
-    current_generation: &AtomicU64,
+    current_generation: Arc<AtomicU64>,
     log: &Logger,
     on_done: impl Fn(),
 ) {
@@ -575,7 +576,10 @@ fn solver_loop(
             SolverRequest::Solve(job) => {
                 let generation = job.generation;
                 if current_generation.load(Ordering::SeqCst) == generation {
-                    let superseded = || current_generation.load(Ordering::SeqCst) != generation;
+                    // Polled inside the running QP too: a new plan or SIGTERM stops it.
+                    let current = Arc::clone(&current_generation);
+                    let superseded =
+                        StopSignal::when(move || current.load(Ordering::SeqCst) != generation);
                     // The markers need the plan the solve uses (what remains of it).
                     let plan = job.plan.clone();
                     let marker_time = job.marker_time;

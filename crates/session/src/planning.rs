@@ -9,12 +9,12 @@
 //!   the newest state: states arriving while the solver is busy or too soon overwrite
 //!   each other, so there is never a queue.
 //! - The solver runs on its own thread ([`solve_job`] is its work); a new plan makes the
-//!   solve of the previous one stop at its next iterate.
+//!   solve of the previous one stop inside its running QP (a [`StopSignal`]).
 
 use crate::settings::NodeSettings;
 use crate::Log;
 use centroidal_core::model::{self, PlannerSettings};
-use centroidal_core::solve::{PlanResult, PlanStatus, Planner, Trajectory};
+use centroidal_core::solve::{PlanResult, PlanStatus, Planner, StopSignal, Trajectory};
 use centroidal_msgs::{convert, messages as msg};
 use std::ops::ControlFlow;
 use std::time::{Duration, Instant};
@@ -369,13 +369,14 @@ impl WarmStart {
 
 /// Solves one job, publishing what INTERFACE.md promises: with `publish_iterations`
 /// every feasible iterate as it comes (ITERATION_LIMIT), then always the final result
-/// (CONVERGED, ITERATION_LIMIT, INFEASIBLE, INVALID_PLAN or SOLVER_ERROR). Stops early
-/// when `superseded()` turns true. Never panics on a plan that validated: a panic in
-/// the solver is caught and published as SOLVER_ERROR.
+/// (CONVERGED, ITERATION_LIMIT, INFEASIBLE, INVALID_PLAN or SOLVER_ERROR). Stops, within
+/// an interior-point iteration of the running QP, when `superseded` is raised (e.g.
+/// [`StopSignal::when`] a newer plan's generation is current). Never panics on a plan
+/// that validated: a panic in the solver is caught and published as SOLVER_ERROR.
 pub fn solve_job(
     job: SolveJob,
     warm: &mut WarmStart,
-    superseded: &dyn Fn() -> bool,
+    superseded: &StopSignal,
     publish: &mut dyn FnMut(msg::CentroidalTrajectory),
     log: &dyn Log,
 ) -> JobOutcome {
@@ -389,9 +390,8 @@ pub fn solve_job(
     let solved = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         let mut planner = Planner::new(job.plan, job.state, job.settings)?;
         warm.apply(&mut planner, generation, job.plan_time);
-        let result = planner.solve(|it| {
-            if superseded() {
-                stopped = true;
+        let result = planner.solve_with(superseded, |it| {
+            if superseded.is_stopped() {
                 return ControlFlow::Break(());
             }
             // The converged iterate and the last allowed one are published once, as the
@@ -409,6 +409,7 @@ pub fn solve_job(
             }
             ControlFlow::Continue(())
         });
+        stopped = superseded.is_stopped();
         Ok::<_, model::PlanError>((planner.size(), result))
     }));
     if stopped {
@@ -603,7 +604,7 @@ mod tests {
         let outcome = solve_job(
             job,
             &mut WarmStart::default(),
-            &|| false,
+            &StopSignal::new(),
             &mut |m| published.push(m),
             &log,
         );
@@ -625,11 +626,13 @@ mod tests {
         sched.on_state(state_at(&s, 5.0));
         let job = sched.next_job(Instant::now(), &settings, &log).unwrap();
         let mut none = Vec::new();
+        let stopped = StopSignal::new();
+        stopped.stop();
         assert_eq!(
             solve_job(
                 job,
                 &mut WarmStart::default(),
-                &|| true,
+                &stopped,
                 &mut |m| none.push(m),
                 &log
             ),
@@ -649,7 +652,8 @@ mod tests {
         let job = sched.next_job(Instant::now(), &settings, &log).unwrap();
         let mut warm = WarmStart::default();
         let mut first = Vec::new();
-        solve_job(job, &mut warm, &|| false, &mut |m| first.push(m), &log);
+        let go_on = StopSignal::new();
+        solve_job(job, &mut warm, &go_on, &mut |m| first.push(m), &log);
         sched.on_solver_done();
         // The robot followed the plan for 0.3 s (knot 15), a little off it.
         let k = &first.last().unwrap().knots[15];
@@ -669,11 +673,11 @@ mod tests {
         solve_job(
             job.clone(),
             &mut WarmStart::default(),
-            &|| false,
+            &go_on,
             &mut |m| cold.push(m),
             &log,
         );
-        solve_job(job, &mut warm, &|| false, &mut |m| warmed.push(m), &log);
+        solve_job(job, &mut warm, &go_on, &mut |m| warmed.push(m), &log);
         let (c, w) = (cold.last().unwrap(), warmed.last().unwrap());
         assert_eq!(w.status, msg::CentroidalTrajectory::CONVERGED);
         assert!(

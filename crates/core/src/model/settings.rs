@@ -41,6 +41,27 @@ impl CostQuadrature {
     }
 }
 
+/// Which QP solver runs the P6 sequence.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum QpSolverKind {
+    /// Clarabel's interior point on the whole sparse KKT system: always available, the
+    /// reference.
+    Clarabel,
+}
+
+impl QpSolverKind {
+    pub fn name(&self) -> &'static str {
+        match self {
+            QpSolverKind::Clarabel => "clarabel",
+        }
+    }
+}
+
+/// The default of `weight_wrench_rate` (alpha_5, SI: per N^2 s), chosen by measurement
+/// (README, "Settings"): it changes the converged angular_momentum_cost of every shipped
+/// scenario by less than 0.1 % and removes the interval-to-interval force alternation.
+pub const DEFAULT_WEIGHT_WRENCH_RATE: f64 = 1e-7;
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlannerSettings {
     pub time_step: f64,
@@ -61,6 +82,12 @@ pub struct PlannerSettings {
     pub max_knots: usize,
     /// Extension of INTERFACE.md: the quadrature of the cost.
     pub cost_quadrature: CostQuadrature,
+    /// alpha_5: change of each contact's wrench between consecutive intervals (SI).
+    pub weight_wrench_rate: f64,
+    /// Wall seconds for one plan; 0 = no limit. At the deadline the best feasible
+    /// iterate is the answer (ITERATION_LIMIT).
+    pub max_solve_time: f64,
+    pub qp_solver: QpSolverKind,
 }
 
 impl Default for PlannerSettings {
@@ -76,6 +103,9 @@ impl Default for PlannerSettings {
             weight_wrench: 0.0,
             max_knots: 5_000,
             cost_quadrature: CostQuadrature::Knots,
+            weight_wrench_rate: DEFAULT_WEIGHT_WRENCH_RATE,
+            max_solve_time: 0.0,
+            qp_solver: QpSolverKind::Clarabel,
         }
     }
 }
@@ -251,7 +281,7 @@ fn weight(value: &SettingValue) -> Result<f64, String> {
     float_in(value, 0.0, MAX_WEIGHT, "")
 }
 
-static PLANNER_SETTINGS: [SettingSpec<PlannerSettings>; 10] = [
+static PLANNER_SETTINGS: [SettingSpec<PlannerSettings>; 13] = [
     SettingSpec {
         name: "time_step",
         kind: SettingKind::Float,
@@ -364,7 +394,43 @@ static PLANNER_SETTINGS: [SettingSpec<PlannerSettings>; 10] = [
             Ok(())
         },
     },
+    SettingSpec {
+        name: "weight_wrench_rate",
+        kind: SettingKind::Float,
+        doc: "alpha_5: change of each contact's wrench between consecutive intervals while it stays active (SI, per N^2 s); removes the interval-to-interval force alternation",
+        get: |s| SettingValue::Float(s.weight_wrench_rate),
+        set: |s, v| {
+            s.weight_wrench_rate = weight(v)?;
+            Ok(())
+        },
+    },
+    SettingSpec {
+        name: "max_solve_time",
+        kind: SettingKind::Float,
+        doc: "seconds of wall time for one plan, 0 = no limit; at the deadline the best feasible iterate is the answer (ITERATION_LIMIT)",
+        get: |s| SettingValue::Float(s.max_solve_time),
+        set: |s, v| {
+            s.max_solve_time = float_in(v, 0.0, MAX_SOLVE_TIME, " s")?;
+            Ok(())
+        },
+    },
+    SettingSpec {
+        name: "qp_solver",
+        kind: SettingKind::Text,
+        doc: "which QP solver runs the P6 sequence: clarabel (the reference)",
+        get: |s| SettingValue::Text(s.qp_solver.name().into()),
+        set: |s, v| {
+            s.qp_solver = match v.as_text() {
+                Ok("clarabel") => QpSolverKind::Clarabel,
+                _ => return Err("must be \"clarabel\"".into()),
+            };
+            Ok(())
+        },
+    },
 ];
+
+/// Upper bound of `max_solve_time`: a day; more is a typo, and 0 says "no limit".
+pub const MAX_SOLVE_TIME: f64 = 86_400.0;
 
 impl DescribedSettings for PlannerSettings {
     fn specs() -> &'static [SettingSpec<Self>] {

@@ -8,11 +8,13 @@ pub mod initial_guess;
 pub mod p6;
 pub mod qp;
 pub mod result;
+pub mod stop;
 pub mod trajectory;
 pub mod verify;
 
 pub use capturability::{capturability, Capturability};
 pub use p6::{plan, Planner};
-pub use result::{Iterate, PlanResult, PlanStatus, ProblemSize};
+pub use result::{Iterate, IterationRecord, KeepIterates, PlanResult, PlanStatus, ProblemSize};
+pub use stop::StopSignal;
 pub use trajectory::Trajectory;
 pub use verify::{verify, VerificationReport};

@@ -1,19 +1,24 @@
 //! P6 (eq. 55): the sequence of QPs with the cost linearised around the last iterate.
 //! Only the cost (P, q) and, because each QP is posed in the step, the right-hand side
 //! change between iterations; the constraint matrix is built once.
+//!
+//! Every iterate is feasible, so the sequence is anytime: a deadline (`max_solve_time`),
+//! a [`StopSignal`] (a superseded plan, SIGTERM) or a failing QP ends it with the best
+//! feasible iterate so far.
 
 use super::infeasibility;
 use super::initial_guess::{initial_iterate, iterate_from_trajectory};
-use super::qp::{QpOptions, QpOutcome, QpSequence};
-use super::result::{Iterate, PlanResult, PlanStatus, ProblemSize};
+use super::qp::{QpLimits, QpOptions, QpOutcome, QpSequence};
+use super::result::{Iterate, IterationRecord, KeepIterates, PlanResult, PlanStatus, ProblemSize};
+use super::stop::StopSignal;
 use super::trajectory::Trajectory;
 use super::verify::{verify, VerificationReport};
-use crate::model::{CentroidalState, ContactPlan, PlanError, PlannerSettings};
-use crate::transcription::layout::COM;
+use crate::model::{CentroidalState, ContactPlan, PlanError, PlannerSettings, QpSolverKind};
+use crate::transcription::layout::{COM, L2, VEL};
 use crate::transcription::VariableLayout;
 use crate::transcription::{AngularMomentumLinearization, TranscribedProblem};
 use std::ops::ControlFlow;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// Scaled residual above which an iterate is not trusted as dynamically feasible.
 pub const VERIFICATION_TOLERANCE: f64 = 1e-6;
@@ -26,6 +31,9 @@ pub struct Planner {
     pub transcription_time: f64,
     /// Clarabel's options (the defaults are the documented choice; the bench varies them).
     pub qp_options: QpOptions,
+    /// Which iterates the result keeps with their trajectories (the answer only, by
+    /// default, so memory does not grow with `max_iterations`).
+    pub keep: KeepIterates,
     /// Start the sequence from this trajectory, read this many seconds later, instead of
     /// the cubic of eq. 31 (see [`Planner::warm_start`]).
     warm_start: Option<(Trajectory, f64)>,
@@ -48,6 +56,7 @@ impl Planner {
             problem,
             transcription_time: start.elapsed().as_secs_f64(),
             qp_options: QpOptions::default(),
+            keep: KeepIterates::Best,
             warm_start: None,
         })
     }
@@ -94,12 +103,27 @@ impl Planner {
 
     /// Runs the sequence. `on_iterate` sees every feasible iterate as soon as it exists
     /// and may stop the sequence with `ControlFlow::Break`.
-    pub fn solve(&self, mut on_iterate: impl FnMut(&Iterate) -> ControlFlow<()>) -> PlanResult {
+    pub fn solve(&self, on_iterate: impl FnMut(&Iterate) -> ControlFlow<()>) -> PlanResult {
+        self.solve_with(&StopSignal::new(), on_iterate)
+    }
+
+    /// [`Planner::solve`] that also ends, within one interior-point iteration of the
+    /// running QP, once `stop` is raised; the answer is then the best feasible iterate
+    /// (ITERATION_LIMIT), as at the `max_solve_time` deadline.
+    pub fn solve_with(
+        &self,
+        stop: &StopSignal,
+        mut on_iterate: impl FnMut(&Iterate) -> ControlFlow<()>,
+    ) -> PlanResult {
         let start = Instant::now();
+        let deadline = (self.settings.max_solve_time > 0.0)
+            .then(|| start + Duration::from_secs_f64(self.settings.max_solve_time));
         let mut result = PlanResult {
             status: PlanStatus::IterationLimit,
             message: String::new(),
+            best: None,
             iterates: Vec::new(),
+            history: Vec::new(),
             size: self.size(),
             transcription_time: self.transcription_time,
             solve_time: 0.0,
@@ -130,23 +154,58 @@ impl Planner {
             &problem.scaling,
             &self.settings,
         );
-        let mut qps = QpSequence::new(problem, self.qp_options.clone());
+        let mut qps = match self.settings.qp_solver {
+            QpSolverKind::Clarabel => QpSequence::new(problem, self.qp_options.clone()),
+        };
+        let mut limits = QpLimits {
+            gap_tolerance: None,
+            stop: stop.clone(),
+            deadline,
+        };
+        let mut test = ConvergenceTest::new(
+            &self.settings,
+            &self.plan,
+            &problem.schedule,
+            &self.qp_options,
+        );
+        test.start(cost.objective(&x));
+        let mut best_objective = f64::INFINITY;
+        // Why the sequence ended early, if it did: (what, QP number).
+        let mut interrupted: Option<(&str, u32)> = None;
 
         for k in 1..=self.settings.max_iterations {
+            if let Some(what) = self.interruption(stop, deadline) {
+                interrupted = Some((what, k));
+                break;
+            }
             let build = Instant::now();
             cost.update(&x);
             let rhs = problem.residual_rhs(&x);
             let build_time = build.elapsed().as_secs_f64();
-            let mut attempt = self.attempt(&mut qps, &cost, &rhs, &x, k, build_time);
+            limits.gap_tolerance = test.qp_gap_tolerance();
+            let mut attempt = self.attempt(&mut qps, &cost, &rhs, &x, &limits);
+            if let Ok(Attempt::Interrupted) = attempt {
+                interrupted = Some((self.interruption(stop, deadline).unwrap_or("stop"), k));
+                break;
+            }
             if !attempt.as_ref().is_ok_and(Attempt::is_ok) && qps.options() != &QpOptions::robust()
             {
-                // The fast settings failed on this QP: solve it again the safe way and
-                // stay safe for the rest of the sequence.
+                // The fast settings failed on this QP: solve it again the safe way, to
+                // the full tolerance, and stay safe for the rest of the sequence.
                 qps.switch_to(QpOptions::robust());
-                attempt = self.attempt(&mut qps, &cost, &rhs, &x, k, build_time);
+                limits.gap_tolerance = None;
+                attempt = self.attempt(&mut qps, &cost, &rhs, &x, &limits);
+                if let Ok(Attempt::Interrupted) = attempt {
+                    interrupted = Some((self.interruption(stop, deadline).unwrap_or("stop"), k));
+                    break;
+                }
             }
-            let (next, iterate) = match attempt {
-                Ok(Attempt::Feasible { next, iterate }) => (next, *iterate),
+            let (next, outcome, verification) = match attempt {
+                Ok(Attempt::Feasible {
+                    next,
+                    outcome,
+                    verification,
+                }) => (next, outcome, verification),
                 Ok(Attempt::Infeasible { outcome }) if k == 1 => {
                     let culprits = infeasibility::culprits(problem, &self.plan, &outcome.z);
                     result.status = PlanStatus::Infeasible;
@@ -156,7 +215,6 @@ impl Planner {
                 Ok(Attempt::Infeasible { outcome }) | Ok(Attempt::Failed { outcome }) => {
                     self.fail(
                         &mut result,
-                        k,
                         format!("QP {k} ended with Clarabel status {:?}", outcome.status),
                     );
                     break;
@@ -165,41 +223,121 @@ impl Planner {
                     let e = format!(
                         "QP {k} returned a trajectory that fails verification ({verification:?})"
                     );
-                    self.fail(&mut result, k, e);
+                    self.fail(&mut result, e);
                     break;
                 }
+                Ok(Attempt::Interrupted) => unreachable!("handled above"),
                 Err(e) => {
-                    self.fail(&mut result, k, e);
+                    self.fail(&mut result, e);
                     break;
                 }
             };
-            let step = iterate.step;
+            let trajectory = self.decode(&next);
+            let record = IterationRecord {
+                iteration: k,
+                cost: trajectory.angular_momentum_cost,
+                objective: cost.objective(&next),
+                predicted_objective: cost.model_objective(&x, &outcome.x),
+                step: max_com_step(&x, &next, layout),
+                momentum_step: max_momentum_step(&x, &next, layout, self.plan.mass),
+                proximal_factor: cost.proximal_factor(),
+                qp_tolerance: limits.gap_tolerance.unwrap_or(qps.options().tol_gap),
+                build_time,
+                qp_time: outcome.seconds,
+                qp_iterations: outcome.iterations,
+            };
+            let verdict = test.judge(&record);
+            cost.set_proximal_factor(test.proximal_factor());
+            let iterate = Iterate {
+                iteration: k,
+                trajectory,
+                step: record.step,
+                converged: verdict.is_some(),
+                build_time,
+                qp_time: outcome.seconds,
+                qp_iterations: outcome.iterations,
+                qp_status: format!("{:?}", outcome.status),
+                verification,
+            };
             x = next;
-            let converged = iterate.converged;
             let flow = on_iterate(&iterate);
-            result.iterates.push(iterate);
-            if converged {
+            result.history.push(record);
+            let better = verdict.is_some() || record.objective < best_objective;
+            if better {
+                best_objective = record.objective;
+            }
+            match (self.keep, better) {
+                (KeepIterates::All, true) => {
+                    result.best = Some(iterate.clone());
+                    result.iterates.push(iterate);
+                }
+                (KeepIterates::All, false) => result.iterates.push(iterate),
+                (KeepIterates::Best, true) => result.best = Some(iterate),
+                (KeepIterates::Best, false) => {}
+            }
+            if let Some(why) = verdict {
                 result.status = PlanStatus::Converged;
-                result.message = format!(
-                    "converged in {k} iterations (step {step:.2e} m < tolerance {:.1e})",
-                    self.settings.tolerance
-                );
+                result.message = format!("converged in {k} iterations ({why})");
                 break;
             }
             if flow.is_break() {
-                result.message = format!("stopped by the caller after iteration {k}");
+                result.message = format!(
+                    "stopped by the caller after iteration {k}{}",
+                    self.best_note(&result)
+                );
                 break;
             }
         }
+        if let Some((what, k)) = interrupted {
+            let done = k - 1;
+            let reason = match what {
+                "deadline" => format!(
+                    "max_solve_time = {} s reached during QP {k}",
+                    self.settings.max_solve_time
+                ),
+                _ => format!("stopped during QP {k}"),
+            };
+            if result.best.is_some() {
+                result.status = PlanStatus::IterationLimit;
+                result.message = format!("{reason}{}", self.best_note(&result));
+            } else {
+                result.status = PlanStatus::SolverError;
+                result.message =
+                    format!("{reason}, before any feasible iterate ({done} QPs finished)");
+            }
+        }
         if result.status == PlanStatus::IterationLimit && result.message.is_empty() {
-            let step = result.iterates.last().map(|i| i.step).unwrap_or(f64::NAN);
             result.message = format!(
-                "max_iterations = {} reached; last step {step:.2e} m >= tolerance {:.1e}",
-                self.settings.max_iterations, self.settings.tolerance
+                "max_iterations = {} reached; {}{}",
+                self.settings.max_iterations,
+                test.describe_last(),
+                self.best_note(&result)
             );
         }
         result.solve_time = start.elapsed().as_secs_f64();
         result
+    }
+
+    /// "; returning the best feasible iterate k (cost c)" for an unconverged answer.
+    fn best_note(&self, result: &PlanResult) -> String {
+        match result.best() {
+            Some(b) => format!(
+                "; returning the best feasible iterate {} (angular_momentum_cost {:.6e})",
+                b.iteration, b.trajectory.angular_momentum_cost
+            ),
+            None => String::new(),
+        }
+    }
+
+    /// Whether the caller's stop or the deadline ends the sequence now.
+    fn interruption(&self, stop: &StopSignal, deadline: Option<Instant>) -> Option<&'static str> {
+        if stop.is_stopped() {
+            Some("stop")
+        } else if deadline.is_some_and(|d| Instant::now() >= d) {
+            Some("deadline")
+        } else {
+            None
+        }
     }
 
     /// Solves one QP of the sequence and checks its iterate.
@@ -209,10 +347,12 @@ impl Planner {
         cost: &AngularMomentumLinearization,
         rhs: &[f64],
         x: &[f64],
-        k: u32,
-        build_time: f64,
+        limits: &QpLimits,
     ) -> Result<Attempt, String> {
-        let outcome = qps.solve(cost.p(), cost.q(), &self.problem.a, rhs)?;
+        let outcome = qps.solve_within(cost.p(), cost.q(), &self.problem.a, rhs, limits)?;
+        if outcome.interrupted() {
+            return Ok(Attempt::Interrupted);
+        }
         if outcome.infeasible() {
             return Ok(Attempt::Infeasible { outcome });
         }
@@ -220,36 +360,26 @@ impl Planner {
             return Ok(Attempt::Failed { outcome });
         }
         let next: Vec<f64> = x.iter().zip(&outcome.x).map(|(a, d)| a + d).collect();
-        let step = max_com_step(x, &next, &self.problem.layout);
-        let trajectory = self.decode(&next);
-        let verification = self.verify(&trajectory);
+        let verification = self.verify(&self.decode(&next));
         if !verification.passes(VERIFICATION_TOLERANCE) {
             return Ok(Attempt::Unverified { verification });
         }
-        let iterate = make_iterate(
-            k,
-            trajectory,
-            step,
-            step < self.settings.tolerance,
-            build_time,
-            &outcome,
-            verification,
-        );
         Ok(Attempt::Feasible {
             next,
-            iterate: Box::new(iterate),
+            outcome,
+            verification,
         })
     }
 
-    /// A failed QP after feasible iterates keeps them (anytime property) and says so;
-    /// with none, the plan is a solver error.
-    fn fail(&self, result: &mut PlanResult, k: u32, error: String) {
-        if result.iterates.is_empty() {
+    /// A failed QP after feasible iterates keeps the best of them (anytime property) and
+    /// says so; with none, the plan is a solver error.
+    fn fail(&self, result: &mut PlanResult, error: String) {
+        if result.best.is_none() {
             result.status = PlanStatus::SolverError;
             result.message = error;
         } else {
             result.status = PlanStatus::IterationLimit;
-            result.message = format!("{error}; returning the feasible iterate {}", k - 1);
+            result.message = format!("{error}{}", self.best_note(result));
         }
     }
 
@@ -269,7 +399,8 @@ impl Planner {
 enum Attempt {
     Feasible {
         next: Vec<f64>,
-        iterate: Box<Iterate>,
+        outcome: QpOutcome,
+        verification: VerificationReport,
     },
     Infeasible {
         outcome: QpOutcome,
@@ -280,6 +411,8 @@ enum Attempt {
     Unverified {
         verification: VerificationReport,
     },
+    /// The stop signal or the deadline ended the QP.
+    Interrupted,
 }
 
 impl Attempt {
@@ -288,25 +421,144 @@ impl Attempt {
     }
 }
 
-fn make_iterate(
-    k: u32,
-    trajectory: Trajectory,
-    step: f64,
-    converged: bool,
-    build_time: f64,
-    qp: &QpOutcome,
-    verification: VerificationReport,
-) -> Iterate {
-    Iterate {
-        iteration: k,
-        trajectory,
-        step,
-        converged,
-        build_time,
-        qp_time: qp.seconds,
-        qp_iterations: qp.iterations,
-        qp_status: format!("{:?}", qp.status),
-        verification,
+/// The proximal weights of the first QP, in multiples of alpha_1, alpha_2: the cubic of
+/// eq. 31 is far from the optimum, where the linearisation of r x rdot is poor, so the
+/// first steps are held back; the factor then follows the model's agreement with the
+/// true objective, as a trust region's radius does (`ConvergenceTest::judge`). Measured
+/// on the shipped and test scenarios (README, "Convergence"): 100 against 1 (the SI
+/// weights throughout) takes 1 to 4 fewer QPs on the plans whose optimum has L = 0, where
+/// weak proximal terms let the QP noise in their flat directions through, and the same
+/// number where L != 0.
+const INITIAL_PROXIMAL_FACTOR: f64 = 100.0;
+/// Agreement ratio (actual / predicted decrease of the objective) below which the step
+/// went too far: the factor grows by `PROXIMAL_GROWTH`.
+const POOR_AGREEMENT: f64 = 0.25;
+const PROXIMAL_GROWTH: f64 = 10.0;
+/// Above this the model is trusted further: the factor shrinks by `PROXIMAL_SHRINK`,
+/// down to 1 (the settings' weights; never weaker).
+const GOOD_AGREEMENT: f64 = 0.75;
+const PROXIMAL_SHRINK: f64 = 3.0;
+/// Relative changes below this are QP noise, not progress: the sequence has stalled and
+/// the factor grows, which quenches the noise in flat directions so the step shrinks.
+const STALL: f64 = 1e-7;
+/// The objective-change half of the momentum test is relative to the objective.
+const OBJECTIVE_CHANGE: f64 = 1e-5;
+/// Converts the tolerance (m) into angular momentum per unit mass (m^2/s): a CoM step of
+/// `tolerance` across a velocity of this speed changes L / m by `tolerance` x this.
+const REFERENCE_SPEED: f64 = 1.0;
+
+/// The stopping rule (INTERFACE.md, `tolerance`) and the trust-region control of the
+/// proximal weights. Converged at iteration k+1 when either
+///
+/// - the step test: max_j |R_k+1,j - R_k,j| < tolerance; or
+/// - the momentum test, which noise in the QP's flat directions (redistributed wrenches,
+///   CoM moves that leave L unchanged) cannot defeat: every knot's angular momentum
+///   changed by less than `m tolerance REFERENCE_SPEED` (what a CoM step of the
+///   tolerance changes it by at 1 m/s), and the objective by less than
+///   `OBJECTIVE_CHANGE J + J_floor`, with `J_floor = T (m tolerance REFERENCE_SPEED)^2`
+///   the cost of that momentum held over the whole plan.
+///
+/// The step test alone is fooled where the QP's minimiser is not unique: its solutions
+/// move by millimetres from one QP to the next in directions that change neither L nor
+/// the cost (measured on the capture: steps of 2e-4 to 8e-4 m for ten iterations while
+/// L changes by 1e-5 kg m^2/s and the cost by 1e-7 relative).
+struct ConvergenceTest {
+    tolerance: f64,
+    mass: f64,
+    /// The objective of the current iterate X_k.
+    objective: f64,
+    floor: f64,
+    factor: f64,
+    last: Option<IterationRecord>,
+    /// The gap tolerance of the next QP, where early QPs are solved loosely.
+    gap: Option<f64>,
+    final_gap: f64,
+}
+
+impl ConvergenceTest {
+    fn new(
+        settings: &PlannerSettings,
+        plan: &ContactPlan,
+        schedule: &crate::transcription::Schedule,
+        qp: &QpOptions,
+    ) -> Self {
+        let duration = schedule.times.last().copied().unwrap_or(0.0);
+        ConvergenceTest {
+            tolerance: settings.tolerance,
+            mass: plan.mass,
+            objective: f64::INFINITY,
+            floor: duration * (plan.mass * settings.tolerance * REFERENCE_SPEED).powi(2),
+            factor: INITIAL_PROXIMAL_FACTOR,
+            last: None,
+            gap: qp.early_gap_tolerance.filter(|&g| g > qp.tol_gap),
+            final_gap: qp.tol_gap,
+        }
+    }
+
+    /// The objective of the starting iterate (the cubic or the warm start).
+    fn start(&mut self, objective: f64) {
+        self.objective = objective;
+    }
+
+    fn proximal_factor(&self) -> f64 {
+        self.factor
+    }
+
+    /// The gap tolerance of the next QP; `None` = the solver's settings.
+    fn qp_gap_tolerance(&self) -> Option<f64> {
+        self.gap
+    }
+
+    /// Some(reason) when `record` is converged; adapts the proximal factor for the next QP.
+    fn judge(&mut self, record: &IterationRecord) -> Option<String> {
+        let actual = self.objective - record.objective;
+        let predicted = self.objective - record.predicted_objective;
+        let noise = STALL * (record.objective + self.floor);
+        // The first QP starts from the initial guess, which is not feasible: its
+        // objective is no reference.
+        if record.iteration > 1 {
+            if actual.abs() <= noise && predicted.abs() <= noise {
+                self.factor *= PROXIMAL_GROWTH;
+            } else if predicted > 0.0 {
+                let agreement = actual / predicted;
+                if agreement < POOR_AGREEMENT {
+                    self.factor *= PROXIMAL_GROWTH;
+                } else if agreement > GOOD_AGREEMENT {
+                    self.factor = (self.factor / PROXIMAL_SHRINK).max(1.0);
+                }
+            }
+        }
+        if let Some(g) = self.gap.as_mut() {
+            *g = (*g * 0.01).max(self.final_gap);
+        }
+        let change = actual.abs();
+        self.objective = record.objective;
+        self.last = Some(*record);
+        let momentum_tolerance = self.mass * self.tolerance * REFERENCE_SPEED;
+        let objective_tolerance = OBJECTIVE_CHANGE * record.objective + self.floor;
+        if record.step < self.tolerance {
+            Some(format!(
+                "step {:.2e} m < tolerance {:.1e}",
+                record.step, self.tolerance
+            ))
+        } else if record.momentum_step < momentum_tolerance && change < objective_tolerance {
+            Some(format!(
+                "step {:.2e} m, but the angular momentum changed by {:.2e} < {:.1e} kg m^2/s and the objective by {:.2e} < {:.1e}",
+                record.step, record.momentum_step, momentum_tolerance, change, objective_tolerance
+            ))
+        } else {
+            None
+        }
+    }
+
+    fn describe_last(&self) -> String {
+        match &self.last {
+            Some(r) => format!(
+                "last step {:.2e} m >= tolerance {:.1e}, angular momentum change {:.2e} kg m^2/s",
+                r.step, self.tolerance, r.momentum_step
+            ),
+            None => "no feasible iterate".into(),
+        }
     }
 }
 
@@ -316,6 +568,20 @@ fn max_com_step(a: &[f64], b: &[f64], layout: &VariableLayout) -> f64 {
             let s = layout.state(j) + COM;
             ((a[s] - b[s]).powi(2) + (a[s + 1] - b[s + 1]).powi(2) + (a[s + 2] - b[s + 2]).powi(2))
                 .sqrt()
+        })
+        .fold(0.0, f64::max)
+}
+
+/// max over knots of |L_b - L_a| in kg m^2/s, with L = m (l - r x rdot) exactly.
+fn max_momentum_step(a: &[f64], b: &[f64], layout: &VariableLayout, mass: f64) -> f64 {
+    let momentum = |x: &[f64], s: usize| {
+        let v = |i: usize| nalgebra::Vector3::new(x[i], x[i + 1], x[i + 2]);
+        v(s + L2) - v(s + COM).cross(&v(s + VEL))
+    };
+    (0..layout.knots)
+        .map(|j| {
+            let s = layout.state(j);
+            (momentum(b, s) - momentum(a, s)).norm() * mass
         })
         .fold(0.0, f64::max)
 }
@@ -344,6 +610,6 @@ mod tests {
         let result = planner.solve(|_| ControlFlow::Continue(()));
         assert_eq!(result.status, PlanStatus::Converged, "{}", result.message);
         // Only the fallback can have run more than two iterations.
-        assert!(result.iterates.iter().all(|i| i.qp_iterations > 2));
+        assert!(result.history.iter().all(|i| i.qp_iterations > 2));
     }
 }

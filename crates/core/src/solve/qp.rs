@@ -1,20 +1,29 @@
-//! Clarabel, configured once for every QP and LP of the planner.
+//! Clarabel, configured once for every QP and LP of the planner. [`QpSequence`] is the
+//! one place P6 calls a QP solver.
 
+use super::stop::StopSignal;
 use crate::transcription::TranscribedProblem;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
-    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+    DefaultInfo, DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus,
+    SupportedConeT,
 };
+use std::sync::atomic::{AtomicU8, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
 /// Interior-point tolerances. The QPs are posed in the step from the last iterate, so
-/// the gap and residuals are measured on the changes, not on the large constants; 1e-8
-/// then resolves the tracking terms (alpha ~ 1e-3) next to the momentum cost while
-/// keeping the equality residual, i.e. the dynamics, far below the 1e-6 the
-/// verification asks for. Looser values save an IPM iteration or two and cost outer
-/// iterations where L = 0 is reachable (measured in `benches/planner.rs`).
-pub const TOL_GAP: f64 = 1e-8;
-pub const TOL_FEAS: f64 = 1e-8;
+/// the gap and residuals are measured on the changes, not on the large constants. The
+/// objective is the SI one divided by m^2 and |objective| < 1, so Clarabel's gap test is
+/// absolute: 1e-10 resolves the SI objective to about 1e-10 m^2 (4e-7 (kg m^2/s)^2 s at
+/// 60 kg). At 1e-8 the QP solutions are noisy by millimetres in the directions the
+/// proximal terms alone decide (those of the SI weights are m^2 times weaker than the
+/// momentum term's scale), and the L = 0 plans oscillate instead of converging: 1e-10
+/// takes 10 to 30% more interior-point iterations per QP and fewer QPs in all
+/// (README, "Convergence"). The equality residual, i.e. the dynamics, stays far below
+/// the 1e-6 the verification asks for.
+pub const TOL_GAP: f64 = 1e-10;
+pub const TOL_FEAS: f64 = 1e-10;
 pub const MAX_IPM_ITERATIONS: u32 = 200;
 
 /// The Clarabel knobs that matter for speed, exposed for the benchmark.
@@ -36,6 +45,10 @@ pub struct QpOptions {
     pub faer_threads: u32,
     /// Interior-point iterations per QP at most.
     pub max_iterations: u32,
+    /// Inexact early QPs: the first QP of P6 to this gap tolerance, each next one 100
+    /// times tighter down to `tol_gap`. Off by default: it costs more outer iterations
+    /// than it saves interior-point ones (`cargo bench --bench planner -- options`).
+    pub early_gap_tolerance: Option<f64>,
 }
 
 /// The default skips iterative refinement of the KKT solves: on the shipped scenarios
@@ -65,6 +78,7 @@ impl QpOptions {
             refinement_abstol: 1e-12,
             faer_threads: 1,
             max_iterations: MAX_IPM_ITERATIONS,
+            early_gap_tolerance: None,
         }
     }
 }
@@ -89,10 +103,34 @@ pub fn clarabel_settings(options: &QpOptions) -> DefaultSettings<f64> {
         .expect("static Clarabel settings are valid")
 }
 
+/// Why a QP ended before Clarabel's own termination test said so.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EarlyEnd {
+    /// Solved to the looser gap tolerance asked for this QP ([`QpLimits::gap_tolerance`]).
+    LooseTolerance,
+    /// The caller's [`StopSignal`].
+    Stopped,
+    /// The deadline passed.
+    Deadline,
+}
+
+/// What bounds one QP: its accuracy and when it must give up.
+#[derive(Debug, Clone, Default)]
+pub struct QpLimits {
+    /// Accept the solution once the duality gap (absolute or relative) and the dual
+    /// residual are below this, if it is looser than the solver's settings; the primal
+    /// residual (the dynamics) is always held to the settings' `tol_feas`.
+    pub gap_tolerance: Option<f64>,
+    pub stop: StopSignal,
+    pub deadline: Option<Instant>,
+}
+
 /// What one QP returned.
 #[derive(Debug, Clone)]
 pub struct QpOutcome {
     pub status: SolverStatus,
+    /// Set when the termination callback ended the QP.
+    pub early_end: Option<EarlyEnd>,
     pub x: Vec<f64>,
     /// Duals; a Farkas certificate when the status is infeasible.
     pub z: Vec<f64>,
@@ -105,7 +143,12 @@ impl QpOutcome {
         matches!(
             self.status,
             SolverStatus::Solved | SolverStatus::AlmostSolved
-        )
+        ) || self.early_end == Some(EarlyEnd::LooseTolerance)
+    }
+
+    /// Stopped by the caller or the deadline: not a failure of the QP.
+    pub fn interrupted(&self) -> bool {
+        matches!(self.early_end, Some(EarlyEnd::Stopped | EarlyEnd::Deadline))
     }
     pub fn infeasible(&self) -> bool {
         matches!(
@@ -146,12 +189,25 @@ impl QpSequence {
         &self.options
     }
 
+    /// Solves to the settings' tolerances, without a stop or a deadline.
     pub fn solve(
         &mut self,
         p: &CscMatrix<f64>,
         q: &[f64],
         a: &CscMatrix<f64>,
         b: &[f64],
+    ) -> Result<QpOutcome, String> {
+        self.solve_within(p, q, a, b, &QpLimits::default())
+    }
+
+    /// Solves within `limits`: a looser accuracy, a stop signal, a deadline.
+    pub fn solve_within(
+        &mut self,
+        p: &CscMatrix<f64>,
+        q: &[f64],
+        a: &CscMatrix<f64>,
+        b: &[f64],
+        limits: &QpLimits,
     ) -> Result<QpOutcome, String> {
         let start = Instant::now();
         let fresh = !self.options.reuse || self.solver.is_none();
@@ -169,10 +225,47 @@ impl QpSequence {
                 .map_err(|e| format!("Clarabel data update failed: {e}"))?;
         }
         let solver = self.solver.as_mut().expect("set above");
+        // Called by Clarabel once per interior-point iteration, before its own test.
+        let early = Arc::new(AtomicU8::new(0));
+        let reason = Arc::clone(&early);
+        let stop = limits.stop.clone();
+        let deadline = limits.deadline;
+        let loose = limits
+            .gap_tolerance
+            .filter(|&t| t > self.options.tol_gap)
+            .map(|t| (t, self.options.tol_feas));
+        solver.set_termination_callback(move |info: &DefaultInfo<f64>| {
+            let code = if stop.is_stopped() {
+                2
+            } else if deadline.is_some_and(|d| Instant::now() >= d) {
+                3
+            } else if loose.is_some_and(|(gap, feas)| {
+                // Clarabel's own test of `is_solved`, with the gap and the dual residual
+                // at the looser tolerance.
+                info.ktratio <= 1.0
+                    && (info.gap_abs < gap || info.gap_rel < gap)
+                    && info.res_primal < feas
+                    && info.res_dual < gap
+            }) {
+                1
+            } else {
+                0
+            };
+            reason.store(code, Ordering::Relaxed);
+            code != 0
+        });
         solver.solve();
+        solver.unset_termination_callback();
+        let early_end = match early.load(Ordering::Relaxed) {
+            _ if solver.solution.status != SolverStatus::CallbackTerminated => None,
+            1 => Some(EarlyEnd::LooseTolerance),
+            2 => Some(EarlyEnd::Stopped),
+            _ => Some(EarlyEnd::Deadline),
+        };
         let sol = &solver.solution;
         Ok(QpOutcome {
             status: sol.status,
+            early_end,
             x: sol.x.clone(),
             z: sol.z.clone(),
             iterations: sol.iterations,

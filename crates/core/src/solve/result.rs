@@ -38,11 +38,47 @@ pub struct Iterate {
     pub converged: bool,
     /// Seconds to refresh the cost (P, q, b) for this QP.
     pub build_time: f64,
-    /// Seconds inside Clarabel (setup and solve).
+    /// Seconds inside the QP solver (setup and solve).
     pub qp_time: f64,
     pub qp_iterations: u32,
     pub qp_status: String,
     pub verification: VerificationReport,
+}
+
+/// What one QP of the sequence gave, without its trajectory: kept for every iteration
+/// (a few dozen bytes each), so that the history does not cost memory per knot.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IterationRecord {
+    pub iteration: u32,
+    /// angular_momentum_cost of the iterate (SI).
+    pub cost: f64,
+    /// The objective of the true problem (SI): the cost plus the alpha_4 and alpha_5
+    /// terms, which change the optimum; the proximal terms are not part of it.
+    pub objective: f64,
+    /// What the QP predicted the objective to be (the momentum linearised at the last
+    /// iterate): the objective's change against this is the trust-region ratio.
+    pub predicted_objective: f64,
+    /// max over knots of |R_k+1 - R_k| (m).
+    pub step: f64,
+    /// max over knots of |L_k+1 - L_k| (kg m^2/s).
+    pub momentum_step: f64,
+    /// The factor on alpha_1 and alpha_2 this QP ran with.
+    pub proximal_factor: f64,
+    /// The QP solver's gap and feasibility tolerance for this QP.
+    pub qp_tolerance: f64,
+    pub build_time: f64,
+    pub qp_time: f64,
+    pub qp_iterations: u32,
+}
+
+/// Which iterates a solve keeps with their trajectories.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum KeepIterates {
+    /// Only the answer ([`PlanResult::best`]): memory does not grow with the iterations.
+    #[default]
+    Best,
+    /// Every iterate, in [`PlanResult::iterates`] (plots, `--all-iterates`, tests).
+    All,
 }
 
 /// Sizes of the transcribed problem.
@@ -55,12 +91,19 @@ pub struct ProblemSize {
     pub nonzeros: usize,
 }
 
-/// Everything a plan produced: status, every iterate, timings.
+/// Everything a plan produced: status, the answer, the history, timings.
 #[derive(Debug, Clone)]
 pub struct PlanResult {
     pub status: PlanStatus,
     pub message: String,
+    /// The answer: the converged iterate, or else the feasible iterate of lowest
+    /// objective (anytime: a deadline, a stop or a failing QP keeps it).
+    pub best: Option<Iterate>,
+    /// Every iterate with its trajectory, in order, with [`KeepIterates::All`]; empty
+    /// otherwise.
     pub iterates: Vec<Iterate>,
+    /// One record per feasible iterate, in order, whatever is kept.
+    pub history: Vec<IterationRecord>,
     pub size: ProblemSize,
     /// Seconds spent transcribing the constraints.
     pub transcription_time: f64,
@@ -69,8 +112,13 @@ pub struct PlanResult {
 }
 
 impl PlanResult {
-    /// The last (best) iterate, if any QP succeeded.
+    /// The answer, if any QP succeeded.
     pub fn best(&self) -> Option<&Iterate> {
-        self.iterates.last()
+        self.best.as_ref()
+    }
+
+    /// How many feasible iterates the sequence produced.
+    pub fn iterations(&self) -> usize {
+        self.history.len()
     }
 }
