@@ -186,12 +186,12 @@ class Problem:
         self.f = cost
         self.evaluate = ca.Function("evaluate", [z], [cost, self.g])
 
-    def solve(self, z0, warm=False):
+    def solve(self, z0, warm=False, tol=1e-10):
         options = {
             "ipopt.print_level": 0,
             "print_time": False,
-            "ipopt.tol": 1e-10,
-            "ipopt.acceptable_tol": 1e-8,
+            "ipopt.tol": tol,
+            "ipopt.acceptable_tol": max(tol, 1e-8),
             "ipopt.max_iter": 3000,
             "ipopt.sb": "yes",
         }
