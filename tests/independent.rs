@@ -5,7 +5,8 @@
 //!   the corner friction pyramids (non-negative least squares, not the closed form); the
 //!   initial state and the final rest hold.
 //! - `ipopt_check.py`: the true non-convex problem (30) solved by Ipopt (CasADi) from the
-//!   cubic guess of eq. 31 reaches the planner's angular_momentum_cost within 1 %.
+//!   cubic guess of eq. 31 reaches the planner's angular_momentum_cost within 0.5 %, on
+//!   every scenario whose optimum keeps L != 0 in multi-contact.
 //!
 //! Each test plans a scenario with the release binary into a temporary folder, then runs
 //! the checks; a failing check fails the test with its output. The interpreter is
@@ -113,15 +114,29 @@ fn rk4(test: &str, scenario: &str) {
 }
 
 /// Ipopt on a scenario whose optimum has L != 0, so that agreeing costs mean something:
-/// the script refuses a planner cost below 1e-3 (kg m^2/s)^2 s.
-fn ipopt(test: &str, scenario: &str) {
+/// the script refuses a planner cost below 1e-3 (kg m^2/s)^2 s. `recorded` is Ipopt's
+/// optimum as measured when the scenario was added (ipopt_check.py, cold start, tol 1e-10):
+/// the planner must also agree with it within 0.5 %, so that a change of the Python model
+/// that moved both optima together would not go unnoticed.
+fn ipopt(test: &str, scenario: &str, recorded: f64) {
     let dir = temp_dir(test);
     let trajectory = plan(scenario, &dir);
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&trajectory).unwrap()).unwrap();
+    let cost = json["angular_momentum_cost"]
+        .as_f64()
+        .expect("angular_momentum_cost");
+    let relative = (cost - recorded) / recorded;
+    assert!(
+        relative.abs() < 0.005,
+        "{scenario}: planner cost {cost} vs Ipopt's recorded optimum {recorded} ({:+.3} %)",
+        relative * 100.0
+    );
     let stdout = check(
         "ipopt_check.py",
         scenario,
         &trajectory,
-        &["--min-cost", "1e-3", "--rel-tol", "0.01"],
+        &["--min-cost", "1e-3", "--rel-tol", "0.005"],
     );
     assert!(stdout.contains("ipopt_check: OK"), "{stdout}");
     let _ = std::fs::remove_dir_all(&dir);
@@ -149,12 +164,20 @@ fn rk4_reproduces_a_hand_on_a_wall() {
 
 #[test]
 fn ipopt_finds_the_planner_cost_for_a_lateral_push_on_a_narrow_foot() {
-    ipopt("ipopt_lateral", "tests/scenarios/lateral_push_narrow.yaml");
+    ipopt(
+        "ipopt_lateral",
+        "tests/scenarios/lateral_push_narrow.yaml",
+        25.6396697,
+    );
 }
 
 #[test]
 fn ipopt_finds_the_planner_cost_for_a_hand_on_a_wall() {
-    ipopt("ipopt_wall", "tests/scenarios/hand_on_wall.yaml");
+    ipopt(
+        "ipopt_wall",
+        "tests/scenarios/hand_on_wall.yaml",
+        26.8964786,
+    );
 }
 
 #[test]
@@ -173,5 +196,23 @@ fn rk4_reproduces_every_shipped_scenario() {
 
 #[test]
 fn ipopt_finds_the_planner_cost_for_the_shipped_capture() {
-    ipopt("ipopt_capture", "scenarios/capture_double_support.yaml");
+    ipopt(
+        "ipopt_capture",
+        "scenarios/capture_double_support.yaml",
+        6.68466228,
+    );
+}
+
+#[test]
+fn ipopt_finds_the_planner_cost_for_the_push_recovery_with_a_tight_com_box() {
+    ipopt("ipopt_push", "scenarios/push_recovery.yaml", 50.9234165);
+}
+
+#[test]
+fn ipopt_finds_the_planner_cost_for_the_vertical_wall_run() {
+    ipopt(
+        "ipopt_vertical_wall",
+        "scenarios/wall_run_vertical.yaml",
+        13.7720804,
+    );
 }
