@@ -58,9 +58,11 @@ impl QpSolverKind {
 }
 
 /// The default of `weight_wrench_rate` (alpha_5, SI: per N^2 s), chosen by measurement
-/// (README, "Settings"): it changes the converged angular_momentum_cost of every shipped
-/// scenario by less than 0.1 % and removes the interval-to-interval force alternation.
-pub const DEFAULT_WEIGHT_WRENCH_RATE: f64 = 1e-7;
+/// (README, "Settings"; `cargo bench --bench planner -- wrench_rate`): on the scenarios
+/// whose optimum keeps L != 0 it changes the converged angular_momentum_cost by at most
+/// 0.03 % against alpha_5 = 0 and cuts the interval-to-interval reversals of the total
+/// normal force from 24-47 to 5; 1e-7 leaves 30-35 of them, 1e-5 costs up to 2.5 %.
+pub const DEFAULT_WEIGHT_WRENCH_RATE: f64 = 1e-6;
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlannerSettings {
