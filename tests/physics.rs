@@ -274,6 +274,7 @@ fn warm_started_replanning_converges_in_fewer_iterations() {
         let mut planner =
             centroidal_core::solve::Planner::new(remaining, measured, settings).unwrap();
         planner.warm_start(previous, t);
+        planner.keep = centroidal_core::solve::KeepIterates::All;
         let integrator = settings_integrator;
         let warm = planner.solve(|it| {
             let v = common::physics::check(&remaining_plan, &measured, integrator, &it.trajectory);

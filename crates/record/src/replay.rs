@@ -621,7 +621,7 @@ fn redo(
                 planning::solve_job(
                     job,
                     &mut warm,
-                    &|| false,
+                    &centroidal_core::solve::StopSignal::new(),
                     &mut |m| published.push(m),
                     &SilentLog,
                 );
@@ -771,7 +771,13 @@ fn simulate(
         let plan_time = job.plan_time;
         let started = Instant::now();
         let mut published = Vec::new();
-        planning::solve_job(job, &mut warm, &|| false, &mut |m| published.push(m), &log);
+        planning::solve_job(
+            job,
+            &mut warm,
+            &centroidal_core::solve::StopSignal::new(),
+            &mut |m| published.push(m),
+            &log,
+        );
         let busy = (started.elapsed().as_secs_f64() * 1e9) as u64;
         let done = now.saturating_add(busy.max(1));
         *solver_free_at = Some(done);

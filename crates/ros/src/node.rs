@@ -22,6 +22,7 @@ use super::visualization::{self, MarkerArray, Path};
 use super::wire::{self, WireBytes};
 use super::{default_topic, qos, remapped, split_topic_name, type_name, Logger, Remap, NODE_NAME};
 use centroidal_core::model;
+use centroidal_core::solve::StopSignal;
 use centroidal_msgs::messages as msg;
 use centroidal_record::qos::{self as record_qos, OfferedQos};
 use centroidal_record::{schema, MessageTimes};
@@ -339,8 +340,8 @@ impl PlannerNode {
             capture_region::CAPTURE_REGION,
         ]
         .iter()
-            .map(|base| (*base, remapped(&default_topic(base), &config.remaps)))
-            .collect();
+        .map(|base| (*base, remapped(&default_topic(base), &config.remaps)))
+        .collect();
         let full_name = |base: &str| {
             topic_names
                 .iter()
@@ -508,7 +509,7 @@ impl PlannerNode {
         let solver_thread = std::thread::Builder::new()
             .name("solver".into())
             .spawn(move || {
-                solver_loop(&requests, outputs, &generation, &solver_log, || {
+                solver_loop(&requests, outputs, generation, &solver_log, || {
                     // One per job, and a job is posted only when the solver is idle.
                     let _ = done.send(());
                     let _ = waker.wake();
@@ -845,7 +846,7 @@ impl PlannerNode {
 fn solver_loop(
     mailbox: &SolverMailbox,
     outputs: Outputs,
-    current_generation: &AtomicU64,
+    current_generation: Arc<AtomicU64>,
     log: &Logger,
     on_done: impl Fn(),
 ) {
@@ -870,7 +871,10 @@ fn solver_loop(
             Request::Solve(job) => {
                 let generation = job.generation;
                 if current_generation.load(Ordering::SeqCst) == generation {
-                    let superseded = || current_generation.load(Ordering::SeqCst) != generation;
+                    // Polled inside the running QP too: a new plan or SIGTERM stops it.
+                    let current = Arc::clone(&current_generation);
+                    let superseded =
+                        StopSignal::when(move || current.load(Ordering::SeqCst) != generation);
                     // The markers need the plan the solve uses (what remains of it).
                     let plan = job.plan.clone();
                     let marker_time = job.marker_time;

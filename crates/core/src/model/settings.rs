@@ -41,6 +41,29 @@ impl CostQuadrature {
     }
 }
 
+/// Which QP solver runs the P6 sequence.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum QpSolverKind {
+    /// Clarabel's interior point on the whole sparse KKT system: always available, the
+    /// reference.
+    Clarabel,
+}
+
+impl QpSolverKind {
+    pub fn name(&self) -> &'static str {
+        match self {
+            QpSolverKind::Clarabel => "clarabel",
+        }
+    }
+}
+
+/// The default of `weight_wrench_rate` (alpha_5, SI: per N^2 s), chosen by measurement
+/// (README, "Settings"; `cargo bench --bench planner -- wrench_rate`): on the scenarios
+/// whose optimum keeps L != 0 it changes the converged angular_momentum_cost by at most
+/// 0.03 % against alpha_5 = 0 and cuts the interval-to-interval reversals of the total
+/// normal force from 24-47 to 5; 1e-7 leaves 30-35 of them, 1e-5 costs up to 2.5 %.
+pub const DEFAULT_WEIGHT_WRENCH_RATE: f64 = 1e-6;
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlannerSettings {
     pub time_step: f64,
@@ -64,6 +87,12 @@ pub struct PlannerSettings {
     /// Plans whose QP is estimated to need more heap than this (MB) are refused as
     /// INVALID_PLAN before anything is allocated for them (`transcription::budget`).
     pub max_memory_mb: f64,
+    /// alpha_5: change of each contact's wrench between consecutive intervals (SI).
+    pub weight_wrench_rate: f64,
+    /// Wall seconds for one plan; 0 = no limit. At the deadline the best feasible
+    /// iterate is the answer (ITERATION_LIMIT).
+    pub max_solve_time: f64,
+    pub qp_solver: QpSolverKind,
 }
 
 impl Default for PlannerSettings {
@@ -80,6 +109,9 @@ impl Default for PlannerSettings {
             max_knots: 5_000,
             cost_quadrature: CostQuadrature::Knots,
             max_memory_mb: DEFAULT_MAX_MEMORY_MB,
+            weight_wrench_rate: DEFAULT_WEIGHT_WRENCH_RATE,
+            max_solve_time: 0.0,
+            qp_solver: QpSolverKind::Clarabel,
         }
     }
 }
@@ -260,7 +292,7 @@ fn weight(value: &SettingValue) -> Result<f64, String> {
 /// shipped scenarios need 3 to 60 MB.
 pub const DEFAULT_MAX_MEMORY_MB: f64 = 1024.0;
 
-static PLANNER_SETTINGS: [SettingSpec<PlannerSettings>; 11] = [
+static PLANNER_SETTINGS: [SettingSpec<PlannerSettings>; 14] = [
     SettingSpec {
         name: "time_step",
         kind: SettingKind::Float,
@@ -383,7 +415,43 @@ static PLANNER_SETTINGS: [SettingSpec<PlannerSettings>; 11] = [
             Ok(())
         },
     },
+    SettingSpec {
+        name: "weight_wrench_rate",
+        kind: SettingKind::Float,
+        doc: "alpha_5: change of each contact's wrench between consecutive intervals while it stays active (SI, per N^2 s); removes the interval-to-interval force alternation",
+        get: |s| SettingValue::Float(s.weight_wrench_rate),
+        set: |s, v| {
+            s.weight_wrench_rate = weight(v)?;
+            Ok(())
+        },
+    },
+    SettingSpec {
+        name: "max_solve_time",
+        kind: SettingKind::Float,
+        doc: "seconds of wall time for one plan, 0 = no limit; at the deadline the best feasible iterate is the answer (ITERATION_LIMIT)",
+        get: |s| SettingValue::Float(s.max_solve_time),
+        set: |s, v| {
+            s.max_solve_time = float_in(v, 0.0, MAX_SOLVE_TIME, " s")?;
+            Ok(())
+        },
+    },
+    SettingSpec {
+        name: "qp_solver",
+        kind: SettingKind::Text,
+        doc: "which QP solver runs the P6 sequence: clarabel (the reference)",
+        get: |s| SettingValue::Text(s.qp_solver.name().into()),
+        set: |s, v| {
+            s.qp_solver = match v.as_text() {
+                Ok("clarabel") => QpSolverKind::Clarabel,
+                _ => return Err("must be \"clarabel\"".into()),
+            };
+            Ok(())
+        },
+    },
 ];
+
+/// Upper bound of `max_solve_time`: a day; more is a typo, and 0 says "no limit".
+pub const MAX_SOLVE_TIME: f64 = 86_400.0;
 
 impl DescribedSettings for PlannerSettings {
     fn specs() -> &'static [SettingSpec<Self>] {

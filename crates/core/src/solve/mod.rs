@@ -9,6 +9,7 @@ pub mod initial_guess;
 pub mod p6;
 pub mod qp;
 pub mod result;
+pub mod stop;
 pub mod trajectory;
 pub mod verify;
 
@@ -18,6 +19,7 @@ pub use capture_region::{
     Slice, StateCoordinate,
 };
 pub use p6::{plan, Planner};
-pub use result::{Iterate, PlanResult, PlanStatus, ProblemSize};
+pub use result::{Iterate, IterationRecord, KeepIterates, PlanResult, PlanStatus, ProblemSize};
+pub use stop::StopSignal;
 pub use trajectory::Trajectory;
 pub use verify::{verify, VerificationReport};
