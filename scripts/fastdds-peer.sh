@@ -1,0 +1,45 @@
+#!/usr/bin/env bash
+# Installs Fast DDS (Debian's libfastrtps-dev 2.9 and fastddsgen) and builds the Fast DDS
+# peer of the tests and benches (tests/fastdds/: types generated from msg/ by rosidl and
+# fastddsgen, as rmw_fastrtps names them). Idempotent: packages are installed only when
+# missing, and the build is incremental. Prints the peer's path on its last line.
+#
+# Runs as root (CI: a fresh Debian 12 machine) or through sudo when available.
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+build="$root/target/fastdds-peer"
+
+# rosidl (msg -> IDL) as in scripts/system-deps.sh, the Fast DDS library and its code
+# generator (which pulls in a Java runtime), and a C++ toolchain.
+packages=(python3-rosidl rosidl-tools python3-catkin-pkg python3-empy
+  libfastrtps-dev fastddsgen cmake make g++)
+
+missing=()
+for pkg in "${packages[@]}"; do
+  if [ "$(dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null)" != "install ok installed" ]; then
+    missing+=("$pkg")
+  fi
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  if [ "$(id -u)" -eq 0 ]; then
+    as_root=()
+  elif command -v sudo >/dev/null 2>&1; then
+    as_root=(sudo)
+  else
+    echo "fastdds-peer.sh: need root (or sudo) to install: ${missing[*]}" >&2
+    exit 1
+  fi
+  export DEBIAN_FRONTEND=noninteractive
+  echo "fastdds-peer.sh: installing ${missing[*]}" >&2
+  if ! "${as_root[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null 2>&1; then
+    "${as_root[@]}" apt-get update -qq >/dev/null
+    "${as_root[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+  fi
+fi
+
+mkdir -p "$build"
+if [ ! -f "$build/CMakeCache.txt" ]; then
+  cmake -S "$root/tests/fastdds" -B "$build" -DCMAKE_BUILD_TYPE=Release >/dev/null
+fi
+cmake --build "$build" -j "$(nproc)" >&2
+echo "$build/centroidal_fastdds_peer"
