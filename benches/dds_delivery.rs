@@ -1,0 +1,305 @@
+//! `cargo bench --bench dds_delivery`: how long a CentroidalTrajectory takes from the
+//! node's publisher to a Fast DDS subscriber and to a Cyclone DDS subscriber, side by
+//! side, for trajectories from 10 kB to 2 MB (transport only: no solve is involved).
+//!
+//! The publisher is the node's (ros2-client, default participant, the trajectory
+//! topic's QoS `qos::latched()`: reliable, transient local, keep last 1). The two
+//! subscribers run as their own processes on the same random ROS domain, both at once
+//! as in a mixed ROS 2 graph:
+//! - Fast DDS 2.9 (tests/fastdds/peer.cpp `listen`, built by scripts/fastdds-peer.sh):
+//!   types from msg/ under rmw_fastrtps' names, default transports (SHM + UDPv4);
+//! - Cyclone DDS (Python `cyclonedds`, tests/python/dds_listen.py).
+//!
+//! Each subscriber takes the time in its on_data_available listener, before decoding
+//! (CLOCK_REALTIME, the same clock as the publisher's), so the figure is the time from
+//! `publish()` to the sample being in the subscriber's reader: serialization,
+//! fragmentation, loopback, reassembly and any reliable repair. Each size is published
+//! `--reps` times (default 5) with the next publish only after both subscribers have the
+//! previous one; the table gives the median and the maximum.
+//!
+//! Options: `--reps N`, `--sizes 10,20,...` (kB), `--label TEXT` (a heading, e.g. the
+//! RustDDS revision the binary was built with). Under `cargo test --all-targets` (no
+//! `--bench` argument) only a smoke run of two sizes is done.
+
+use centroidal::interface::{cdr, messages as msg};
+use centroidal::ros::{qos, type_name};
+use ros2_client::{Context, ContextOptions, Name, NodeName, NodeOptions};
+use std::collections::HashMap;
+use std::io::{BufRead, BufReader, Write};
+use std::path::PathBuf;
+use std::process::{Child, ChildStdin, Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+const CYCLONEDDS_URI: &str = "<CycloneDDS><Domain><General><Interfaces><NetworkInterface name=\"lo\" multicast=\"true\"/></Interfaces></General><Discovery><ParticipantIndex>auto</ParticipantIndex><Peers><Peer address=\"127.0.0.1\"/></Peers></Discovery></Domain></CycloneDDS>";
+
+/// Runs a project script and returns the last line it printed (a path).
+fn script_output(script: &str) -> PathBuf {
+    let out = Command::new(repo().join("scripts").join(script))
+        .stderr(Stdio::inherit())
+        .output()
+        .unwrap_or_else(|e| panic!("scripts/{script}: {e}"));
+    assert!(out.status.success(), "scripts/{script} failed");
+    let text = String::from_utf8(out.stdout).unwrap();
+    PathBuf::from(text.lines().last().unwrap_or_default().trim())
+}
+
+fn unix_ns() -> i128 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_nanos() as i128
+}
+
+/// One received sample: (subscriber, plan_id, unix ns).
+type Event = (&'static str, String, i128);
+
+/// A subscriber process; its stdin is held open (closing it ends the process).
+struct Subscriber {
+    child: Child,
+    stdin: Option<ChildStdin>,
+}
+
+impl Subscriber {
+    fn start(name: &'static str, mut command: Command, events: mpsc::Sender<Event>) -> Self {
+        let mut child = command
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .unwrap_or_else(|e| panic!("the {name} subscriber starts: {e}"));
+        let stdout = child.stdout.take().unwrap();
+        std::thread::spawn(move || {
+            for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+                let parts: Vec<&str> = line.split_whitespace().collect();
+                match parts.as_slice() {
+                    ["RECV", plan_id, ns, _knots] => {
+                        let _ = events.send((name, plan_id.to_string(), ns.parse().unwrap()));
+                    }
+                    ["MATCHED", n] => {
+                        let _ = events.send((name, format!("MATCHED {n}"), 0));
+                    }
+                    _ => eprintln!("[{name}] {line}"),
+                }
+            }
+        });
+        let stdin = child.stdin.take();
+        Subscriber { child, stdin }
+    }
+}
+
+impl Drop for Subscriber {
+    fn drop(&mut self) {
+        drop(self.stdin.take());
+        let start = Instant::now();
+        while start.elapsed() < Duration::from_secs(5) {
+            if let Ok(Some(_)) = self.child.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// A trajectory of `knots` knots with six contacts (a biped with hands on two
+/// stepping stones and a rail), numbers that look like a plan's.
+fn trajectory(plan_id: &str, knots: usize) -> msg::CentroidalTrajectory {
+    let contacts = 6;
+    let v = |a: f64| msg::Vector3 {
+        x: a.sin(),
+        y: a.cos(),
+        z: 0.1 * a,
+    };
+    msg::CentroidalTrajectory {
+        plan_id: plan_id.into(),
+        status: msg::CentroidalTrajectory::CONVERGED,
+        message: "converged".into(),
+        contact_names: (0..contacts).map(|c| format!("contact_{c}")).collect(),
+        knots: (0..knots)
+            .map(|k| {
+                let t = k as f64 * 0.005;
+                msg::CentroidalKnot {
+                    time_from_start: msg::Duration::from_seconds(t),
+                    com: msg::Point {
+                        x: t,
+                        y: 0.1 * t.sin(),
+                        z: 0.9,
+                    },
+                    com_velocity: v(t),
+                    angular_momentum: v(2.0 * t),
+                    wrenches: (0..contacts)
+                        .map(|c| msg::Wrench {
+                            force: v(t + c as f64),
+                            torque: v(t - c as f64),
+                        })
+                        .collect(),
+                }
+            })
+            .collect(),
+        ..Default::default()
+    }
+}
+
+/// Knots for a serialized size of about `bytes`.
+fn knots_for(bytes: usize) -> usize {
+    let per_knot = cdr::to_cdr(&trajectory("x", 2)).len() - cdr::to_cdr(&trajectory("x", 1)).len();
+    let base = cdr::to_cdr(&trajectory("x", 0)).len();
+    (bytes.saturating_sub(base) / per_knot).max(1)
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn arg<T: std::str::FromStr>(name: &str) -> Option<T> {
+    let args: Vec<String> = std::env::args().collect();
+    args.iter()
+        .position(|a| a == name)
+        .and_then(|i| args.get(i + 1))
+        .and_then(|s| s.parse().ok())
+}
+
+fn main() {
+    let measuring = std::env::args().any(|a| a == "--bench");
+    let reps: usize = arg("--reps").unwrap_or(if measuring { 5 } else { 1 });
+    let sizes_kb: Vec<usize> = arg::<String>("--sizes")
+        .map(|s| s.split(',').map(|x| x.trim().parse().unwrap()).collect())
+        .unwrap_or_else(|| {
+            if measuring {
+                vec![
+                    10, 20, 50, 100, 150, 200, 250, 300, 400, 500, 700, 1000, 1500, 2000,
+                ]
+            } else {
+                vec![10, 400]
+            }
+        });
+    let label: String = arg("--label").unwrap_or_default();
+
+    let peer = script_output("fastdds-peer.sh");
+    let python = script_output("python-env.sh");
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .subsec_nanos();
+    let domain = 140 + (nanos as u16 ^ std::process::id() as u16) % 80;
+
+    let (events_tx, events) = mpsc::channel::<Event>();
+    let mut fast = Command::new(&peer);
+    fast.arg("listen").env("ROS_DOMAIN_ID", domain.to_string());
+    let mut cyclone = Command::new(&python);
+    cyclone
+        .arg(repo().join("tests/python/dds_listen.py"))
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .env("CYCLONEDDS_URI", CYCLONEDDS_URI)
+        .env("PYTHONPATH", repo().join("tests/python"));
+    let _subscribers = [
+        Subscriber::start("fastdds", fast, events_tx.clone()),
+        Subscriber::start("cyclone", cyclone, events_tx),
+    ];
+
+    // The node's publisher.
+    let context = Context::with_options(ContextOptions::new().domain_id(domain)).unwrap();
+    let mut node = context
+        .new_node(
+            NodeName::new("/", "dds_delivery_bench").unwrap(),
+            NodeOptions::new()
+                .enable_rosout(false)
+                .start_parameter_services(false),
+        )
+        .unwrap();
+    let topic = node
+        .create_topic(
+            &Name::new("/centroidal", "trajectory").unwrap(),
+            type_name("CentroidalTrajectory"),
+            &qos::latched(),
+        )
+        .unwrap();
+    let publisher = node
+        .create_publisher::<msg::CentroidalTrajectory>(&topic, None)
+        .unwrap();
+
+    // Both subscribers matched (each says so once its reader matched our writer).
+    let mut matched: HashMap<&str, bool> = HashMap::new();
+    let start = Instant::now();
+    while matched.len() < 2 {
+        let left = Duration::from_secs(60).saturating_sub(start.elapsed());
+        match events.recv_timeout(left) {
+            Ok((who, what, _)) if what.starts_with("MATCHED") && what != "MATCHED 0" => {
+                matched.insert(who, true);
+            }
+            Ok(_) => {}
+            Err(_) => panic!("the subscribers did not match within 60 s: {matched:?}"),
+        }
+    }
+    // Let discovery settle (the writer side of the match, the subscribers' ACKNACKs).
+    std::thread::sleep(Duration::from_millis(1500));
+
+    if !label.is_empty() {
+        println!("{label}");
+    }
+    println!(
+        "{:>9} {:>6} | {:>12} {:>12} | {:>12} {:>12} | {:>7}",
+        "size kB", "knots", "FastDDS med", "FastDDS max", "Cyclone med", "Cyclone max", "ratio"
+    );
+    println!("{}", "-".repeat(86));
+    let mut worst_ratio: f64 = 0.0;
+    for &kb in &sizes_kb {
+        let knots = knots_for(kb * 1000);
+        let mut times: HashMap<&str, Vec<f64>> = HashMap::new();
+        let mut bytes = 0;
+        for rep in 0..reps {
+            let plan_id = format!("bench_{kb}kB_{rep}");
+            let t = trajectory(&plan_id, knots);
+            bytes = cdr::to_cdr(&t).len();
+            let sent = unix_ns();
+            publisher.publish(t).unwrap();
+            let mut got: HashMap<&str, i128> = HashMap::new();
+            let deadline = Instant::now() + Duration::from_secs(30);
+            while got.len() < 2 {
+                let left = deadline.saturating_duration_since(Instant::now());
+                match events.recv_timeout(left) {
+                    Ok((who, id, at)) if id == plan_id => {
+                        got.insert(who, at);
+                    }
+                    Ok(_) => {}
+                    Err(_) => panic!("{plan_id}: only {got:?} within 30 s"),
+                }
+            }
+            for (who, at) in got {
+                times
+                    .entry(who)
+                    .or_default()
+                    .push((at - sent) as f64 * 1e-6);
+            }
+            std::thread::sleep(Duration::from_millis(200));
+        }
+        let mut fast = times.remove("fastdds").unwrap();
+        let mut cyc = times.remove("cyclone").unwrap();
+        let (fmax, cmax) = (
+            fast.iter().cloned().fold(0.0, f64::max),
+            cyc.iter().cloned().fold(0.0, f64::max),
+        );
+        let (fmed, cmed) = (median(&mut fast), median(&mut cyc));
+        let ratio = fmed / cmed;
+        worst_ratio = worst_ratio.max(ratio);
+        println!(
+            "{:>9.1} {:>6} | {:>9.2} ms {:>9.2} ms | {:>9.2} ms {:>9.2} ms | {:>6.2}x",
+            bytes as f64 / 1000.0,
+            knots,
+            fmed,
+            fmax,
+            cmed,
+            cmax,
+            ratio
+        );
+        let _ = std::io::stdout().flush();
+    }
+    println!("worst median ratio Fast DDS / Cyclone: {worst_ratio:.2}x");
+}
