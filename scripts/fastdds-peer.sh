@@ -10,9 +10,11 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 build="$root/target/fastdds-peer"
 
 # rosidl (msg -> IDL) as in scripts/system-deps.sh, the Fast DDS library and its code
-# generator (which pulls in a Java runtime), and a C++ toolchain.
+# generator (which pulls in a Java runtime), a C++ toolchain, and nft + ip for the
+# packet-loss test.
 packages=(python3-rosidl rosidl-tools python3-catkin-pkg python3-empy
-  libfastrtps-dev fastddsgen cmake make g++)
+  libfastrtps-dev fastddsgen cmake make g++
+  nftables iproute2)  # tests/node_fastdds.rs: packet loss in a network namespace
 
 missing=()
 for pkg in "${packages[@]}"; do

@@ -10,7 +10,12 @@ cargo build --release --locked --workspace --bins
 log=$(mktemp)
 trap 'rm -f "$log"' EXIT
 status=0
-cargo test --release --locked --no-fail-fast --workspace --all-targets 2>&1 | tee "$log" || status=$?
+# The patch carried in vendor/rustdds (vendor/README.md), by the crate's own unit tests
+# of the code it changes (repair_waits_for_control_backlog is left out: it sends to a
+# documentation address, 192.0.2.1).
+cargo test --locked --manifest-path vendor/rustdds/Cargo.toml --target-dir target/rustdds-tests \
+  --lib -- repair:: path_mtu_ --skip repair_waits_for_control_backlog 2>&1 | tee "$log" || status=$?
+cargo test --release --locked --no-fail-fast --workspace --all-targets 2>&1 | tee -a "$log" || status=$?
 awk '/^test result:/ { for (i = 1; i < NF; i++) { if ($(i + 1) ~ /^passed/) p += $i; if ($(i + 1) ~ /^failed/) f += $i } }
      END { printf "%d passed, %d failed\n", p, f }' "$log"
 exit "$status"
