@@ -7,17 +7,28 @@
 //!   trajectory checked against the physics, replan, INVALID_PLAN, plan again) plus a
 //!   SetParameters call with rmw_fastrtps' request/reply mapping, which changes the next
 //!   trajectory's knot spacing (and a refused value, with its reason);
+//! - `large_trajectories_reach_fast_dds_promptly`: trajectories of 0.5, 1 and 2 MB from
+//!   the node's publisher reach a Fast DDS reader within a bound far below what the
+//!   repair of lost fragments used to take (seconds; see vendor/README.md);
+//! - `large_trajectories_survive_packet_loss`: the same reliable delivery, to Fast DDS
+//!   and to Cyclone DDS at once, with 5% of the UDP datagrams dropped at random, inside
+//!   a private network namespace (`unshare -n`, loss by an nftables rule, since this
+//!   kernel has no netem), with loopback's MTU of 65536 and with an Ethernet MTU of 1500.
 //!
-//! A missing tool (Fast DDS) is a failure, not a skip: CI installs it.
+//! A missing tool (Fast DDS, unshare, nft) is a failure, not a skip: CI installs them.
 
-use centroidal::interface::{cdr, Scenario};
-use std::io::Read;
+use centroidal::interface::{cdr, messages as msg, Scenario};
+use centroidal::ros::{qos, type_name};
+use ros2_client::{Context, ContextOptions, Name, NodeName, NodeOptions};
+use std::collections::HashMap;
+use std::io::{BufRead, BufReader, Read};
 use std::path::PathBuf;
-use std::process::{Command, Stdio};
+use std::process::{Child, ChildStdin, Command, Stdio};
+use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 mod node_support;
-use node_support::{random_domain, repo, NodeProcess};
+use node_support::{python, random_domain, repo, NodeProcess, CYCLONEDDS_URI};
 
 /// The Fast DDS peer: $CENTROIDAL_FASTDDS_PEER (scripts/test.sh sets it), else built now.
 fn fastdds_peer() -> PathBuf {
@@ -98,4 +109,310 @@ fn node_serves_a_fast_dds_peer() {
     assert!(log.contains("INVALID_PLAN"), "{log}");
     assert!(log.contains("parameter time_step"), "{log}");
     let _ = std::fs::remove_dir_all(dir);
+}
+
+/// A subscriber process printing "RECV plan_id unix_ns knots" and "MATCHED n" lines.
+struct Listener {
+    child: Child,
+    stdin: Option<ChildStdin>,
+}
+
+/// (listener name, plan_id or "MATCHED n", unix ns, knots)
+type Event = (&'static str, String, i128, usize);
+
+impl Listener {
+    fn start(name: &'static str, mut command: Command, events: mpsc::Sender<Event>) -> Listener {
+        let mut child = command
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .unwrap_or_else(|e| panic!("the {name} listener starts: {e}"));
+        let stdout = child.stdout.take().unwrap();
+        std::thread::spawn(move || {
+            for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+                let p: Vec<&str> = line.split_whitespace().collect();
+                let event = match p.as_slice() {
+                    ["RECV", id, ns, knots] => (
+                        name,
+                        id.to_string(),
+                        ns.parse().unwrap(),
+                        knots.parse().unwrap(),
+                    ),
+                    ["MATCHED", n] => (name, format!("MATCHED {n}"), 0, 0),
+                    _ => continue,
+                };
+                let _ = events.send(event);
+            }
+        });
+        let stdin = child.stdin.take();
+        Listener { child, stdin }
+    }
+
+    fn fastdds(domain: u16, events: mpsc::Sender<Event>) -> Listener {
+        let mut c = Command::new(fastdds_peer());
+        c.arg("listen").env("ROS_DOMAIN_ID", domain.to_string());
+        Listener::start("fastdds", c, events)
+    }
+
+    fn cyclone(domain: u16, events: mpsc::Sender<Event>) -> Listener {
+        let mut c = Command::new(python());
+        c.arg(repo().join("tests/python/dds_listen.py"))
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .env("CYCLONEDDS_URI", CYCLONEDDS_URI)
+            .env("PYTHONPATH", repo().join("tests/python"));
+        Listener::start("cyclone", c, events)
+    }
+}
+
+impl Drop for Listener {
+    fn drop(&mut self) {
+        drop(self.stdin.take());
+        let start = Instant::now();
+        while start.elapsed() < Duration::from_secs(5) {
+            if let Ok(Some(_)) = self.child.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn unix_ns() -> i128 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_nanos() as i128
+}
+
+/// A trajectory of about `bytes` serialized bytes (six contacts per knot).
+fn trajectory(plan_id: &str, bytes: usize) -> msg::CentroidalTrajectory {
+    let knot = |k: usize| {
+        let t = k as f64 * 0.005;
+        let v = |a: f64| msg::Vector3 {
+            x: a.sin(),
+            y: a.cos(),
+            z: a,
+        };
+        msg::CentroidalKnot {
+            time_from_start: msg::Duration::from_seconds(t),
+            com: msg::Point {
+                x: t,
+                y: 0.0,
+                z: 0.9,
+            },
+            com_velocity: v(t),
+            angular_momentum: v(2.0 * t),
+            wrenches: (0..6)
+                .map(|c| msg::Wrench {
+                    force: v(t + c as f64),
+                    torque: v(t - c as f64),
+                })
+                .collect(),
+        }
+    };
+    let per_knot = cdr::to_cdr(&knot(0)).len() - 4;
+    msg::CentroidalTrajectory {
+        plan_id: plan_id.into(),
+        contact_names: (0..6).map(|c| format!("contact_{c}")).collect(),
+        knots: (0..bytes / per_knot).map(knot).collect(),
+        ..Default::default()
+    }
+}
+
+/// The node's trajectory publisher (its participant settings and QoS), on `domain`.
+struct Publisher {
+    publisher: ros2_client::Publisher<msg::CentroidalTrajectory>,
+    _node: ros2_client::Node,
+    _context: Context,
+}
+
+impl Publisher {
+    fn new(domain: u16) -> Publisher {
+        let context = Context::with_options(ContextOptions::new().domain_id(domain)).unwrap();
+        let mut node = context
+            .new_node(
+                NodeName::new("/", "fastdds_delivery_test").unwrap(),
+                NodeOptions::new()
+                    .enable_rosout(false)
+                    .start_parameter_services(false),
+            )
+            .unwrap();
+        let topic = node
+            .create_topic(
+                &Name::new("/centroidal", "trajectory").unwrap(),
+                type_name("CentroidalTrajectory"),
+                &qos::latched(),
+            )
+            .unwrap();
+        let publisher = node.create_publisher(&topic, None).unwrap();
+        Publisher {
+            publisher,
+            _node: node,
+            _context: context,
+        }
+    }
+}
+
+/// Waits until every listener in `names` reported a match.
+fn wait_matched(events: &mpsc::Receiver<Event>, names: &[&str]) {
+    let mut matched = std::collections::HashSet::new();
+    let start = Instant::now();
+    while matched.len() < names.len() {
+        let left = Duration::from_secs(60).saturating_sub(start.elapsed());
+        match events.recv_timeout(left) {
+            Ok((who, what, _, _)) if what.starts_with("MATCHED") && what != "MATCHED 0" => {
+                matched.insert(who);
+            }
+            Ok(_) => {}
+            Err(_) => panic!("not matched within 60 s: {matched:?} of {names:?}"),
+        }
+    }
+    std::thread::sleep(Duration::from_millis(1000));
+}
+
+/// Publishes each trajectory once every listener has the previous one; returns the
+/// delivery times (s) per listener and size. Panics if a listener misses one within
+/// `limit` or receives a wrong knot count.
+fn deliver(
+    publisher: &Publisher,
+    events: &mpsc::Receiver<Event>,
+    names: &[&str],
+    sizes: &[usize],
+    reps: usize,
+    limit: Duration,
+) -> HashMap<(String, usize), Vec<f64>> {
+    let mut times: HashMap<(String, usize), Vec<f64>> = HashMap::new();
+    for &size in sizes {
+        for rep in 0..reps {
+            let plan_id = format!("delivery_{size}_{rep}");
+            let t = trajectory(&plan_id, size);
+            let knots = t.knots.len();
+            let sent = unix_ns();
+            publisher.publisher.publish(t).unwrap();
+            let mut got = HashMap::new();
+            let deadline = Instant::now() + limit;
+            while got.len() < names.len() {
+                let left = deadline.saturating_duration_since(Instant::now());
+                match events.recv_timeout(left) {
+                    Ok((who, id, at, n)) if id == plan_id => {
+                        assert_eq!(n, knots, "{who}: {plan_id} arrived with {n} knots");
+                        got.insert(who, at);
+                    }
+                    Ok(_) => {}
+                    Err(_) => panic!("{plan_id} ({size} B): only {got:?} within {limit:?}"),
+                }
+            }
+            for (who, at) in got {
+                let dt = (at - sent) as f64 * 1e-9;
+                eprintln!("{who}: {size} B in {:.1} ms", dt * 1e3);
+                times.entry((who.into(), size)).or_default().push(dt);
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+    times
+}
+
+#[test]
+fn large_trajectories_reach_fast_dds_promptly() {
+    let domain = random_domain(1);
+    let (tx, events) = mpsc::channel();
+    let _fastdds = Listener::fastdds(domain, tx);
+    let publisher = Publisher::new(domain);
+    wait_matched(&events, &["fastdds"]);
+    let sizes = [500_000, 1_000_000, 2_000_000];
+    let times = deliver(
+        &publisher,
+        &events,
+        &["fastdds"],
+        &sizes,
+        3,
+        Duration::from_secs(30),
+    );
+    for size in sizes {
+        let mut t = times[&("fastdds".to_string(), size)].clone();
+        t.sort_by(f64::total_cmp);
+        let median = t[t.len() / 2];
+        // With RustDDS 0.15.1 as published: 0.5 MB up to 1.6 s, 1 MB 1.8-2.9 s, 2 MB
+        // 2.7-5.8 s (medians of benches/dds_delivery), set by its fragment repair rate
+        // of 8 fragments of 256 B per 10 ms. Patched: at most a few hundred ms, when
+        // Fast DDS's 208 KiB socket buffer overflows and some windows of fragments
+        // are repaired. The bound is loose for a loaded 2-core machine.
+        assert!(
+            median < 1.0,
+            "{size} B took {median:.3} s (median of {t:?}) to reach Fast DDS"
+        );
+    }
+}
+
+/// Runs `inner` (an ignored test of this binary) in a private network namespace whose
+/// loopback drops `loss_percent` % of UDP datagrams at random on input (silently, as a
+/// network would) and has the given MTU.
+fn in_lossy_namespace(inner: &str, loss_percent: u32, mtu: u32) {
+    let exe = std::env::current_exe().unwrap();
+    let script = format!(
+        "set -e; ip link set lo mtu {mtu} up; \
+         nft add table inet lossy; \
+         nft add chain inet lossy in '{{ type filter hook input priority 0; }}'; \
+         nft add rule inet lossy in meta l4proto udp numgen random mod 100 '<' {loss_percent} counter drop; \
+         \"$0\" --exact {inner} --ignored --nocapture --test-threads 1; \
+         nft list chain inet lossy in | grep -o 'packets [0-9]*'"
+    );
+    let out = Command::new("unshare")
+        .args(["-n", "sh", "-c", &script])
+        .arg(&exe)
+        .env("CENTROIDAL_FASTDDS_PEER", fastdds_peer())
+        .env("CENTROIDAL_PYTHON", python())
+        .output()
+        .expect("unshare runs (util-linux; needs root)");
+    let text = format!(
+        "{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(out.status.success() && text.contains("1 passed"), "{text}");
+    let dropped: u64 = text
+        .rsplit("packets ")
+        .next()
+        .and_then(|s| s.split_whitespace().next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0);
+    eprintln!("{text}\n{dropped} datagrams dropped");
+    assert!(dropped > 0, "the loss rule dropped nothing:\n{text}");
+}
+
+#[test]
+fn large_trajectories_survive_packet_loss() {
+    in_lossy_namespace("lossy_delivery_inner", 5, 65536);
+    in_lossy_namespace("lossy_delivery_inner", 5, 1500);
+}
+
+#[test]
+#[ignore = "run by large_trajectories_survive_packet_loss inside a lossy network namespace"]
+fn lossy_delivery_inner() {
+    let domain = random_domain(1);
+    let (tx, events) = mpsc::channel();
+    let _fastdds = Listener::fastdds(domain, tx.clone());
+    let _cyclone = Listener::cyclone(domain, tx);
+    let publisher = Publisher::new(domain);
+    let names = ["fastdds", "cyclone"];
+    wait_matched(&events, &names);
+    // Every trajectory arrives, complete, at both; bounded so a stall fails the test.
+    let times = deliver(
+        &publisher,
+        &events,
+        &names,
+        &[10_000, 200_000, 1_000_000, 2_000_000],
+        3,
+        Duration::from_secs(20),
+    );
+    let mut summary: Vec<_> = times.iter().collect();
+    summary.sort_by(|a, b| a.0.cmp(b.0));
+    for ((who, size), t) in summary {
+        let max = t.iter().cloned().fold(0.0, f64::max);
+        eprintln!("under loss: {who} {size} B: max {:.1} ms", max * 1e3);
+    }
 }

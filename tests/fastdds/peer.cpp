@@ -20,7 +20,10 @@
 //       taken in on_data_available, before the sample is decoded), and "MATCHED n" when
 //       the number of matched writers changes. Ends when its standard input closes.
 //
-// The domain is ROS_DOMAIN_ID (default 0).
+// The domain is ROS_DOMAIN_ID (default 0). For diagnosis only,
+// CENTROIDAL_FASTDDS_RCVBUF=BYTES replaces the default transports by shared memory plus
+// a UDPv4 transport with that socket receive buffer (Fast DDS keeps the system
+// default, 208 KiB on Linux, where Cyclone DDS asks for 1 MiB).
 //
 // rmw_fastrtps' service mapping (rmw_fastrtps_shared_cpp, rmw_request.cpp /
 // rmw_response.cpp / custom_client_info.hpp): a request is written on
@@ -42,6 +45,8 @@
 #include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
 #include <fastdds/rtps/common/WriteParams.h>
+#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
+#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
 
 #include <array>
 #include <chrono>
@@ -231,6 +236,14 @@ struct Participant {
   Participant() {
     DomainParticipantQos qos = PARTICIPANT_QOS_DEFAULT;  // default transports: SHM + UDPv4
     qos.name("centroidal_fastdds_peer");
+    if (const char* rcvbuf = std::getenv("CENTROIDAL_FASTDDS_RCVBUF")) {
+      auto udp = std::make_shared<eprosima::fastdds::rtps::UDPv4TransportDescriptor>();
+      udp->receiveBufferSize = static_cast<uint32_t>(std::strtoul(rcvbuf, nullptr, 10));
+      qos.transport().use_builtin_transports = false;
+      qos.transport().user_transports.push_back(
+          std::make_shared<eprosima::fastdds::rtps::SharedMemTransportDescriptor>());
+      qos.transport().user_transports.push_back(udp);
+    }
     dp = DomainParticipantFactory::get_instance()->create_participant(domain_from_env(), qos);
     if (!dp) throw CheckFailed("cannot create the DDS participant");
     pub = dp->create_publisher(PUBLISHER_QOS_DEFAULT);
