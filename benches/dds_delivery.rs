@@ -8,7 +8,9 @@
 //! as in a mixed ROS 2 graph:
 //! - Fast DDS 2.9 (tests/fastdds/peer.cpp `listen`, built by scripts/fastdds-peer.sh):
 //!   types from msg/ under rmw_fastrtps' names, default transports (SHM + UDPv4);
-//! - Cyclone DDS (Python `cyclonedds`, tests/python/dds_listen.py).
+//! - Cyclone DDS (Python `cyclonedds`, tests/python/dds_listen.py);
+//! - RustDDS (ros2-client, a second participant in this process, over UDP like any
+//!   other; its time includes decoding the sample, which the others exclude).
 //!
 //! Each subscriber takes the time in its on_data_available listener, before decoding
 //! (CLOCK_REALTIME, the same clock as the publisher's), so the figure is the time from
@@ -153,6 +155,8 @@ fn knots_for(bytes: usize) -> usize {
     (bytes.saturating_sub(base) / per_knot).max(1)
 }
 
+const SUBSCRIBERS: [&str; 3] = ["fastdds", "cyclone", "rustdds"];
+
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -191,6 +195,7 @@ fn main() {
     let domain = 140 + (nanos as u16 ^ std::process::id() as u16) % 80;
 
     let (events_tx, events) = mpsc::channel::<Event>();
+    let events_tx_rustdds = events_tx.clone();
     let mut fast = Command::new(&peer);
     fast.arg("listen").env("ROS_DOMAIN_ID", domain.to_string());
     let mut cyclone = Command::new(&python);
@@ -225,6 +230,41 @@ fn main() {
         .create_publisher::<msg::CentroidalTrajectory>(&topic, None)
         .unwrap();
 
+    // A RustDDS subscriber: its own participant, over loopback UDP like the others.
+    let rustdds_context = Context::with_options(ContextOptions::new().domain_id(domain)).unwrap();
+    let mut rustdds_node = rustdds_context
+        .new_node(
+            NodeName::new("/", "dds_delivery_rustdds_subscriber").unwrap(),
+            NodeOptions::new()
+                .enable_rosout(false)
+                .start_parameter_services(false),
+        )
+        .unwrap();
+    let rustdds_topic = rustdds_node
+        .create_topic(
+            &Name::new("/centroidal", "trajectory").unwrap(),
+            type_name("CentroidalTrajectory"),
+            &qos::latched(),
+        )
+        .unwrap();
+    let subscription = rustdds_node
+        .create_subscription::<msg::CentroidalTrajectory>(
+            &rustdds_topic,
+            Some(qos::latched().history(ros2_client::qos::History::KeepLast { depth: 10 })),
+        )
+        .unwrap();
+    let rustdds_events = events_tx_rustdds;
+    std::thread::spawn(move || {
+        futures::executor::block_on(async {
+            while let Ok((t, _)) = subscription.async_take().await {
+                let now = unix_ns();
+                if rustdds_events.send(("rustdds", t.plan_id, now)).is_err() {
+                    break;
+                }
+            }
+        })
+    });
+
     // Both subscribers matched (each says so once its reader matched our writer).
     let mut matched: HashMap<&str, bool> = HashMap::new();
     let start = Instant::now();
@@ -238,17 +278,41 @@ fn main() {
             Err(_) => panic!("the subscribers did not match within 60 s: {matched:?}"),
         }
     }
-    // Let discovery settle (the writer side of the match, the subscribers' ACKNACKs).
+    // Let discovery settle (the writer side of the match, the subscribers' ACKNACKs),
+    // then a small sample that all three must have (the topic is transient local, so a
+    // reader matched late still gets it).
     std::thread::sleep(Duration::from_millis(1500));
+    publisher.publish(trajectory("warmup", 1)).unwrap();
+    let mut warm: HashMap<&str, bool> = HashMap::new();
+    let start = Instant::now();
+    while warm.len() < SUBSCRIBERS.len() {
+        let left = Duration::from_secs(60).saturating_sub(start.elapsed());
+        match events.recv_timeout(left) {
+            Ok((who, id, _)) if id == "warmup" => {
+                warm.insert(who, true);
+            }
+            Ok(_) => {}
+            Err(_) => panic!("the warm-up sample reached only {warm:?} within 60 s"),
+        }
+    }
+    std::thread::sleep(Duration::from_millis(500));
 
     if !label.is_empty() {
         println!("{label}");
     }
     println!(
-        "{:>9} {:>6} | {:>12} {:>12} | {:>12} {:>12} | {:>7}",
-        "size kB", "knots", "FastDDS med", "FastDDS max", "Cyclone med", "Cyclone max", "ratio"
+        "{:>9} {:>6} | {:>12} {:>12} | {:>12} {:>12} | {:>7} | {:>12} {:>12}",
+        "size kB",
+        "knots",
+        "FastDDS med",
+        "FastDDS max",
+        "Cyclone med",
+        "Cyclone max",
+        "ratio",
+        "RustDDS med",
+        "RustDDS max"
     );
-    println!("{}", "-".repeat(86));
+    println!("{}", "-".repeat(114));
     let mut worst_ratio: f64 = 0.0;
     for &kb in &sizes_kb {
         let knots = knots_for(kb * 1000);
@@ -262,7 +326,7 @@ fn main() {
             publisher.publish(t).unwrap();
             let mut got: HashMap<&str, i128> = HashMap::new();
             let deadline = Instant::now() + Duration::from_secs(30);
-            while got.len() < 2 {
+            while got.len() < SUBSCRIBERS.len() {
                 let left = deadline.saturating_duration_since(Instant::now());
                 match events.recv_timeout(left) {
                     Ok((who, id, at)) if id == plan_id => {
@@ -282,22 +346,23 @@ fn main() {
         }
         let mut fast = times.remove("fastdds").unwrap();
         let mut cyc = times.remove("cyclone").unwrap();
-        let (fmax, cmax) = (
-            fast.iter().cloned().fold(0.0, f64::max),
-            cyc.iter().cloned().fold(0.0, f64::max),
-        );
-        let (fmed, cmed) = (median(&mut fast), median(&mut cyc));
+        let mut rust = times.remove("rustdds").unwrap();
+        let max = |v: &[f64]| v.iter().cloned().fold(0.0, f64::max);
+        let (fmax, cmax, rmax) = (max(&fast), max(&cyc), max(&rust));
+        let (fmed, cmed, rmed) = (median(&mut fast), median(&mut cyc), median(&mut rust));
         let ratio = fmed / cmed;
         worst_ratio = worst_ratio.max(ratio);
         println!(
-            "{:>9.1} {:>6} | {:>9.2} ms {:>9.2} ms | {:>9.2} ms {:>9.2} ms | {:>6.2}x",
+            "{:>9.1} {:>6} | {:>9.2} ms {:>9.2} ms | {:>9.2} ms {:>9.2} ms | {:>6.2}x | {:>9.2} ms {:>9.2} ms",
             bytes as f64 / 1000.0,
             knots,
             fmed,
             fmax,
             cmed,
             cmax,
-            ratio
+            ratio,
+            rmed,
+            rmax
         );
         let _ = std::io::stdout().flush();
     }
