@@ -23,8 +23,8 @@
 //! RustDDS revision the binary was built with). Under `cargo test --all-targets` (no
 //! `--bench` argument) only a smoke run of two sizes is done.
 
-use centroidal::interface::{cdr, messages as msg};
-use centroidal::ros::{qos, type_name};
+use centroidal_msgs::{cdr, messages as msg};
+use centroidal_ros::{qos, type_name};
 use ros2_client::{Context, ContextOptions, Name, NodeName, NodeOptions};
 use std::collections::HashMap;
 use std::io::{BufRead, BufReader, Write};

@@ -17,8 +17,8 @@
 //!
 //! A missing tool (Fast DDS, unshare, nft) is a failure, not a skip: CI installs them.
 
-use centroidal::interface::{cdr, messages as msg, Scenario};
-use centroidal::ros::{qos, type_name};
+use centroidal_msgs::{cdr, messages as msg, Scenario};
+use centroidal_ros::{qos, type_name};
 use ros2_client::{Context, ContextOptions, Name, NodeName, NodeOptions};
 use std::collections::HashMap;
 use std::io::{BufRead, BufReader, Read};
