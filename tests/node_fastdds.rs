@@ -7,13 +7,17 @@
 //!   trajectory checked against the physics, replan, INVALID_PLAN, plan again) plus a
 //!   SetParameters call with rmw_fastrtps' request/reply mapping, which changes the next
 //!   trajectory's knot spacing (and a refused value, with its reason);
-//! - `large_trajectories_reach_fast_dds_promptly`: trajectories of 0.5, 1 and 2 MB from
-//!   the node's publisher reach a Fast DDS reader within a bound far below what the
-//!   repair of lost fragments used to take (seconds; see vendor/README.md);
+//! - `large_trajectories_reach_fast_dds_and_cyclone_intact`: trajectories of 0.5 to 2 MB
+//!   from the node's publisher reach a Fast DDS reader and a Cyclone DDS reader at once,
+//!   each equal, field by field, to what was published (each listener serializes the
+//!   value it decoded again and the test decodes that with its own CDR reader);
 //! - `large_trajectories_survive_packet_loss`: the same reliable delivery, to Fast DDS
 //!   and to Cyclone DDS at once, with 5% of the UDP datagrams dropped at random, inside
 //!   a private network namespace (`unshare -n`, loss by an nftables rule, since this
 //!   kernel has no netem), with loopback's MTU of 65536 and with an Ethernet MTU of 1500.
+//!
+//! How fast they arrive is measured by benches/dds_delivery.rs, not here: the only time
+//! limits in these tests are hang guards (minutes), far above any delivery time.
 //!
 //! A missing tool (Fast DDS, unshare, nft) is a failure, not a skip: CI installs them.
 
@@ -22,7 +26,7 @@ use centroidal_ros::{qos, type_name};
 use ros2_client::{Context, ContextOptions, Name, NodeName, NodeOptions};
 use std::collections::HashMap;
 use std::io::{BufRead, BufReader, Read};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -149,18 +153,23 @@ impl Listener {
         Listener { child, stdin }
     }
 
-    fn fastdds(domain: u16, events: mpsc::Sender<Event>) -> Listener {
+    /// Each listener writes every sample it decoded, serialized again, to
+    /// `dump/<plan_id>.cdr` before reporting it (CENTROIDAL_LISTEN_DUMP).
+    fn fastdds(domain: u16, events: mpsc::Sender<Event>, dump: &Path) -> Listener {
         let mut c = Command::new(fastdds_peer());
-        c.arg("listen").env("ROS_DOMAIN_ID", domain.to_string());
+        c.arg("listen")
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .env("CENTROIDAL_LISTEN_DUMP", dump);
         Listener::start("fastdds", c, events)
     }
 
-    fn cyclone(domain: u16, events: mpsc::Sender<Event>) -> Listener {
+    fn cyclone(domain: u16, events: mpsc::Sender<Event>, dump: &Path) -> Listener {
         let mut c = Command::new(python());
         c.arg(repo().join("tests/python/dds_listen.py"))
             .env("ROS_DOMAIN_ID", domain.to_string())
             .env("CYCLONEDDS_URI", CYCLONEDDS_URI)
-            .env("PYTHONPATH", repo().join("tests/python"));
+            .env("PYTHONPATH", repo().join("tests/python"))
+            .env("CENTROIDAL_LISTEN_DUMP", dump);
         Listener::start("cyclone", c, events)
     }
 }
@@ -256,7 +265,23 @@ impl Publisher {
     }
 }
 
-/// Waits until every listener in `names` reported a match.
+/// A fresh directory per listener for the samples it writes back.
+fn dump_dirs(test: &str, names: &[&'static str]) -> HashMap<&'static str, PathBuf> {
+    names
+        .iter()
+        .map(|&name| {
+            let dir = std::env::temp_dir()
+                .join(format!("centroidal-{test}-{}-{name}", std::process::id()));
+            let _ = std::fs::remove_dir_all(&dir);
+            std::fs::create_dir_all(&dir).unwrap();
+            (name, dir)
+        })
+        .collect()
+}
+
+/// Waits until every listener in `names` reported a match. Nothing waits for the
+/// writer's side of the match: the topic is transient local, so a sample published
+/// before the writer knows a reader still reaches it.
 fn wait_matched(events: &mpsc::Receiver<Event>, names: &[&str]) {
     let mut matched = std::collections::HashSet::new();
     let start = Instant::now();
@@ -270,20 +295,51 @@ fn wait_matched(events: &mpsc::Receiver<Event>, names: &[&str]) {
             Err(_) => panic!("not matched within 60 s: {matched:?} of {names:?}"),
         }
     }
-    std::thread::sleep(Duration::from_millis(1000));
 }
 
-/// Publishes each trajectory once every listener has the previous one; returns the
-/// delivery times (s) per listener and size. Panics if a listener misses one within
-/// `limit` or receives a wrong knot count.
+/// Checks the sample `who` wrote back against the one published: decoded by this
+/// crate's CDR reader, equal in every field (the knots' floats bit for bit).
+fn check_intact(who: &str, dir: &Path, sent: &msg::CentroidalTrajectory) {
+    let path = dir.join(format!("{}.cdr", sent.plan_id));
+    let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{who}: {path:?}: {e}"));
+    let got: msg::CentroidalTrajectory = cdr::from_cdr(&bytes)
+        .unwrap_or_else(|e| panic!("{who}: {} does not decode: {e}", sent.plan_id));
+    assert_eq!(
+        got.knots.len(),
+        sent.knots.len(),
+        "{who}: {} knots",
+        sent.plan_id
+    );
+    if let Some(k) = (0..sent.knots.len()).find(|&k| got.knots[k] != sent.knots[k]) {
+        panic!(
+            "{who}: {} knot {k} differs:\n got {:?}\nsent {:?}",
+            sent.plan_id, got.knots[k], sent.knots[k]
+        );
+    }
+    let (mut got_rest, mut sent_rest) = (got, sent.clone());
+    got_rest.knots.clear();
+    sent_rest.knots.clear();
+    assert_eq!(
+        got_rest, sent_rest,
+        "{who}: {} outside the knots",
+        sent.plan_id
+    );
+    std::fs::remove_file(&path).unwrap();
+}
+
+/// Publishes each trajectory once every listener has the previous one and checks each
+/// listener's copy with `check_intact`; returns the delivery times (s) per listener
+/// and size, for information only. `limit` is a hang guard: a listener that has not
+/// reported a sample by then fails the test.
 fn deliver(
     publisher: &Publisher,
     events: &mpsc::Receiver<Event>,
-    names: &[&str],
+    dumps: &HashMap<&'static str, PathBuf>,
     sizes: &[usize],
     reps: usize,
     limit: Duration,
 ) -> HashMap<(String, usize), Vec<f64>> {
+    let names: Vec<&str> = dumps.keys().copied().collect();
     let mut times: HashMap<(String, usize), Vec<f64>> = HashMap::new();
     for &size in sizes {
         for rep in 0..reps {
@@ -291,7 +347,7 @@ fn deliver(
             let t = trajectory(&plan_id, size);
             let knots = t.knots.len();
             let sent = unix_ns();
-            publisher.publisher.publish(t).unwrap();
+            publisher.publisher.publish(t.clone()).unwrap();
             let mut got = HashMap::new();
             let deadline = Instant::now() + limit;
             while got.len() < names.len() {
@@ -306,45 +362,40 @@ fn deliver(
                 }
             }
             for (who, at) in got {
+                check_intact(who, &dumps[who], &t);
                 let dt = (at - sent) as f64 * 1e-9;
                 eprintln!("{who}: {size} B in {:.1} ms", dt * 1e3);
                 times.entry((who.into(), size)).or_default().push(dt);
             }
-            std::thread::sleep(Duration::from_millis(100));
         }
     }
     times
 }
 
 #[test]
-fn large_trajectories_reach_fast_dds_promptly() {
+fn large_trajectories_reach_fast_dds_and_cyclone_intact() {
     let domain = random_domain(1);
+    let names = ["fastdds", "cyclone"];
+    let dumps = dump_dirs("intact", &names);
     let (tx, events) = mpsc::channel();
-    let _fastdds = Listener::fastdds(domain, tx);
+    let _fastdds = Listener::fastdds(domain, tx.clone(), &dumps["fastdds"]);
+    let _cyclone = Listener::cyclone(domain, tx, &dumps["cyclone"]);
     let publisher = Publisher::new(domain);
-    wait_matched(&events, &["fastdds"]);
-    let sizes = [500_000, 1_000_000, 2_000_000];
-    let times = deliver(
+    wait_matched(&events, &names);
+    // The sizes where RustDDS 0.15.1's burst overflowed Fast DDS's socket buffer and
+    // the sample had to be repaired (vendor/README.md), twice each so that the second
+    // follows a completed one.
+    let sizes = [500_000, 700_000, 1_000_000, 1_500_000, 2_000_000];
+    deliver(
         &publisher,
         &events,
-        &["fastdds"],
+        &dumps,
         &sizes,
-        3,
-        Duration::from_secs(30),
+        2,
+        Duration::from_secs(120),
     );
-    for size in sizes {
-        let mut t = times[&("fastdds".to_string(), size)].clone();
-        t.sort_by(f64::total_cmp);
-        let median = t[t.len() / 2];
-        // With RustDDS 0.15.1 as published: 0.5 MB up to 1.6 s, 1 MB 1.8-2.9 s, 2 MB
-        // 2.7-5.8 s (medians of benches/dds_delivery), set by its fragment repair rate
-        // of 8 fragments of 256 B per 10 ms. Patched: at most a few hundred ms, when
-        // Fast DDS's 208 KiB socket buffer overflows and some windows of fragments
-        // are repaired. The bound is loose for a loaded 2-core machine.
-        assert!(
-            median < 1.0,
-            "{size} B took {median:.3} s (median of {t:?}) to reach Fast DDS"
-        );
+    for dir in dumps.values() {
+        let _ = std::fs::remove_dir_all(dir);
     }
 }
 
@@ -394,21 +445,25 @@ fn large_trajectories_survive_packet_loss() {
 #[ignore = "run by large_trajectories_survive_packet_loss inside a lossy network namespace"]
 fn lossy_delivery_inner() {
     let domain = random_domain(1);
-    let (tx, events) = mpsc::channel();
-    let _fastdds = Listener::fastdds(domain, tx.clone());
-    let _cyclone = Listener::cyclone(domain, tx);
-    let publisher = Publisher::new(domain);
     let names = ["fastdds", "cyclone"];
+    let dumps = dump_dirs("lossy", &names);
+    let (tx, events) = mpsc::channel();
+    let _fastdds = Listener::fastdds(domain, tx.clone(), &dumps["fastdds"]);
+    let _cyclone = Listener::cyclone(domain, tx, &dumps["cyclone"]);
+    let publisher = Publisher::new(domain);
     wait_matched(&events, &names);
-    // Every trajectory arrives, complete, at both; bounded so a stall fails the test.
+    // Every trajectory arrives, intact, at both (the hang guard fails a stall).
     let times = deliver(
         &publisher,
         &events,
-        &names,
+        &dumps,
         &[10_000, 200_000, 1_000_000, 2_000_000],
         3,
-        Duration::from_secs(20),
+        Duration::from_secs(120),
     );
+    for dir in dumps.values() {
+        let _ = std::fs::remove_dir_all(dir);
+    }
     let mut summary: Vec<_> = times.iter().collect();
     summary.sort_by(|a, b| a.0.cmp(b.0));
     for ((who, size), t) in summary {

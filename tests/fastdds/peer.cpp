@@ -19,6 +19,8 @@
 //       sample, "RECV <plan_id> <unix ns when the reader had it> <knots>" (the time is
 //       taken in on_data_available, before the sample is decoded), and "MATCHED n" when
 //       the number of matched writers changes. Ends when its standard input closes.
+//       With CENTROIDAL_LISTEN_DUMP=DIR, each sample is also written, serialized again
+//       from the decoded value, to DIR/<plan_id>.cdr before its RECV line.
 //
 // The domain is ROS_DOMAIN_ID (default 0). For diagnosis only,
 // CENTROIDAL_FASTDDS_RCVBUF=BYTES replaces the default transports by shared memory plus
@@ -447,10 +449,22 @@ struct ListenReader : DataReaderListener {
     SampleInfo info;
     while (reader->take_next_sample(&t, &info) == ReturnCode_t::RETCODE_OK) {
       if (!info.valid_data) continue;
+      if (!dump_dir.empty()) dump(t);
       std::lock_guard<std::mutex> lock(out);
       std::cout << "RECV " << t.plan_id() << " " << now << " " << t.knots().size() << std::endl;
     }
   }
+  // The sample as this reader decoded it, serialized again by the generated type, for
+  // tests/node_fastdds.rs to compare with what was sent; written before RECV is printed.
+  void dump(cm::CentroidalTrajectory_& t) {
+    cm::CentroidalTrajectory_PubSubType type;
+    eprosima::fastrtps::rtps::SerializedPayload_t payload(type.getSerializedSizeProvider(&t)());
+    if (!type.serialize(&t, &payload)) throw CheckFailed("cannot serialize " + t.plan_id());
+    std::ofstream f(dump_dir + "/" + t.plan_id() + ".cdr", std::ios::binary);
+    f.write(reinterpret_cast<const char*>(payload.data), payload.length);
+    if (!f) throw CheckFailed("cannot write the sample to " + dump_dir);
+  }
+  std::string dump_dir = std::getenv("CENTROIDAL_LISTEN_DUMP") ? std::getenv("CENTROIDAL_LISTEN_DUMP") : "";
   void on_subscription_matched(DataReader*, const SubscriptionMatchedStatus& s) override {
     std::lock_guard<std::mutex> lock(out);
     std::cout << "MATCHED " << s.current_count << std::endl;

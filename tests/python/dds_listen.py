@@ -5,7 +5,8 @@ and prints, for every sample, "RECV <plan_id> <unix ns when the reader had it>
 <knots>": the time is taken in the on_data_available listener, before the sample is
 decoded, so that it measures the transport and not Python's deserialization. Prints
 "MATCHED n" when the number of matched writers changes. Ends when standard input
-closes.
+closes. With CENTROIDAL_LISTEN_DUMP=DIR, each sample is also written, serialized again
+from the decoded value, to DIR/<plan_id>.cdr before its RECV line.
 
 Usage: dds_listen.py   (domain from ROS_DOMAIN_ID)
 """
@@ -23,6 +24,7 @@ from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
 lock = threading.Lock()
+DUMP_DIR = os.environ.get("CENTROIDAL_LISTEN_DUMP", "")
 
 
 def say(line):
@@ -35,6 +37,11 @@ def on_data_available(reader):
     now = time.time_ns()
     for sample in reader.take(N=16):
         if isinstance(sample, CentroidalTrajectory):  # not an InvalidSample (dispose, unregister)
+            if DUMP_DIR:
+                # Serialized again from the decoded value (XCDR1, as sent), for
+                # tests/node_fastdds.rs to compare with what was published.
+                with open(os.path.join(DUMP_DIR, sample.plan_id + ".cdr"), "wb") as f:
+                    f.write(sample.serialize(use_version_2=False))
             say(f"RECV {sample.plan_id} {now} {len(sample.knots)}")
 
 
