@@ -612,4 +612,79 @@ mod tests {
         // Only the fallback can have run more than two iterations.
         assert!(result.history.iter().all(|i| i.qp_iterations > 2));
     }
+
+    /// The stop is polled by Clarabel's callback: a signal that turns true at its Nth poll
+    /// ends the sequence inside a QP, with the best earlier iterate as the answer.
+    #[test]
+    fn a_stop_raised_inside_a_qp_ends_it_and_keeps_the_best_iterate() {
+        use std::sync::atomic::{AtomicU32, Ordering};
+        use std::sync::Arc;
+        let (plan, state) = crate::test_plans::jump();
+        let planner = Planner::new(plan, state, PlannerSettings::default()).unwrap();
+        let full = planner.solve(|_| ControlFlow::Continue(()));
+        assert_eq!(full.status, PlanStatus::Converged, "{}", full.message);
+        let first_qp = full.history[0].qp_iterations;
+        // Polls: one before QP 1, one per interior-point iteration of QP 1 (and perhaps
+        // one more before Clarabel's own termination test), one before QP 2, then QP 2's.
+        let polls = Arc::new(AtomicU32::new(0));
+        let counter = Arc::clone(&polls);
+        let limit = first_qp + 5;
+        let stop = StopSignal::when(move || counter.fetch_add(1, Ordering::SeqCst) >= limit);
+        let mut seen = Vec::new();
+        let result = planner.solve_with(&stop, |it| {
+            seen.push(it.iteration);
+            ControlFlow::Continue(())
+        });
+        assert_eq!(
+            result.status,
+            PlanStatus::IterationLimit,
+            "{}",
+            result.message
+        );
+        assert!(
+            result.message.contains("stopped during QP 2"),
+            "{}",
+            result.message
+        );
+        assert_eq!(seen, vec![1]);
+        let best = result.best().expect("iterate 1 is kept");
+        assert_eq!(best.iteration, 1);
+        assert!(best.verification.passes(VERIFICATION_TOLERANCE));
+        // It stopped within QP 2, not after it: far fewer polls than a full second QP.
+        let used = polls.load(Ordering::SeqCst);
+        assert!(used <= limit + 2, "{used} polls for a stop at {limit}");
+    }
+
+    #[test]
+    fn a_deadline_before_any_iterate_is_a_solver_error_that_says_so() {
+        let (plan, state) = crate::test_plans::jump();
+        let settings = PlannerSettings {
+            max_solve_time: 1e-9,
+            ..PlannerSettings::default()
+        };
+        let planner = Planner::new(plan, state, settings).unwrap();
+        let result = planner.solve(|_| ControlFlow::Continue(()));
+        assert_eq!(result.status, PlanStatus::SolverError, "{}", result.message);
+        assert!(
+            result.message.contains("max_solve_time"),
+            "{}",
+            result.message
+        );
+        assert!(result.best().is_none());
+    }
+
+    #[test]
+    fn only_the_answer_is_kept_unless_all_iterates_are_asked_for() {
+        let (plan, state) = crate::test_plans::jump();
+        let mut planner = Planner::new(plan, state, PlannerSettings::default()).unwrap();
+        let best_only = planner.solve(|_| ControlFlow::Continue(()));
+        assert!(best_only.iterates.is_empty());
+        assert!(best_only.history.len() > 1);
+        planner.keep = KeepIterates::All;
+        let all = planner.solve(|_| ControlFlow::Continue(()));
+        assert_eq!(all.iterates.len(), all.history.len());
+        let (a, b) = (best_only.best().unwrap(), all.best().unwrap());
+        assert_eq!(a.iteration, b.iteration);
+        assert_eq!(a.trajectory.com, b.trajectory.com);
+    }
 }
