@@ -149,8 +149,30 @@ fn every_iterate_of_every_shipped_scenario_is_verified_and_the_sequence_converge
                     <= 1e-12 * (1.0 + it.trajectory.cost())
             );
         }
+        // The stopping rule (INTERFACE.md, tolerance), recomputed from the last two
+        // trajectories: the CoM step below the tolerance, or every knot's angular
+        // momentum changed by less than m tolerance x 1 m/s.
         let last = result.best().unwrap();
-        assert!(last.step < planner.settings.tolerance);
+        assert!(last.converged);
+        assert_eq!(last.iteration, result.iterates.last().unwrap().iteration);
+        if let [.., before, last] = result.iterates.as_slice() {
+            let max_change = |a: &[nalgebra::Vector3<f64>], b: &[nalgebra::Vector3<f64>]| {
+                a.iter()
+                    .zip(b)
+                    .map(|(x, y)| (x - y).norm())
+                    .fold(0.0, f64::max)
+            };
+            let step = max_change(&last.trajectory.com, &before.trajectory.com);
+            let momentum = max_change(
+                &last.trajectory.angular_momentum,
+                &before.trajectory.angular_momentum,
+            );
+            let tolerance = planner.settings.tolerance;
+            assert!(
+                step < tolerance || momentum < planner.plan.mass * tolerance,
+                "{name}: step {step:.2e} m, momentum change {momentum:.2e} kg m^2/s"
+            );
+        }
     }
 }
 
