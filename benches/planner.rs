@@ -261,6 +261,39 @@ fn main() {
         }
     }
 
+    // alpha_5's default is chosen here: the converged cost against alpha_5 = 0 in the
+    // same run (relative where the optimum keeps L != 0; absolute below 1e-3, where the
+    // relative change of a near-zero cost means nothing).
+    if want("wrench_rate") {
+        println!("\n## weight_wrench_rate (alpha_5) against 0, every shipped scenario");
+        println!(
+            "{:<28} {:>10} {:>6} {:>13} {:>13} {:>11}",
+            "scenario", "alpha_5", "iters", "cost", "cost at 0", "change"
+        );
+        for path in &scenarios {
+            let (plan, state, settings) = load(path);
+            let name = path.file_stem().unwrap().to_string_lossy().into_owned();
+            let at = |a5: f64| {
+                let mut s = settings.clone();
+                s.weight_wrench_rate = a5;
+                measure(&plan, &state, &s, &defaults, 1)
+            };
+            let zero = at(0.0);
+            for a5 in [1e-8, 1e-7, 1e-6] {
+                let m = at(a5);
+                let change = if zero.cost.abs() < 1e-3 {
+                    format!("{:+.1e} abs", m.cost - zero.cost)
+                } else {
+                    format!("{:+.4}%", 100.0 * (m.cost - zero.cost) / zero.cost)
+                };
+                println!(
+                    "{:<28} {:>10.0e} {:>6} {:>13.6e} {:>13.6e} {:>11} {}",
+                    name, a5, m.iterations, m.cost, zero.cost, change, m.status
+                );
+            }
+        }
+    }
+
     if want("options") {
         println!(
             "\n## {wall_name}: Clarabel options and reuse (ratios against the default, same run)"
@@ -285,10 +318,17 @@ fn main() {
                 },
             ),
             (
-                "tol 1e-10",
+                "tol 1e-8",
                 QpOptions {
-                    tol_gap: 1e-10,
-                    tol_feas: 1e-10,
+                    tol_gap: 1e-8,
+                    tol_feas: 1e-8,
+                    ..defaults.clone()
+                },
+            ),
+            (
+                "early QPs loose (1e-4 x0.01)",
+                QpOptions {
+                    early_gap_tolerance: Some(1e-4),
                     ..defaults.clone()
                 },
             ),
