@@ -395,10 +395,9 @@ impl AngularMomentumLinearization {
                 let global = wrench_start + i;
                 if coupled {
                     // The state rows come first, the knot's own wrench rows last.
-                    let mut k = self.pattern.colptr[global];
+                    let first = self.pattern.colptr[global];
                     for row in 0..STATE_DIM {
-                        self.pattern.nzval[k] = block[(row, col)];
-                        k += 1;
+                        self.pattern.nzval[first + row] = block[(row, col)];
                     }
                     let own = self.pattern.colptr[global + 1] - (i + 1);
                     for (r, row) in (STATE_DIM..=col).enumerate() {
