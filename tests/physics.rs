@@ -120,6 +120,7 @@ fn every_iterate_of_every_shipped_scenario_obeys_newton_euler_and_the_sequence_c
     for path in scenarios {
         let (plan, state, settings) = load(&path);
         let tolerance = settings.tolerance;
+        let mass = plan.mass;
         // Every iterate is checked as it comes, against physics written in the test
         // (tests/common/physics.rs), not against the planner's own verification.
         let (_, result, worst, checked) = solve_checked(plan, state, settings);
@@ -132,8 +133,29 @@ fn every_iterate_of_every_shipped_scenario_obeys_newton_euler_and_the_sequence_c
         );
         assert!(checked >= 1, "{name}: no iterate");
         eprintln!("{name}: {checked} iterates, largest violation {worst:.1e}");
+        // The stopping rule (INTERFACE.md, tolerance), recomputed from the last two
+        // trajectories: the CoM step below the tolerance, or every knot's angular
+        // momentum changed by less than m tolerance x 1 m/s.
         let last = result.best().unwrap();
-        assert!(last.step < tolerance, "{name}: step {}", last.step);
+        assert!(last.converged);
+        assert_eq!(last.iteration, result.iterates.last().unwrap().iteration);
+        if let [.., before, last] = result.iterates.as_slice() {
+            let max_change = |a: &[nalgebra::Vector3<f64>], b: &[nalgebra::Vector3<f64>]| {
+                a.iter()
+                    .zip(b)
+                    .map(|(x, y)| (x - y).norm())
+                    .fold(0.0, f64::max)
+            };
+            let step = max_change(&last.trajectory.com, &before.trajectory.com);
+            let momentum = max_change(
+                &last.trajectory.angular_momentum,
+                &before.trajectory.angular_momentum,
+            );
+            assert!(
+                step < tolerance || momentum < mass * tolerance,
+                "{name}: step {step:.2e} m, momentum change {momentum:.2e} kg m^2/s"
+            );
+        }
     }
 }
 
