@@ -8,31 +8,13 @@ use centroidal_core::model::{CentroidalState, ContactPlan, PlannerSettings};
 use centroidal_core::solve::qp::QpOptions;
 use centroidal_core::solve::{PlanResult, Planner};
 use centroidal_msgs::Scenario;
-use std::alloc::{GlobalAlloc, Layout, System};
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
-/// Counts live and peak heap bytes, so memory per knot is measured, not guessed.
-struct CountingAllocator;
-static LIVE: AtomicUsize = AtomicUsize::new(0);
-static PEAK: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for CountingAllocator {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let p = unsafe { System.alloc(layout) };
-        if !p.is_null() {
-            let now = LIVE.fetch_add(layout.size(), Ordering::Relaxed) + layout.size();
-            PEAK.fetch_max(now, Ordering::Relaxed);
-        }
-        p
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) };
-        LIVE.fetch_sub(layout.size(), Ordering::Relaxed);
-    }
-}
+#[path = "support/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::{peak_since, reset_peak, CountingAllocator};
 
 #[global_allocator]
 static ALLOCATOR: CountingAllocator = CountingAllocator;
@@ -68,8 +50,7 @@ fn run(
     settings: &PlannerSettings,
     options: &QpOptions,
 ) -> Run {
-    let base = LIVE.load(Ordering::Relaxed);
-    PEAK.store(base, Ordering::Relaxed);
+    let base = reset_peak();
     let start = Instant::now();
     let cpu = thread_cpu_seconds();
     let mut planner = Planner::new(plan.clone(), *state, settings.clone()).unwrap();
@@ -77,7 +58,7 @@ fn run(
     let result = planner.solve(|_| ControlFlow::Continue(()));
     let total = start.elapsed().as_secs_f64();
     let cpu = thread_cpu_seconds() - cpu;
-    let peak_bytes = PEAK.load(Ordering::Relaxed) - base;
+    let peak_bytes = peak_since(base);
     drop(planner);
     Run {
         result,
