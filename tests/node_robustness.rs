@@ -13,7 +13,7 @@ use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-/// Rounds of the four oversized plans (see the memory check).
+/// Rounds of the four oversized plans (see the memory check: a warm-up, then a window).
 const OVERSIZED_ROUNDS: usize = 26;
 
 /// A Python peer whose stdout is read line by line as it comes; at each `SYNC name`
@@ -120,18 +120,31 @@ fn node_survives_bad_input_and_keeps_its_memory_flat() {
         node.pid(),
     );
     let started = Instant::now();
+    // Before the oversized plans: the node's RSS once the flood is over.
+    let Some((_, before)) = peer.until("SYNC flood_done", Duration::from_secs(300)) else {
+        let (_, out) = peer.wait(Duration::from_secs(5));
+        panic!(
+            "the peer stopped before the flood ended:\n{out}\nnode log:\n{}",
+            node.log()
+        );
+    };
+    let before = before.expect("the node's VmRSS") as i64;
     let mut oversized_rss = vec![];
+    let mut largest = 0i64;
     for round in 1..=OVERSIZED_ROUNDS {
-        let Some((_, rss)) =
-            peer.until(&format!("SYNC oversized_{round}"), Duration::from_secs(300))
-        else {
+        let Some((line, rss)) = peer.until(
+            &format!("SYNC oversized_{round} "),
+            Duration::from_secs(300),
+        ) else {
             let (_, out) = peer.wait(Duration::from_secs(5));
             panic!(
                 "the peer stopped before round {round}:\n{out}\nnode log:\n{}",
                 node.log()
             );
         };
-        oversized_rss.push(rss.expect("the node's VmRSS"));
+        let bytes: i64 = line.rsplit(' ').next().unwrap().parse().unwrap();
+        largest = largest.max(bytes);
+        oversized_rss.push(rss.expect("the node's VmRSS") as i64);
         node.assert_alive();
     }
     let (ok, out) = peer.wait(Duration::from_secs(120));
@@ -141,30 +154,51 @@ fn node_survives_bad_input_and_keeps_its_memory_flat() {
         node.log()
     );
     eprintln!("{out}\nbad input took {:?}", started.elapsed());
-    let mb = |kb: u64| (kb as f64 / 102.4).round() / 10.0;
+    let mb = |kb: i64| (kb as f64 / 102.4).round() / 10.0;
     eprintln!(
-        "node VmRSS after each round of oversized plans (MB): {:?}",
-        oversized_rss.iter().map(|&k| mb(k)).collect::<Vec<_>>()
+        "node VmRSS before the oversized plans {} MB, after each round (MB): {:?}; largest plan {:.2} MB of CDR",
+        mb(before),
+        oversized_rss.iter().map(|&k| mb(k)).collect::<Vec<_>>(),
+        largest as f64 / 1e6
     );
-    // RustDDS keeps up to 64 received samples per topic (its default resource limit;
-    // ros2-client's QosProfile cannot lower it), whatever the reader's keep-last depth,
-    // so memory grows while oversized plans replace the flood's small ones in that
-    // cache: 16 rounds of 4 plans. After that it must be flat, and the whole growth is
-    // bounded by that cache (64 x 1.3 MB at most), far below what allocating 20 000+
-    // knots would cost.
-    let kb = |round: usize| oversized_rss[round - 1] as i64;
-    let late_growth = kb(OVERSIZED_ROUNDS) - kb(OVERSIZED_ROUNDS - 4);
+    // The node holds at most 2 samples per input topic (its readers' DDS cache depth)
+    // and decodes one plan at a time, so what it may legitimately hold for these plans
+    // is reached in the first rounds. Anything kept per refused plan would instead add
+    // at least one plan's bytes every round, in every window of rounds after the
+    // warm-up: 10 rounds = 10 x the largest plan. An allocator step (an arena grown
+    // once, seen at ~1 MB) shows in one window only, so the test asks that some window
+    // grows by less than 2 plans' bytes; no sample is timed.
+    const WARM_UP: usize = 6;
+    let windows = [WARM_UP..16, 16..OVERSIZED_ROUNDS];
+    let growth: Vec<i64> = windows
+        .iter()
+        .map(|w| {
+            let before = *oversized_rss[..w.start].iter().max().unwrap();
+            let peak = *oversized_rss[w.clone()].iter().max().unwrap();
+            (peak - before).max(0) * 1024
+        })
+        .collect();
+    eprintln!(
+        "growth in rounds {:?}: {:?} bytes; 2 plans: {} bytes",
+        windows,
+        growth,
+        2 * largest
+    );
     assert!(
-        late_growth < 4 * 1024,
-        "VmRSS still grows after the DDS cache is full: {:.1} MB over the last 4 rounds: {:?}",
-        late_growth as f64 / 1024.0,
+        growth.iter().any(|&g| g < 2 * largest),
+        "VmRSS grows in every window after the warm-up, {growth:?} bytes (a leak of one plan \
+         per round would be {:.1} MB per window): {:?}",
+        10.0 * largest as f64 / 1e6,
         oversized_rss
     );
-    let total_growth = kb(OVERSIZED_ROUNDS) - kb(1);
+    let late_peak = *oversized_rss.iter().max().unwrap();
+    // Overall: the 2 cached samples and the one being decoded, each at most 4 times its
+    // CDR bytes in memory (received bytes, decoded phases of 32 bytes for 16 of CDR).
+    let total_growth = (late_peak - before) * 1024;
     assert!(
-        total_growth < 90 * 1024,
-        "VmRSS grew by {:.1} MB: {:?}",
-        total_growth as f64 / 1024.0,
+        total_growth < 12 * largest,
+        "VmRSS grew by {:.1} MB from before the oversized plans: {:?}",
+        total_growth as f64 / 1e6,
         oversized_rss
     );
     let log = node.terminate(Duration::from_secs(15));

@@ -201,9 +201,13 @@ def bad_input(path):
     # Oversized plans, over and over: refused, and the node's memory stays flat (the
     # test compares its RSS at the SYNC lines).
     for round_ in range(1, int(os.environ.get("OVERSIZED_ROUNDS", "5")) + 1):
+        largest = 0
         for plan_id, apply, field, text in invalid_cases(p)[-4:]:
-            expect_invalid(node, f"{plan_id}_{round_}", apply(node.plan(f"{plan_id}_{round_}")), field, text)
-        sync(f"oversized_{round_}")
+            plan = apply(node.plan(f"{plan_id}_{round_}"))
+            largest = max(largest, len(plan.serialize()))
+            expect_invalid(node, f"{plan_id}_{round_}", plan, field, text)
+        # The largest plan's CDR size: the test bounds the node's growth by it.
+        sync(f"oversized_{round_} {largest}")
     final = node.answer_to(node.plan("good_last"))
     check(final.status == peer.CONVERGED, "a good plan at the end: CONVERGED")
     print("PASS", flush=True)
