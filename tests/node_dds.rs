@@ -173,6 +173,16 @@ fn set_parameters_changes_the_next_trajectory_knot_spacing() {
         got.unwrap()
     };
 
+    // Independently of the planner: knot 0 at the state, exact dynamics, cones.
+    let check_physics = |t: &msg::CentroidalTrajectory| {
+        use node_support::physics::*;
+        assert!(start_error(t, &state) < 1e-8, "knot 0 is not the state");
+        let r = dynamics_residual(t, &scenario.plan);
+        assert!(r < 1e-6, "dynamics residual {r:e}");
+        let c = cone_violation(t, &scenario.plan);
+        assert!(c < 1e-6, "cone violation {c:e} body weights");
+    };
+
     let first = solve("spacing_from_params_file");
     assert_eq!(
         first.status,
@@ -186,6 +196,7 @@ fn set_parameters_changes_the_next_trajectory_knot_spacing() {
         knot_spacing(&first)
     );
     assert_eq!(first.knots.len(), 41);
+    check_physics(&first);
 
     // SetParameters, as `ros2 param set /centroidal_planner time_step 0.05` sends it.
     // The request is retried until answered: it is lost if sent before discovery.
@@ -237,6 +248,7 @@ fn set_parameters_changes_the_next_trajectory_knot_spacing() {
         knot_spacing(&second)
     );
     assert_eq!(second.knots.len(), 21);
+    check_physics(&second);
 
     drop(client);
     drop(planner_peer);
