@@ -376,13 +376,37 @@ fn a_killed_node_leaves_its_closed_chunks_and_recover_makes_the_file_valid() {
     );
     assert_eq!(first.status, msg::CentroidalTrajectory::CONVERGED);
 
-    // States at 50 Hz for 2.5 s (replanned at 10 Hz): the recorder closes a chunk at
-    // least every second while messages flow, so the first ones are safe on disk.
+    // States at 50 Hz (replanned at 10 Hz) until the file on disk holds, in closed
+    // chunks, at least 25 of them and a trajectory: the recorder closes a chunk at
+    // least every second while messages flow, so those are safe when the node dies.
+    // Waiting on the file, not on a clock, keeps this right on a loaded machine.
     let start = Instant::now();
     let mut k = 0;
-    while start.elapsed() < Duration::from_millis(2500) {
+    loop {
         k += 1;
         peer.publish_state(stamped_state(&scenario, t0 + 0.004 * k as f64));
+        if k % 10 == 0 && file.exists() {
+            // The file as a reader sees it now: what is in its closed chunks.
+            let (mut states, mut trajectories) = (0, 0);
+            let _ = scan::scan(&file, |e| {
+                if let Event::Message(m) = e {
+                    match m.channel.topic.as_str() {
+                        "/centroidal/state" => states += 1,
+                        "/centroidal/trajectory" => trajectories += 1,
+                        _ => {}
+                    }
+                }
+                Ok(())
+            });
+            if states >= 25 && trajectories >= 1 {
+                break;
+            }
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "no 25 states in closed chunks:\n{}",
+            node.log()
+        );
         // The pace of a state estimator (50 Hz), not a wait for the node.
         std::thread::sleep(Duration::from_millis(20));
     }
@@ -427,6 +451,21 @@ fn a_killed_node_leaves_its_closed_chunks_and_recover_makes_the_file_valid() {
         recorded.len()
     );
     assert!(killed.count("/centroidal/contact_plan") == 1 && !trajectories.is_empty());
+    // What the node answered, checked on its own: each converged answer starts at the
+    // recorded state it is stamped with, with exact dynamics and wrenches in their cones.
+    let plan = &killed.decoded::<msg::ContactPlan>("/centroidal/contact_plan")[0].1;
+    for t in trajectories.iter().map(|(_, t)| t).chain([&first]) {
+        if t.status != msg::CentroidalTrajectory::CONVERGED {
+            continue;
+        }
+        let (_, state) = states
+            .iter()
+            .find(|(_, s)| s.header.stamp == t.header.stamp)
+            .expect("an answer stamped with a recorded state");
+        assert!(physics::start_error(t, state) < 1e-8);
+        assert!(physics::dynamics_residual(t, plan) < 1e-6);
+        assert!(physics::cone_violation(t, plan) < 1e-6);
+    }
 
     // Independently: the seeking reader refuses the file, the streaming one reads the
     // same N messages; then recover, and the result is a valid file of N messages.
