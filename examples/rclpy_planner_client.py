@@ -11,7 +11,8 @@ Build the message package first (once), in a colcon workspace:
     # The repository's msg/ folder is the package (package.xml, CMakeLists.txt, *.msg).
     ln -s /path/to/centroidal/msg ~/centroidal_ws/src/centroidal_msgs
     cd ~/centroidal_ws
-    source /opt/ros/jazzy/setup.bash        # or humble (then build the node with --features humble)
+    source /opt/ros/jazzy/setup.bash        # or humble / kilted: then build the node for it,
+    #   cargo build --release --no-default-features --features humble   (or kilted)
     colcon build --packages-select centroidal_msgs
     source install/setup.bash
 

@@ -19,4 +19,7 @@ centroidal_planner:
     replan_rate: 10.0               # most replans per second from new states; 0 = only on new plans
     publish_iterations: false       # publish every feasible iterate as it comes
     marker_time: 0.0                # /centroidal/markers shows the wrenches of the knot this many s into each trajectory
-    record_path: ""                 # MCAP recording of the topics (not implemented yet by the node)
+    record_path: ""                 # MCAP file the node records its topics to; empty = none
+    use_sim_time: false             # the node's clock is /clock (rosgraph_msgs/Clock)
+    max_state_age: 0.5              # a new plan waits for a state at most this many s before its start
+    clock_tolerance: 0.5            # states stamped more than this many s after the node's clock are refused
