@@ -376,6 +376,14 @@ fn a_robot_stack_loop_follows_the_time_rules() {
     assert!(end_error_ns(&answer, &p4.header.stamp, 4.0) <= 10);
     check_physics(&answer, &p4);
 
+    // Every answer taken on the way, not only the ones asserted on above.
+    for t in &lp.received {
+        let plan = [&p1, &p2, &p3, &p4]
+            .into_iter()
+            .find(|p| p.plan_id == t.plan_id)
+            .unwrap_or_else(|| panic!("an answer to an unknown plan {}", t.plan_id));
+        check_physics(t, plan);
+    }
     drop(lp);
     drop(peer);
     let log = node.terminate(Duration::from_secs(15));
@@ -479,6 +487,13 @@ fn with_use_sim_time_the_clock_is_the_clock_topic() {
     assert_eq!(answer.header.stamp, restarted.header.stamp);
     check_physics(&answer, &p3);
 
+    for t in &lp.received {
+        let plan = [&p1, &p2, &p3]
+            .into_iter()
+            .find(|p| p.plan_id == t.plan_id)
+            .unwrap_or_else(|| panic!("an answer to an unknown plan {}", t.plan_id));
+        check_physics(t, plan);
+    }
     drop(lp);
     drop(clock);
     drop(peer);
