@@ -844,11 +844,14 @@ fn realtime_replay_drives_a_running_node_at_the_recorded_pace() {
         "faster than recorded"
     );
 
-    // A trajectory from each replayed state (replan_rate 10 Hz lets each one through).
+    // Trajectories from the replayed states, the last one always (a state that arrives
+    // while the solver is still busy with an earlier one is superseded by the next, so
+    // on a loaded machine the middle one may get none; that is the node's rule).
     let mut got: Vec<msg::CentroidalTrajectory> = Vec::new();
+    let last = *stamps.last().unwrap();
     wait_until(
-        "a trajectory per replayed state",
-        Duration::from_secs(30),
+        "a trajectory from the last replayed state",
+        Duration::from_secs(60),
         &log,
         || {
             while let Ok(Some((t, _))) = peer.reader.take() {
@@ -856,10 +859,22 @@ fn realtime_replay_drives_a_running_node_at_the_recorded_pace() {
                     got.push(t);
                 }
             }
-            stamps
-                .iter()
-                .all(|s| got.iter().any(|t| t.header.stamp == *s))
+            got.iter().any(|t| t.header.stamp == last)
         },
+    );
+    for t in &got {
+        assert!(
+            stamps.contains(&t.header.stamp),
+            "not from a replayed state"
+        );
+    }
+    eprintln!(
+        "trajectories from {} of the {} replayed states",
+        stamps
+            .iter()
+            .filter(|s| got.iter().any(|t| t.header.stamp == **s))
+            .count(),
+        stamps.len()
     );
     for t in &got {
         assert_eq!(

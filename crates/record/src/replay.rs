@@ -872,7 +872,12 @@ fn simulate(
         now = at;
         let jobs = report.jobs.len();
         step(now, &mut scheduler, &mut solver_free_at, out, report)?;
-        if report.jobs.len() == jobs && solver_free_at.is_none() {
+        // A step that started nothing ends the session only if nothing is due later: a
+        // replan held back by replan_rate when the solver finished still runs, from the
+        // newest state, as the node's timer would run it.
+        if report.jobs.len() == jobs
+            && next_internal(&scheduler, solver_free_at, now).is_none_or(|t| t <= now)
+        {
             break;
         }
     }
