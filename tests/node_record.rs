@@ -998,18 +998,35 @@ fn replay_redoes_a_session_with_many_replans() {
         state.com_velocity = knot.com_velocity;
         state.com_velocity.y += 0.002 * (k as f64 * 0.7).sin();
         state.angular_momentum = knot.angular_momentum;
+        let sent = state.header.stamp;
         peer.publish_state(state);
-        while let Ok(Some((t, _))) = peer.reader.take() {
-            if t.plan_id == "many_replans"
-                && !t
-                    .message
-                    .starts_with(centroidal_session::planning::INTERMEDIATE_ITERATE_MESSAGE)
-            {
-                finals += 1;
-                latest = t;
+        let take = |finals: &mut i32, latest: &mut msg::CentroidalTrajectory| {
+            while let Ok(Some((t, _))) = peer.reader.take() {
+                if t.plan_id == "many_replans"
+                    && !t
+                        .message
+                        .starts_with(centroidal_session::planning::INTERMEDIATE_ITERATE_MESSAGE)
+                {
+                    *finals += 1;
+                    *latest = t;
+                }
             }
-        }
+        };
+        take(&mut finals, &mut latest);
         if finals >= 6 && !changed {
+            // The change is made while the solver is idle (the answer to the newest
+            // state is in): replay takes the settings in force at a solve's start from
+            // the log, where a start is the answer's log time less its solve time, so a
+            // change during a solve's set-up would be attributed to it.
+            wait_until(
+                "the answer to the newest state",
+                Duration::from_secs(60),
+                &log,
+                || {
+                    take(&mut finals, &mut latest);
+                    latest.header.stamp == sent
+                },
+            );
             let (ok, reason) = peer.set("weight_com_tracking", ParameterValue::Double(2e-3));
             assert!(ok, "{reason}");
             changed = true;
