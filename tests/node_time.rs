@@ -469,9 +469,17 @@ fn with_use_sim_time_the_clock_is_the_clock_topic() {
     lp.publish_until_log(&ahead, "5.000 s after the node's clock");
     let p2 = plan(&s, "sim_stamped", 0.0, 1.0);
     let behind = stamped(&s, 1000.2 + 0.06);
-    let answer = lp.answer(&p2, Some(&behind));
-    assert_eq!(answer.header.stamp, behind.header.stamp);
+    // The plan may first be solved from the unstamped state held (at 1000.25) if it
+    // arrives before `behind`; `behind` is then replanned from.
+    lp.peer.plan_writer.publish(p2.clone()).unwrap();
+    let answer = lp.until("an answer from the state just behind", Some(&behind), |t| {
+        t.plan_id == p2.plan_id && t.header.stamp == behind.header.stamp
+    });
     check_physics(&answer, &p2);
+    assert!(!lp
+        .received
+        .iter()
+        .any(|t| t.header.stamp == ahead.header.stamp));
 
     // The simulation restarts: the clock goes back to 3 s, and states of the new time
     // line are planned from (they are older than the ones held).
