@@ -85,7 +85,16 @@ fn range(name: &str) -> Range {
         "weight_com_tracking"
         | "weight_velocity_tracking"
         | "weight_wrench_tracking"
-        | "weight_wrench" => weight,
+        | "weight_wrench"
+        | "weight_wrench_rate" => weight,
+        "max_memory_mb" => Float {
+            lo: 1.0,
+            hi: 1e7,
+            also: &[],
+            outside: &[0.5, 1.1e7, f64::NAN],
+        },
+        "max_solve_time" => window,
+        "qp_solver" => Choice(&["clarabel"], "ipopt"),
         "max_knots" => Int {
             lo: 2,
             hi: 10_000_000,
@@ -93,6 +102,13 @@ fn range(name: &str) -> Range {
         },
         "cost_quadrature" => Choice(&["knots", "simpson"], "gauss"),
         "replan_rate" => Float {
+            lo: 0.0,
+            hi: 1000.0,
+            also: &[1e-5],
+            outside: &[1e-300, 1001.0, -1.0, f64::NAN],
+        },
+        // 0 (none) or a rate in [1e-5, 1000] per second, as replan_rate.
+        "capture_region_rate" => Float {
             lo: 0.0,
             hi: 1000.0,
             also: &[1e-5],

@@ -376,13 +376,37 @@ fn a_killed_node_leaves_its_closed_chunks_and_recover_makes_the_file_valid() {
     );
     assert_eq!(first.status, msg::CentroidalTrajectory::CONVERGED);
 
-    // States at 50 Hz for 2.5 s (replanned at 10 Hz): the recorder closes a chunk at
-    // least every second while messages flow, so the first ones are safe on disk.
+    // States at 50 Hz (replanned at 10 Hz) until the file on disk holds, in closed
+    // chunks, at least 25 of them and a trajectory: the recorder closes a chunk at
+    // least every second while messages flow, so those are safe when the node dies.
+    // Waiting on the file, not on a clock, keeps this right on a loaded machine.
     let start = Instant::now();
     let mut k = 0;
-    while start.elapsed() < Duration::from_millis(2500) {
+    loop {
         k += 1;
         peer.publish_state(stamped_state(&scenario, t0 + 0.004 * k as f64));
+        if k % 10 == 0 && file.exists() {
+            // The file as a reader sees it now: what is in its closed chunks.
+            let (mut states, mut trajectories) = (0, 0);
+            let _ = scan::scan(&file, |e| {
+                if let Event::Message(m) = e {
+                    match m.channel.topic.as_str() {
+                        "/centroidal/state" => states += 1,
+                        "/centroidal/trajectory" => trajectories += 1,
+                        _ => {}
+                    }
+                }
+                Ok(())
+            });
+            if states >= 25 && trajectories >= 1 {
+                break;
+            }
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "no 25 states in closed chunks:\n{}",
+            node.log()
+        );
         // The pace of a state estimator (50 Hz), not a wait for the node.
         std::thread::sleep(Duration::from_millis(20));
     }
@@ -427,6 +451,21 @@ fn a_killed_node_leaves_its_closed_chunks_and_recover_makes_the_file_valid() {
         recorded.len()
     );
     assert!(killed.count("/centroidal/contact_plan") == 1 && !trajectories.is_empty());
+    // What the node answered, checked on its own: each converged answer starts at the
+    // recorded state it is stamped with, with exact dynamics and wrenches in their cones.
+    let plan = &killed.decoded::<msg::ContactPlan>("/centroidal/contact_plan")[0].1;
+    for t in trajectories.iter().map(|(_, t)| t).chain([&first]) {
+        if t.status != msg::CentroidalTrajectory::CONVERGED {
+            continue;
+        }
+        let (_, state) = states
+            .iter()
+            .find(|(_, s)| s.header.stamp == t.header.stamp)
+            .expect("an answer stamped with a recorded state");
+        assert!(physics::start_error(t, state) < 1e-8);
+        assert!(physics::dynamics_residual(t, plan) < 1e-6);
+        assert!(physics::cone_violation(t, plan) < 1e-6);
+    }
 
     // Independently: the seeking reader refuses the file, the streaming one reads the
     // same N messages; then recover, and the result is a valid file of N messages.
@@ -805,11 +844,14 @@ fn realtime_replay_drives_a_running_node_at_the_recorded_pace() {
         "faster than recorded"
     );
 
-    // A trajectory from each replayed state (replan_rate 10 Hz lets each one through).
+    // Trajectories from the replayed states, the last one always (a state that arrives
+    // while the solver is still busy with an earlier one is superseded by the next, so
+    // on a loaded machine the middle one may get none; that is the node's rule).
     let mut got: Vec<msg::CentroidalTrajectory> = Vec::new();
+    let last = *stamps.last().unwrap();
     wait_until(
-        "a trajectory per replayed state",
-        Duration::from_secs(30),
+        "a trajectory from the last replayed state",
+        Duration::from_secs(60),
         &log,
         || {
             while let Ok(Some((t, _))) = peer.reader.take() {
@@ -817,10 +859,22 @@ fn realtime_replay_drives_a_running_node_at_the_recorded_pace() {
                     got.push(t);
                 }
             }
-            stamps
-                .iter()
-                .all(|s| got.iter().any(|t| t.header.stamp == *s))
+            got.iter().any(|t| t.header.stamp == last)
         },
+    );
+    for t in &got {
+        assert!(
+            stamps.contains(&t.header.stamp),
+            "not from a replayed state"
+        );
+    }
+    eprintln!(
+        "trajectories from {} of the {} replayed states",
+        stamps
+            .iter()
+            .filter(|s| got.iter().any(|t| t.header.stamp == **s))
+            .count(),
+        stamps.len()
     );
     for t in &got {
         assert_eq!(
@@ -944,18 +998,35 @@ fn replay_redoes_a_session_with_many_replans() {
         state.com_velocity = knot.com_velocity;
         state.com_velocity.y += 0.002 * (k as f64 * 0.7).sin();
         state.angular_momentum = knot.angular_momentum;
+        let sent = state.header.stamp;
         peer.publish_state(state);
-        while let Ok(Some((t, _))) = peer.reader.take() {
-            if t.plan_id == "many_replans"
-                && !t
-                    .message
-                    .starts_with(centroidal_session::planning::INTERMEDIATE_ITERATE_MESSAGE)
-            {
-                finals += 1;
-                latest = t;
+        let take = |finals: &mut i32, latest: &mut msg::CentroidalTrajectory| {
+            while let Ok(Some((t, _))) = peer.reader.take() {
+                if t.plan_id == "many_replans"
+                    && !t
+                        .message
+                        .starts_with(centroidal_session::planning::INTERMEDIATE_ITERATE_MESSAGE)
+                {
+                    *finals += 1;
+                    *latest = t;
+                }
             }
-        }
+        };
+        take(&mut finals, &mut latest);
         if finals >= 6 && !changed {
+            // The change is made while the solver is idle (the answer to the newest
+            // state is in): replay takes the settings in force at a solve's start from
+            // the log, where a start is the answer's log time less its solve time, so a
+            // change during a solve's set-up would be attributed to it.
+            wait_until(
+                "the answer to the newest state",
+                Duration::from_secs(60),
+                &log,
+                || {
+                    take(&mut finals, &mut latest);
+                    latest.header.stamp == sent
+                },
+            );
             let (ok, reason) = peer.set("weight_com_tracking", ParameterValue::Double(2e-3));
             assert!(ok, "{reason}");
             changed = true;
