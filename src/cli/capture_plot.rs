@@ -5,10 +5,10 @@
 //! projection; in a velocity slice the region stands alone, in m/s.
 
 use super::plot::{
-    contact_color, equal_scale, render, text, tick_label, Area, Bounds, Drawn, CAPTION_SIZE,
-    LABEL_SIZE, MARGIN, TITLE_SIZE, X_LABEL_AREA, Y_LABEL_AREA,
+    contact_color, draw_contact_shape, equal_scale, render, text, tick_label, Area, Bounds, Drawn,
+    CAPTION_SIZE, LABEL_SIZE, MARGIN, TITLE_SIZE, X_LABEL_AREA, Y_LABEL_AREA,
 };
-use centroidal_core::model::{CentroidalState, ContactKind, ContactPlan};
+use centroidal_core::model::{CentroidalState, ContactPlan};
 use centroidal_core::solve::capture_region::{CaptureRegion, StateCoordinate};
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
@@ -144,27 +144,7 @@ fn draw_region(
             let color = contact_color(k);
             let corners: Vec<(f64, f64)> = contact.corners().iter().map(|p| (p[i], p[j])).collect();
             let centre = (contact.position[i], contact.position[j]);
-            match contact.kind {
-                ContactKind::Surface => {
-                    chart.draw_series(std::iter::once(Polygon::new(
-                        corners.clone(),
-                        color.mix(0.15).filled(),
-                    )))?;
-                    let mut outline = corners.clone();
-                    outline.extend(corners.first().copied());
-                    chart.draw_series(std::iter::once(PathElement::new(
-                        outline,
-                        color.stroke_width(2),
-                    )))?;
-                }
-                ContactKind::Point => {
-                    chart.draw_series(std::iter::once(TriangleMarker::new(
-                        centre,
-                        7,
-                        color.filled(),
-                    )))?;
-                }
-            }
+            draw_contact_shape(&mut chart, contact.kind, &corners, centre, color, 0.15)?;
             let style = text(LABEL_SIZE)
                 .color(&color)
                 .pos(Pos::new(HPos::Center, VPos::Top));

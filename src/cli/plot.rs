@@ -159,6 +159,44 @@ fn iteration_color(index: usize, count: usize) -> HSLColor {
 }
 
 /// Distinct, dark enough colours for contacts (the "tab10" palette), repeating.
+/// A contact in a 2-D view: a rectangle as a closed outline over a faint fill of opacity
+/// `fill`, a point as a triangle.
+pub(super) fn draw_contact_shape(
+    chart: &mut ChartContext<
+        '_,
+        SVGBackend<'_>,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    kind: ContactKind,
+    corners: &[(f64, f64)],
+    centre: (f64, f64),
+    color: RGBColor,
+    fill: f64,
+) -> Drawn {
+    match kind {
+        ContactKind::Surface => {
+            chart.draw_series(std::iter::once(Polygon::new(
+                corners.to_vec(),
+                color.mix(fill).filled(),
+            )))?;
+            let mut outline = corners.to_vec();
+            outline.extend(corners.first().copied());
+            chart.draw_series(std::iter::once(PathElement::new(
+                outline,
+                color.stroke_width(2),
+            )))?;
+        }
+        ContactKind::Point => {
+            chart.draw_series(std::iter::once(TriangleMarker::new(
+                centre,
+                7,
+                color.filled(),
+            )))?;
+        }
+    }
+    Ok(())
+}
+
 pub(super) fn contact_color(index: usize) -> RGBColor {
     const COLORS: [(u8, u8, u8); 10] = [
         (31, 119, 180),
@@ -320,27 +358,7 @@ fn draw_com_view(panel: &Area, view: &View, plan: &ContactPlan, iterates: &[Iter
         let color = contact_color(i);
         let corners: Vec<(f64, f64)> = contact.corners().iter().map(project).collect();
         let centre = project(&contact.position);
-        match contact.kind {
-            ContactKind::Surface => {
-                chart.draw_series(std::iter::once(Polygon::new(
-                    corners.clone(),
-                    color.mix(0.18).filled(),
-                )))?;
-                let mut outline = corners.clone();
-                outline.extend(corners.first().copied());
-                chart.draw_series(std::iter::once(PathElement::new(
-                    outline,
-                    color.stroke_width(2),
-                )))?;
-            }
-            ContactKind::Point => {
-                chart.draw_series(std::iter::once(TriangleMarker::new(
-                    centre,
-                    7,
-                    color.filled(),
-                )))?;
-            }
-        }
+        draw_contact_shape(&mut chart, contact.kind, &corners, centre, color, 0.18)?;
         // Contacts seen edge-on or from above can coincide in a view (both feet in the
         // side view): stack such labels instead of printing them over each other.
         let anchor = chart.backend_coord(&centre);
