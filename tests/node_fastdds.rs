@@ -25,14 +25,14 @@ use centroidal_msgs::{cdr, messages as msg, Scenario};
 use centroidal_ros::{qos, type_name};
 use ros2_client::{Context, ContextOptions, Name, NodeName, NodeOptions};
 use std::collections::HashMap;
-use std::io::{BufRead, BufReader, Read};
+use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 mod node_support;
-use node_support::{python, random_domain, repo, NodeProcess, CYCLONEDDS_URI};
+use node_support::{python, random_domain, repo, run_to_completion, NodeProcess, CYCLONEDDS_URI};
 
 /// The Fast DDS peer: $CENTROIDAL_FASTDDS_PEER (scripts/test.sh sets it), else built now.
 fn fastdds_peer() -> PathBuf {
@@ -65,44 +65,18 @@ fn node_serves_a_fast_dds_peer() {
     std::fs::write(&plan, cdr::to_cdr(&scenario.plan)).unwrap();
     std::fs::write(&state, cdr::to_cdr(&scenario.state)).unwrap();
 
-    let mut peer = Command::new(fastdds_peer())
-        .arg("session")
+    let mut peer = Command::new(fastdds_peer());
+    peer.arg("session")
         .args([&plan, &state])
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("the Fast DDS peer starts");
-    let mut out_pipe = peer.stdout.take().unwrap();
-    let mut err_pipe = peer.stderr.take().unwrap();
-    let out = std::thread::spawn(move || {
-        let mut s = String::new();
-        let _ = out_pipe.read_to_string(&mut s);
-        s
-    });
-    let err = std::thread::spawn(move || {
-        let mut s = String::new();
-        let _ = err_pipe.read_to_string(&mut s);
-        s
-    });
+        .env("ROS_DOMAIN_ID", domain.to_string());
     let limit = Duration::from_secs(180);
-    let start = Instant::now();
-    let status = loop {
-        if let Some(s) = peer.try_wait().unwrap() {
-            break s;
-        }
-        if start.elapsed() > limit {
-            let _ = peer.kill();
-            let _ = peer.wait();
-            panic!(
-                "the peer did not finish within {limit:?}:\n{}\nnode log:\n{}",
-                out.join().unwrap(),
-                node.log()
-            );
-        }
-        std::thread::sleep(Duration::from_millis(50));
+    let (status, out, err) = run_to_completion(peer, limit);
+    let Some(status) = status else {
+        panic!(
+            "the peer did not finish within {limit:?}:\n{out}\nnode log:\n{}",
+            node.log()
+        );
     };
-    let (out, err) = (out.join().unwrap(), err.join().unwrap());
     assert!(
         status.success() && out.contains("\nPASS"),
         "the Fast DDS peer failed ({status:?}):\n{out}\n{err}\nnode log:\n{}",

@@ -162,16 +162,31 @@ pub fn run_python(
     domain: u16,
     limit: Duration,
 ) -> (bool, String, String) {
-    let mut child = Command::new(python())
+    let mut command = Command::new(python());
+    command
         .arg(repo().join("tests/python").join(script))
         .args(args)
         .env("ROS_DOMAIN_ID", domain.to_string())
-        .env("CYCLONEDDS_URI", CYCLONEDDS_URI)
+        .env("CYCLONEDDS_URI", CYCLONEDDS_URI);
+    let (status, out, err) = run_to_completion(command, limit);
+    match status {
+        Some(s) => (s.success(), out, err),
+        None => (false, out, format!("{err}\n(timed out after {limit:?})")),
+    }
+}
+
+/// Runs a peer process to completion, killing it after `limit`; returns its exit status
+/// (None when killed), stdout and stderr. The pipes are drained on threads, so a chatty
+/// peer cannot block on a full pipe.
+pub fn run_to_completion(
+    mut command: Command,
+    limit: Duration,
+) -> (Option<std::process::ExitStatus>, String, String) {
+    let mut child = command
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
-        .expect("the Python peer starts");
-    // Drain the pipes on threads, so a chatty peer cannot block on a full pipe.
+        .unwrap_or_else(|e| panic!("{command:?} does not start: {e}"));
     let mut out_pipe = child.stdout.take().unwrap();
     let mut err_pipe = child.stderr.take().unwrap();
     let out = std::thread::spawn(move || {
@@ -196,11 +211,7 @@ pub fn run_python(
         }
         std::thread::sleep(Duration::from_millis(50));
     };
-    let (out, err) = (out.join().unwrap(), err.join().unwrap());
-    match status {
-        Some(s) => (s.success(), out, err),
-        None => (false, out, format!("{err}\n(timed out after {limit:?})")),
-    }
+    (status, out.join().unwrap(), err.join().unwrap())
 }
 
 /// A ros2-client participant speaking the node's topics: plan and state writers and a
