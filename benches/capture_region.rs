@@ -18,29 +18,14 @@
 use centroidal_core::model::{CentroidalState, ContactPlan, PlannerSettings};
 use centroidal_core::solve::capture_region::CaptureRegion;
 use centroidal_core::solve::{capturability, capture_region_with, CaptureRegionOptions, Slice};
-use centroidal_msgs::Scenario;
 use std::path::Path;
 
 const GRID_FULL: usize = 1500;
 const GRID_SAMPLE: usize = 150;
 
-fn load(path: &Path) -> (ContactPlan, CentroidalState, PlannerSettings) {
-    let s = Scenario::load(path).unwrap();
-    let settings = centroidal_session::settings::planner_settings(&s).unwrap();
-    let (plan, state) = s.validate().unwrap();
-    (plan, state, settings)
-}
-
-/// CPU seconds of the calling thread (everything here runs on it).
-fn thread_cpu_seconds() -> f64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_gettime writes one timespec.
-    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
-}
+#[path = "support/scenario.rs"]
+mod scenario;
+use scenario::{load, thread_cpu_seconds};
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);

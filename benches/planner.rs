@@ -7,9 +7,8 @@
 use centroidal_core::model::{CentroidalState, ContactPlan, PlannerSettings};
 use centroidal_core::solve::qp::QpOptions;
 use centroidal_core::solve::{PlanResult, Planner};
-use centroidal_msgs::Scenario;
 use std::ops::ControlFlow;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 #[path = "support/counting_alloc.rs"]
@@ -19,23 +18,9 @@ use counting_alloc::{peak_since, reset_peak, CountingAllocator};
 #[global_allocator]
 static ALLOCATOR: CountingAllocator = CountingAllocator;
 
-fn load(path: &Path) -> (ContactPlan, CentroidalState, PlannerSettings) {
-    let s = Scenario::load(path).unwrap();
-    let settings = centroidal_session::settings::planner_settings(&s).unwrap();
-    let (plan, state) = s.validate().unwrap();
-    (plan, state, settings)
-}
-
-/// CPU seconds of the calling thread (the planner runs on it).
-fn thread_cpu_seconds() -> f64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_gettime writes one timespec.
-    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
-}
+#[path = "support/scenario.rs"]
+mod scenario;
+use scenario::{load, thread_cpu_seconds};
 
 struct Run {
     result: PlanResult,
