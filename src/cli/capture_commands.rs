@@ -1,7 +1,7 @@
 //! `centroidal capture-region`: the capturable initial states of a 2-D slice of the state
 //! space (the paper's Fig. 1), exact to a tolerance, as numbers, JSON and a plot.
 
-use super::commands::load;
+use super::commands::load_valid;
 use super::{EXIT_BAD_INPUT, EXIT_NO_PLAN, EXIT_OK};
 use centroidal_core::solve::capture_region::{CaptureRegion, CaptureRegionOptions, Slice};
 use centroidal_core::solve::capture_region_with;
@@ -23,24 +23,14 @@ pub struct CaptureRegionArgs<'a> {
 /// Exit codes: 0 the region to the tolerance (or empty), 1 the tolerance was not reached
 /// (the polygons written are still an inner and an outer bound), 2 bad input.
 pub fn capture_region(args: &CaptureRegionArgs) -> i32 {
-    let loaded = match load(args.scenario, args.overrides) {
-        Ok(l) => l,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return EXIT_BAD_INPUT;
-        }
+    let (settings, plan, state) = match load_valid(args.scenario, args.overrides) {
+        Ok(m) => m,
+        Err(code) => return code,
     };
     let slice = match Slice::parse(args.slice) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("error: --{e}");
-            return EXIT_BAD_INPUT;
-        }
-    };
-    let (plan, state) = match loaded.model {
-        Ok(m) => m,
-        Err(e) => {
-            eprintln!("error: INVALID_PLAN: {e}");
             return EXIT_BAD_INPUT;
         }
     };
@@ -50,7 +40,7 @@ pub fn capture_region(args: &CaptureRegionArgs) -> i32 {
         max_lps: args.max_lps,
         ..CaptureRegionOptions::default()
     };
-    let region = match capture_region_with(&plan, &state, &loaded.settings, slice, &options) {
+    let region = match capture_region_with(&plan, &state, &settings, slice, &options) {
         Ok(r) => r,
         Err(e) => {
             let what = if ["tolerance", "window", "max_lps"].contains(&e.field.as_str()) {

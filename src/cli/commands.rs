@@ -195,22 +195,29 @@ fn write_json(path: &Path, value: &serde_json::Value) {
     }
 }
 
+/// A scenario's settings, plan and state for the commands that need a valid plan, or
+/// the exit code after saying why not (an unreadable file, a bad `--set`, INVALID_PLAN).
+pub fn load_valid(
+    path: &Path,
+    overrides: &[String],
+) -> Result<(PlannerSettings, ContactPlan, CentroidalState), i32> {
+    let loaded = load(path, overrides).map_err(|e| {
+        eprintln!("error: {e}");
+        EXIT_BAD_INPUT
+    })?;
+    let (plan, state) = loaded.model.map_err(|e| {
+        eprintln!("error: INVALID_PLAN: {e}");
+        EXIT_BAD_INPUT
+    })?;
+    Ok((loaded.settings, plan, state))
+}
+
 pub fn capturable(path: &Path, overrides: &[String]) -> i32 {
-    let loaded = match load(path, overrides) {
-        Ok(l) => l,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return EXIT_BAD_INPUT;
-        }
-    };
-    let (plan, state) = match loaded.model {
+    let (settings, plan, state) = match load_valid(path, overrides) {
         Ok(m) => m,
-        Err(e) => {
-            eprintln!("error: INVALID_PLAN: {e}");
-            return EXIT_BAD_INPUT;
-        }
+        Err(code) => return code,
     };
-    match solve::capturability(&plan, &state, &loaded.settings) {
+    match solve::capturability(&plan, &state, &settings) {
         Ok(c) => {
             // "unknown" is not "no": a robot stack must not read a solver failure as
             // "cannot be brought to rest", so it has its own answer and exit code.
