@@ -210,6 +210,22 @@ impl QpSequence {
         limits: &QpLimits,
     ) -> Result<QpOutcome, String> {
         let start = Instant::now();
+        // The objective divided by its largest coefficient when that is above 1: the same
+        // minimiser, but weights at the top of their range (1e6 on the wrenches, against
+        // momentum terms of order T) otherwise leave Clarabel's answer 1e-4 off the
+        // dynamics. Objectives of the usual size are passed unchanged.
+        let largest = p.nzval.iter().chain(q).fold(0.0f64, |m, v| m.max(v.abs()));
+        let objective_scale = if largest > 1.0 { 1.0 / largest } else { 1.0 };
+        let scaled_p;
+        let (p, q): (&CscMatrix<f64>, Vec<f64>) = if objective_scale == 1.0 {
+            (p, q.to_vec())
+        } else {
+            let mut m = p.clone();
+            m.nzval.iter_mut().for_each(|v| *v *= objective_scale);
+            scaled_p = m;
+            (&scaled_p, q.iter().map(|v| v * objective_scale).collect())
+        };
+        let q = q.as_slice();
         let fresh = !self.options.reuse || self.solver.is_none();
         if fresh {
             let solver =
