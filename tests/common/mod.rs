@@ -32,7 +32,9 @@ pub fn solve_checked(
     settings: PlannerSettings,
 ) -> (Planner, PlanResult, f64, usize) {
     let integrator = settings.integrator;
-    let planner = Planner::new(plan.clone(), state, settings).expect("plan valid");
+    let mut planner = Planner::new(plan.clone(), state, settings).expect("plan valid");
+    // Kept too, for the checks that compare consecutive iterates (the stopping rule).
+    planner.keep = centroidal_core::solve::KeepIterates::All;
     let mut worst = 0.0f64;
     let mut checked = 0;
     let result = planner.solve(|it| {
