@@ -104,9 +104,17 @@ fn session(
     let mut received = Vec::new();
     let mut answered = false;
     let start = Instant::now();
+    let mut sent = Instant::now();
     while start.elapsed() < limit && !until(&received) {
         if let Ok(Some((_, _))) = peer.reader.take() {
             answered = true;
+        }
+        // States are volatile: one written while the node's reader is still matching
+        // our writer can be lost, so the same state (a repeat, ignored once one has
+        // arrived) goes again until the plan is answered.
+        if !answered && sent.elapsed() > Duration::from_millis(300) {
+            peer.state_writer.publish(state.clone()).unwrap();
+            sent = Instant::now();
         }
         while let Ok(Some((p, _))) = polygons.take() {
             received.push(p);
