@@ -101,6 +101,23 @@ def invalid_cases(p):
     def setattr_(obj_of, name, value):
         return lambda plan: setattr(obj_of(plan), name, value)
 
+    def crowd(n, seconds):
+        # n surface contacts on a grid, all active for `seconds`: the plan of the issue
+        # (300 contacts over 20 s) is refused by the per-phase contact count, 64 contacts
+        # over 20 s (1001 knots, under max_knots) by the memory budget.
+        def apply(plan):
+            side = math.ceil(math.sqrt(n))
+            d = dict(p)
+            d["contacts"] = [
+                {"name": f"c{i}", "type": 1,
+                 "pose": {"position": {"x": 0.3 * (i % side), "y": 0.3 * (i // side), "z": 0.0}},
+                 "half_length_x": 0.05, "half_length_y": 0.05, "friction_coefficient": 0.8}
+                for i in range(n)
+            ]
+            d["phases"] = [{"duration": seconds, "active_contacts": [f"c{i}" for i in range(n)]}]
+            return peer.plan_message(d, plan.plan_id)
+        return apply
+
     c0 = lambda plan: plan.contacts[0]  # noqa: E731
     c1 = lambda plan: plan.contacts[1]  # noqa: E731
     ph0 = lambda plan: plan.phases[0]  # noqa: E731
@@ -134,6 +151,8 @@ def invalid_cases(p):
         ("huge_phase", mutate(setattr_(ph0, "duration", 1e300)), "plan.phases", "max_knots"),
         ("thousands_of_phases", mutate(many_phases(30000, 0.01)), "plan.phases", "max_knots"),
         ("too_many_phases", mutate(many_phases(110000, 0.01)), "plan.phases", "at most 100000 phases"),
+        ("crowd_of_contacts", crowd(300, 20.0), "plan.phases[0].active_contacts", "300 contacts"),
+        ("over_memory_budget", crowd(64, 20.0), "up to 64 active contacts", "max_memory_mb"),
     ]
 
 
@@ -156,7 +175,8 @@ def bad_input(path):
     for plan_id, apply, field, text in invalid_cases(p):
         expect_invalid(node, plan_id, apply(node.plan(plan_id)), field, text)
         # The node answers the next good plan after every bad one.
-        if plan_id in ("nan_duration", "too_many_phases", "degenerate_rectangle"):
+        if plan_id in ("nan_duration", "too_many_phases", "degenerate_rectangle",
+                       "crowd_of_contacts", "over_memory_budget"):
             answer = node.answer_to(node.plan(f"good_after_{plan_id}"))
             check(answer.status == peer.CONVERGED, f"good plan after {plan_id}: CONVERGED")
     sync("invalid_done")
