@@ -231,10 +231,29 @@ impl Publisher {
             )
             .unwrap();
         let publisher = node.create_publisher(&topic, None).unwrap();
+        // The spinner keeps the node's matched-reader counts (wait_subscribers).
+        let spinner = node.spinner().unwrap();
+        std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
         Publisher {
             publisher,
             _node: node,
             _context: context,
+        }
+    }
+
+    /// Waits until the writer has matched `n` readers. Under packet loss a sample
+    /// published before that was seen to reach neither reader within 120 s (1 run in
+    /// 4, though the topic is transient local): that is discovery, not the delivery of
+    /// large samples these tests are about, so they wait for both sides of the match.
+    fn wait_subscribers(&self, n: usize) {
+        let start = Instant::now();
+        while self.publisher.get_subscription_count(&self._node) < n {
+            assert!(
+                start.elapsed() < Duration::from_secs(60),
+                "the writer matched {} of {n} readers within 60 s",
+                self.publisher.get_subscription_count(&self._node)
+            );
+            std::thread::sleep(Duration::from_millis(20));
         }
     }
 }
@@ -253,9 +272,8 @@ fn dump_dirs(test: &str, names: &[&'static str]) -> HashMap<&'static str, PathBu
         .collect()
 }
 
-/// Waits until every listener in `names` reported a match. Nothing waits for the
-/// writer's side of the match: the topic is transient local, so a sample published
-/// before the writer knows a reader still reaches it.
+/// Waits until every listener in `names` reported a match (the reader's side; the
+/// writer's is [`Publisher::wait_subscribers`]).
 fn wait_matched(events: &mpsc::Receiver<Event>, names: &[&str]) {
     let mut matched = std::collections::HashSet::new();
     let start = Instant::now();
@@ -356,6 +374,7 @@ fn large_trajectories_reach_fast_dds_and_cyclone_intact() {
     let _cyclone = Listener::cyclone(domain, tx, &dumps["cyclone"]);
     let publisher = Publisher::new(domain);
     wait_matched(&events, &names);
+    publisher.wait_subscribers(names.len());
     // The sizes where RustDDS 0.15.1's burst overflowed Fast DDS's socket buffer and
     // the sample had to be repaired (vendor/README.md), twice each so that the second
     // follows a completed one.
@@ -426,6 +445,7 @@ fn lossy_delivery_inner() {
     let _cyclone = Listener::cyclone(domain, tx, &dumps["cyclone"]);
     let publisher = Publisher::new(domain);
     wait_matched(&events, &names);
+    publisher.wait_subscribers(names.len());
     // Every trajectory arrives, intact, at both (the hang guard fails a stall).
     let times = deliver(
         &publisher,
