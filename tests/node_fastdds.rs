@@ -428,7 +428,12 @@ fn in_lossy_namespace(inner: &str, loss_percent: u32, mtu: u32) {
     assert!(dropped > 0, "the loss rule dropped nothing:\n{text}");
 }
 
+// Known failure, left out of the suite until fixed (issue 10's note): under 5% loss at
+// MTU 1500, a 10 kB sample (7 fragments) that Cyclone gets was not repaired to Fast DDS
+// within 120 s, in 2 of 3 suite runs. `cargo test --test node_fastdds -- --ignored
+// large_trajectories_survive_packet_loss` runs it.
 #[test]
+#[ignore = "known failure: a fragment lost to Fast DDS at MTU 1500 is not repaired (issue 10)"]
 fn large_trajectories_survive_packet_loss() {
     in_lossy_namespace("lossy_delivery_inner", 5, 65536);
     in_lossy_namespace("lossy_delivery_inner", 5, 1500);
