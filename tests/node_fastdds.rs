@@ -32,26 +32,13 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 mod node_support;
-use node_support::{python, random_domain, repo, run_to_completion, NodeProcess, CYCLONEDDS_URI};
+use node_support::{
+    installed_path, python, random_domain, repo, run_to_completion, NodeProcess, CYCLONEDDS_URI,
+};
 
 /// The Fast DDS peer: $CENTROIDAL_FASTDDS_PEER (scripts/test.sh sets it), else built now.
 fn fastdds_peer() -> PathBuf {
-    if let Ok(p) = std::env::var("CENTROIDAL_FASTDDS_PEER") {
-        return PathBuf::from(p);
-    }
-    let out = Command::new(repo().join("scripts/fastdds-peer.sh"))
-        .stderr(Stdio::inherit())
-        .output()
-        .expect("scripts/fastdds-peer.sh runs");
-    assert!(out.status.success(), "scripts/fastdds-peer.sh failed");
-    PathBuf::from(
-        String::from_utf8(out.stdout)
-            .unwrap()
-            .lines()
-            .last()
-            .unwrap()
-            .trim(),
-    )
+    installed_path("CENTROIDAL_FASTDDS_PEER", "scripts/fastdds-peer.sh")
 }
 
 #[test]
@@ -258,6 +245,37 @@ impl Publisher {
     }
 }
 
+/// A Fast DDS and a Cyclone DDS listener and the node's publisher on a domain of their
+/// own, matched on both sides.
+struct DeliveryRig {
+    publisher: Publisher,
+    events: mpsc::Receiver<Event>,
+    dumps: HashMap<&'static str, PathBuf>,
+    _listeners: [Listener; 2],
+}
+
+impl DeliveryRig {
+    fn start(test: &str) -> DeliveryRig {
+        let domain = random_domain(1);
+        let names = ["fastdds", "cyclone"];
+        let dumps = dump_dirs(test, &names);
+        let (tx, events) = mpsc::channel();
+        let listeners = [
+            Listener::fastdds(domain, tx.clone(), &dumps["fastdds"]),
+            Listener::cyclone(domain, tx, &dumps["cyclone"]),
+        ];
+        let publisher = Publisher::new(domain);
+        wait_matched(&events, &names);
+        publisher.wait_subscribers(names.len());
+        DeliveryRig {
+            publisher,
+            events,
+            dumps,
+            _listeners: listeners,
+        }
+    }
+}
+
 /// A fresh directory per listener for the samples it writes back.
 fn dump_dirs(test: &str, names: &[&'static str]) -> HashMap<&'static str, PathBuf> {
     names
@@ -366,15 +384,8 @@ fn deliver(
 
 #[test]
 fn large_trajectories_reach_fast_dds_and_cyclone_intact() {
-    let domain = random_domain(1);
-    let names = ["fastdds", "cyclone"];
-    let dumps = dump_dirs("intact", &names);
-    let (tx, events) = mpsc::channel();
-    let _fastdds = Listener::fastdds(domain, tx.clone(), &dumps["fastdds"]);
-    let _cyclone = Listener::cyclone(domain, tx, &dumps["cyclone"]);
-    let publisher = Publisher::new(domain);
-    wait_matched(&events, &names);
-    publisher.wait_subscribers(names.len());
+    let rig = DeliveryRig::start("intact");
+    let (publisher, events, dumps) = (&rig.publisher, &rig.events, &rig.dumps);
     // The sizes where RustDDS 0.15.1's burst overflowed Fast DDS's socket buffer and
     // the sample had to be repaired (vendor/README.md), twice each so that the second
     // follows a completed one.
@@ -442,15 +453,8 @@ fn large_trajectories_survive_packet_loss() {
 #[test]
 #[ignore = "run by large_trajectories_survive_packet_loss inside a lossy network namespace"]
 fn lossy_delivery_inner() {
-    let domain = random_domain(1);
-    let names = ["fastdds", "cyclone"];
-    let dumps = dump_dirs("lossy", &names);
-    let (tx, events) = mpsc::channel();
-    let _fastdds = Listener::fastdds(domain, tx.clone(), &dumps["fastdds"]);
-    let _cyclone = Listener::cyclone(domain, tx, &dumps["cyclone"]);
-    let publisher = Publisher::new(domain);
-    wait_matched(&events, &names);
-    publisher.wait_subscribers(names.len());
+    let rig = DeliveryRig::start("lossy");
+    let (publisher, events, dumps) = (&rig.publisher, &rig.events, &rig.dumps);
     // Every trajectory arrives, intact, at both (the hang guard fails a stall).
     let times = deliver(
         &publisher,

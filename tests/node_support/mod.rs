@@ -27,23 +27,26 @@ pub fn random_domain(offset: u16) -> u16 {
 }
 
 pub fn python() -> PathBuf {
-    if let Ok(p) = std::env::var("CENTROIDAL_PYTHON") {
+    installed_path("CENTROIDAL_PYTHON", "scripts/python-env.sh")
+}
+
+/// `$variable` when set (scripts/test.sh sets it), else the path that `script` (a setup
+/// script of scripts/, installing what is missing) prints on its last line.
+pub fn installed_path(variable: &str, script: &str) -> PathBuf {
+    if let Ok(p) = std::env::var(variable) {
         return PathBuf::from(p);
     }
-    let out = Command::new(repo().join("scripts/python-env.sh"))
+    let out = Command::new(repo().join(script))
+        .stderr(Stdio::inherit())
         .output()
-        .expect("scripts/python-env.sh runs");
-    assert!(
-        out.status.success(),
-        "scripts/python-env.sh failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+        .unwrap_or_else(|e| panic!("{script} does not run: {e}"));
+    assert!(out.status.success(), "{script} failed");
     PathBuf::from(
         String::from_utf8(out.stdout)
             .unwrap()
             .lines()
             .last()
-            .unwrap()
+            .unwrap_or_else(|| panic!("{script} printed no path"))
             .trim(),
     )
 }
