@@ -95,6 +95,7 @@ fn range(name: &str) -> Range {
         },
         "max_solve_time" => window,
         "qp_solver" => Choice(&["clarabel"], "ipopt"),
+        "method" => Choice(&["sequence", "gauss_newton"], "newton"),
         "max_knots" => Int {
             lo: 2,
             hi: 10_000_000,

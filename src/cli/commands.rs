@@ -111,6 +111,12 @@ pub fn plan(
     println!("status: {}", result.status.name());
     println!("message: {}", result.message);
     println!(
+        "method: {}, {} KKT factorisations ({} QPs)",
+        result.method.name(),
+        result.newton_steps,
+        result.qp_count
+    );
+    println!(
         "solve time: {:.1} ms (transcription {:.1} ms)",
         result.solve_time * 1e3,
         result.transcription_time * 1e3
@@ -142,6 +148,10 @@ pub fn plan(
             ),
         };
         let mut value = serde_json::to_value(&message).unwrap();
+        // The solve's statistics (docs/interface.md, "The trajectory JSON").
+        value["method"] = serde_json::Value::from(result.method.name());
+        value["newton_steps"] = serde_json::Value::from(result.newton_steps);
+        value["qp_count"] = serde_json::Value::from(result.qp_count);
         if all_iterates {
             let iterates: Vec<_> = result
                 .iterates

@@ -327,6 +327,10 @@ fn run_demo(
             size: Default::default(),
             transcription_time: 0.0,
             solve_time: last.solve_time,
+            // What the node did is not in its messages.
+            method: centroidal_core::model::Method::Sequence,
+            newton_steps: 0,
+            qp_count: 0,
         };
         match super::plot::write_plots(dir, &plan_model, &result) {
             Ok(files) => {

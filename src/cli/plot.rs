@@ -1172,6 +1172,9 @@ mod tests {
             size: ProblemSize::default(),
             transcription_time: 0.0,
             solve_time: 0.0,
+            method: centroidal_core::model::Method::Sequence,
+            newton_steps: 0,
+            qp_count: 0,
         };
         let dir = scratch_dir("empty");
         let written = write_plots(&dir, &plan, &result).expect("plots written");

@@ -11,6 +11,6 @@ pub use cone::{contact_wrench_cone, LinearCone};
 pub use contact::{Contact, ContactKind};
 pub use plan::{CentroidalState, ContactPhase, ContactPlan, FinalCondition, PlanError};
 pub use settings::{
-    CostQuadrature, DescribedSettings, Integrator, PlannerSettings, QpSolverKind, SettingKind,
-    SettingSpec, SettingValue, SettingsError,
+    CostQuadrature, DescribedSettings, Integrator, Method, PlannerSettings, QpSolverKind,
+    SettingKind, SettingSpec, SettingValue, SettingsError,
 };

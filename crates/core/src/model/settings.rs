@@ -57,6 +57,26 @@ impl QpSolverKind {
     }
 }
 
+/// How P6 is solved (INTERFACE.md's `method`). Both converge to the same point.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    /// The paper's sequence: one QP per linearisation of r x rdot, each solved by
+    /// `qp_solver` to its tolerance.
+    Sequence,
+    /// One primal-dual interior-point run on the true problem, relinearising r x rdot at
+    /// every Newton step (Gauss-Newton Hessian); `solve::gauss_newton`.
+    GaussNewton,
+}
+
+impl Method {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Method::Sequence => "sequence",
+            Method::GaussNewton => "gauss_newton",
+        }
+    }
+}
+
 /// The default of `weight_wrench_rate` (alpha_5, SI: per N^2 s), chosen by measurement
 /// (README, "Settings"; `cargo bench --bench planner -- wrench_rate`): on the scenarios
 /// whose optimum keeps L != 0 it changes the converged angular_momentum_cost by at most
@@ -93,6 +113,7 @@ pub struct PlannerSettings {
     /// iterate is the answer (ITERATION_LIMIT).
     pub max_solve_time: f64,
     pub qp_solver: QpSolverKind,
+    pub method: Method,
 }
 
 impl Default for PlannerSettings {
@@ -112,6 +133,7 @@ impl Default for PlannerSettings {
             weight_wrench_rate: DEFAULT_WEIGHT_WRENCH_RATE,
             max_solve_time: 0.0,
             qp_solver: QpSolverKind::Clarabel,
+            method: Method::Sequence,
         }
     }
 }
@@ -292,7 +314,7 @@ fn weight(value: &SettingValue) -> Result<f64, String> {
 /// shipped scenarios need 3 to 60 MB.
 pub const DEFAULT_MAX_MEMORY_MB: f64 = 1024.0;
 
-static PLANNER_SETTINGS: [SettingSpec<PlannerSettings>; 14] = [
+static PLANNER_SETTINGS: [SettingSpec<PlannerSettings>; 15] = [
     SettingSpec {
         name: "time_step",
         kind: SettingKind::Float,
@@ -444,6 +466,20 @@ static PLANNER_SETTINGS: [SettingSpec<PlannerSettings>; 14] = [
             s.qp_solver = match v.as_text() {
                 Ok("clarabel") => QpSolverKind::Clarabel,
                 _ => return Err("must be \"clarabel\"".into()),
+            };
+            Ok(())
+        },
+    },
+    SettingSpec {
+        name: "method",
+        kind: SettingKind::Text,
+        doc: "sequence: the paper's P6, one QP per linearisation of r x rdot, solved by qp_solver; gauss_newton: one interior-point run on the true problem, relinearised at every Newton step (max_iterations x 5 Newton steps at most)",
+        get: |s| SettingValue::Text(s.method.name().into()),
+        set: |s, v| {
+            s.method = match v.as_text() {
+                Ok("sequence") => Method::Sequence,
+                Ok("gauss_newton") => Method::GaussNewton,
+                _ => return Err("must be \"sequence\" or \"gauss_newton\"".into()),
             };
             Ok(())
         },

@@ -4,11 +4,14 @@
 
 pub mod capturability;
 pub mod capture_region;
+pub mod gauss_newton;
 pub mod infeasibility;
 pub mod initial_guess;
+pub mod kkt;
 pub mod p6;
 pub mod qp;
 pub mod result;
+pub mod riccati;
 pub mod stop;
 pub mod trajectory;
 pub mod verify;
@@ -18,6 +21,7 @@ pub use capture_region::{
     capture_region, capture_region_until, capture_region_with, CaptureRegion, CaptureRegionOptions,
     Slice, StateCoordinate,
 };
+pub use gauss_newton::GaussNewtonOptions;
 pub use p6::{plan, Planner};
 pub use result::{Iterate, IterationRecord, KeepIterates, PlanResult, PlanStatus, ProblemSize};
 pub use stop::StopSignal;

@@ -6,6 +6,7 @@
 //! a [`StopSignal`] (a superseded plan, SIGTERM) or a failing QP ends it with the best
 //! feasible iterate so far.
 
+use super::gauss_newton::GaussNewtonOptions;
 use super::infeasibility;
 use super::initial_guess::{initial_iterate, iterate_from_trajectory};
 use super::qp::{QpLimits, QpOptions, QpOutcome, QpSequence};
@@ -13,7 +14,9 @@ use super::result::{Iterate, IterationRecord, KeepIterates, PlanResult, PlanStat
 use super::stop::StopSignal;
 use super::trajectory::Trajectory;
 use super::verify::{verify, VerificationReport};
-use crate::model::{CentroidalState, ContactPlan, PlanError, PlannerSettings, QpSolverKind};
+use crate::model::{
+    CentroidalState, ContactPlan, Method, PlanError, PlannerSettings, QpSolverKind,
+};
 use crate::transcription::layout::{COM, L2, VEL};
 use crate::transcription::VariableLayout;
 use crate::transcription::{AngularMomentumLinearization, TranscribedProblem};
@@ -36,7 +39,9 @@ pub struct Planner {
     pub keep: KeepIterates,
     /// Start the sequence from this trajectory, read this many seconds later, instead of
     /// the cubic of eq. 31 (see [`Planner::warm_start`]).
-    warm_start: Option<(Trajectory, f64)>,
+    pub(crate) warm_start: Option<(Trajectory, f64)>,
+    /// The interior point's tunables for `method: gauss_newton` (the bench varies them).
+    pub gauss_newton: GaussNewtonOptions,
 }
 
 impl Planner {
@@ -58,6 +63,7 @@ impl Planner {
             qp_options: QpOptions::default(),
             keep: KeepIterates::Best,
             warm_start: None,
+            gauss_newton: GaussNewtonOptions::default(),
         })
     }
 
@@ -96,7 +102,7 @@ impl Planner {
         )
     }
 
-    fn decode(&self, x: &[f64]) -> Trajectory {
+    pub(crate) fn decode(&self, x: &[f64]) -> Trajectory {
         let p = &self.problem;
         Trajectory::decode(&self.plan, &p.schedule, &p.layout, &p.scaling, x)
     }
@@ -108,17 +114,25 @@ impl Planner {
     }
 
     /// [`Planner::solve`] that also ends, within one interior-point iteration of the
-    /// running QP, once `stop` is raised; the answer is then the best feasible iterate
-    /// (ITERATION_LIMIT), as at the `max_solve_time` deadline.
+    /// running QP (or one Newton step), once `stop` is raised; the answer is then the
+    /// best feasible iterate (ITERATION_LIMIT), as at the `max_solve_time` deadline.
     pub fn solve_with(
         &self,
         stop: &StopSignal,
-        mut on_iterate: impl FnMut(&Iterate) -> ControlFlow<()>,
+        on_iterate: impl FnMut(&Iterate) -> ControlFlow<()>,
     ) -> PlanResult {
-        let start = Instant::now();
-        let deadline = (self.settings.max_solve_time > 0.0)
-            .then(|| start + Duration::from_secs_f64(self.settings.max_solve_time));
-        let mut result = PlanResult {
+        match self.settings.method {
+            Method::Sequence => self.solve_sequence(stop, on_iterate),
+            Method::GaussNewton => {
+                let options = self.gauss_newton.clone();
+                self.solve_gauss_newton(stop, &options, on_iterate)
+            }
+        }
+    }
+
+    /// A result with nothing in it yet: ITERATION_LIMIT until something else is known.
+    pub(crate) fn empty_result(&self) -> PlanResult {
+        PlanResult {
             status: PlanStatus::IterationLimit,
             message: String::new(),
             best: None,
@@ -127,7 +141,22 @@ impl Planner {
             size: self.size(),
             transcription_time: self.transcription_time,
             solve_time: 0.0,
-        };
+            method: self.settings.method,
+            newton_steps: 0,
+            qp_count: 0,
+        }
+    }
+
+    /// The paper's P6: one QP per linearisation, each solved by `qp_solver`.
+    pub(crate) fn solve_sequence(
+        &self,
+        stop: &StopSignal,
+        mut on_iterate: impl FnMut(&Iterate) -> ControlFlow<()>,
+    ) -> PlanResult {
+        let start = Instant::now();
+        let deadline = (self.settings.max_solve_time > 0.0)
+            .then(|| start + Duration::from_secs_f64(self.settings.max_solve_time));
+        let mut result = self.empty_result();
         if let Some(msg) = self.initial_state_outside_box() {
             result.status = PlanStatus::Infeasible;
             result.message = msg;
@@ -170,6 +199,7 @@ impl Planner {
         );
         test.start(cost.objective(&x));
         let mut best_objective = f64::INFINITY;
+        let mut work = (0u32, 0u32);
         // Why the sequence ended early, if it did: (what, QP number).
         let mut interrupted: Option<(&str, u32)> = None;
 
@@ -183,7 +213,7 @@ impl Planner {
             let rhs = problem.residual_rhs(&x);
             let build_time = build.elapsed().as_secs_f64();
             limits.gap_tolerance = test.qp_gap_tolerance();
-            let mut attempt = self.attempt(&mut qps, &cost, &rhs, &x, &limits);
+            let mut attempt = self.attempt(&mut qps, &cost, &rhs, &x, &limits, &mut work);
             if let Ok(Attempt::Interrupted) = attempt {
                 interrupted = Some((self.interruption(stop, deadline).unwrap_or("stop"), k));
                 break;
@@ -194,7 +224,7 @@ impl Planner {
                 // the full tolerance, and stay safe for the rest of the sequence.
                 qps.switch_to(QpOptions::robust());
                 limits.gap_tolerance = None;
-                attempt = self.attempt(&mut qps, &cost, &rhs, &x, &limits);
+                attempt = self.attempt(&mut qps, &cost, &rhs, &x, &limits, &mut work);
                 if let Ok(Attempt::Interrupted) = attempt {
                     interrupted = Some((self.interruption(stop, deadline).unwrap_or("stop"), k));
                     break;
@@ -314,12 +344,13 @@ impl Planner {
                 self.best_note(&result)
             );
         }
+        (result.newton_steps, result.qp_count) = work;
         result.solve_time = start.elapsed().as_secs_f64();
         result
     }
 
     /// "; returning the best feasible iterate k (cost c)" for an unconverged answer.
-    fn best_note(&self, result: &PlanResult) -> String {
+    pub(crate) fn best_note(&self, result: &PlanResult) -> String {
         match result.best() {
             Some(b) => format!(
                 "; returning the best feasible iterate {} (angular_momentum_cost {:.6e})",
@@ -330,7 +361,11 @@ impl Planner {
     }
 
     /// Whether the caller's stop or the deadline ends the sequence now.
-    fn interruption(&self, stop: &StopSignal, deadline: Option<Instant>) -> Option<&'static str> {
+    pub(crate) fn interruption(
+        &self,
+        stop: &StopSignal,
+        deadline: Option<Instant>,
+    ) -> Option<&'static str> {
         if stop.is_stopped() {
             Some("stop")
         } else if deadline.is_some_and(|d| Instant::now() >= d) {
@@ -348,8 +383,12 @@ impl Planner {
         rhs: &[f64],
         x: &[f64],
         limits: &QpLimits,
+        work: &mut (u32, u32),
     ) -> Result<Attempt, String> {
         let outcome = qps.solve_within(cost.p(), cost.q(), &self.problem.a, rhs, limits)?;
+        // (KKT factorisations, QPs): every interior-point iteration of every QP solved.
+        work.0 += outcome.iterations;
+        work.1 += 1;
         if outcome.interrupted() {
             return Ok(Attempt::Interrupted);
         }
@@ -373,7 +412,7 @@ impl Planner {
 
     /// A failed QP after feasible iterates keeps the best of them (anytime property) and
     /// says so; with none, the plan is a solver error.
-    fn fail(&self, result: &mut PlanResult, error: String) {
+    pub(crate) fn fail(&self, result: &mut PlanResult, error: String) {
         if result.best.is_none() {
             result.status = PlanStatus::SolverError;
             result.message = error;
@@ -383,7 +422,7 @@ impl Planner {
         }
     }
 
-    fn initial_state_outside_box(&self) -> Option<String> {
+    pub(crate) fn initial_state_outside_box(&self) -> Option<String> {
         let (lo, hi) = self.plan.com_box?;
         let r = self.state.com;
         (0..3).find(|&k| r[k] < lo[k] || r[k] > hi[k]).map(|k| {
@@ -421,14 +460,15 @@ impl Attempt {
     }
 }
 
-/// The proximal weights of the first QP, in multiples of alpha_1, alpha_2: the cubic of
-/// eq. 31 is far from the optimum, where the linearisation of r x rdot is poor, so the
-/// first steps are held back; the factor then follows the model's agreement with the
+/// The proximal weights of the second QP, in multiples of alpha_1, alpha_2 (the first
+/// runs at the settings' weights, 1x): the first QP's answer, from the cubic of eq. 31,
+/// is still far from the optimum, where the linearisation of r x rdot is poor, so the
+/// next steps are held back; the factor then follows the model's agreement with the
 /// true objective, as a trust region's radius does (`ConvergenceTest::judge`). Measured
 /// on the shipped and test scenarios (README, "Convergence"): 100 against 1 (the SI
 /// weights throughout) takes 1 to 4 fewer QPs on the plans whose optimum has L = 0, where
 /// weak proximal terms let the QP noise in their flat directions through, and the same
-/// number where L != 0.
+/// number where L != 0; giving the 100x to the first QP instead measured worse.
 const INITIAL_PROXIMAL_FACTOR: f64 = 100.0;
 /// Agreement ratio (actual / predicted decrease of the objective) below which the step
 /// went too far: the factor grows by `PROXIMAL_GROWTH`.

@@ -92,6 +92,10 @@ pub fn clarabel_settings(options: &QpOptions) -> DefaultSettings<f64> {
         .tol_feas(options.tol_feas)
         .equilibrate_enable(options.equilibrate)
         .direct_solve_method(options.linear_solver.clone())
+        // With no refinement step allowed Clarabel still computes the refinement's
+        // residual after every KKT solve (13% of a QP's time on the wall run, issue 15):
+        // refinement is switched off instead, with the same iterates.
+        .iterative_refinement_enable(options.refinement_max_iter > 0)
         .iterative_refinement_max_iter(options.refinement_max_iter)
         .iterative_refinement_reltol(options.refinement_reltol)
         .iterative_refinement_abstol(options.refinement_abstol)

@@ -1,5 +1,6 @@
 use super::trajectory::Trajectory;
 use super::verify::VerificationReport;
+use crate::model::Method;
 
 /// Outcome of a plan, with the codes of CentroidalTrajectory.msg.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -109,6 +110,14 @@ pub struct PlanResult {
     pub transcription_time: f64,
     /// Wall seconds from the start of the solve to the end.
     pub solve_time: f64,
+    /// The method that produced it.
+    pub method: Method,
+    /// KKT factorisations over the whole solve: every interior-point iteration of every
+    /// QP (`sequence`, failed and retried QPs included), every Newton step
+    /// (`gauss_newton`).
+    pub newton_steps: u32,
+    /// QPs solved (`sequence`); 0 for `gauss_newton`.
+    pub qp_count: u32,
 }
 
 impl PlanResult {

@@ -1,0 +1,641 @@
+//! P6 in one interior-point run (`method: gauss_newton`): a primal-dual interior point on
+//! the true problem
+//! ```text
+//! min  sum_j T_j |L2_j - m r_j x rdot_j|^2 + alpha_4, alpha_5 terms      (eqs. 30, 55)
+//! s.t. dynamics, boundary conditions (equalities), cones and CoM box (inequalities)
+//! ```
+//! whose constraints are linear and whose objective is a nonlinear least squares. Its
+//! Gauss-Newton Hessian is exactly the paper's linearisation of r x rdot (eq. 37) taken at
+//! the current primal iterate, so each Newton step solves the KKT system of the QP that
+//! the sequence would solve around that iterate, but only once, not to 1e-10: the
+//! linearisation is refreshed at every step. The Hessian is positive semidefinite (a sum
+//! of J'J and the quadratic alpha terms), so no inertia correction is needed; the
+//! proximal weights alpha_1, alpha_2 centred at the current iterate damp the step as
+//! Levenberg-Marquardt does and vanish at convergence (their gradient is zero there).
+//!
+//! Mehrotra's predictor-corrector, one factorisation of the condensed KKT (`kkt.rs`) per
+//! Newton step, from the (infeasible) cubic Hermite start of eq. 31 or a warm start.
+//! The linear constraints make feasibility simple: a primal step of length alpha scales
+//! the equality and inequality residuals by (1 - alpha), so after the first full primal
+//! step the equalities hold exactly and every later step keeps them, with the slacks (the
+//! cone rows' margins) strictly positive. From then on every iterate is dynamically
+//! feasible, verified and handed out (the anytime property of the paper, every Newton
+//! step instead of every QP).
+//!
+//! Stopping rule (INTERFACE.md, `tolerance`): converged when the primal iterate is
+//! feasible, the complementarity gap s'z is below `GAP_TOLERANCE` of the objective plus
+//! the floor `T (tolerance x REFERENCE_SPEED)^2` the sequence's momentum test uses, and
+//! the Newton step moves no CoM knot by more than `tolerance` (m) while the dual residual
+//! (the gradient of the Lagrangian) is below `DUAL_TOLERANCE` relative to its terms.
+
+use super::initial_guess::{initial_iterate, iterate_from_trajectory};
+use super::kkt::{CondensedKkt, KktStats, NewtonSystem};
+use super::p6::{Planner, VERIFICATION_TOLERANCE};
+use super::result::{Iterate, IterationRecord, KeepIterates, PlanResult, PlanStatus};
+use super::riccati::RiccatiKkt;
+use super::stop::StopSignal;
+use crate::transcription::layout::{COM, L2, VEL};
+use crate::transcription::{AngularMomentumLinearization, VariableLayout};
+use std::ops::ControlFlow;
+use std::time::{Duration, Instant};
+
+/// Newton steps at most per unit of `max_iterations` (whose default, 30, bounds the QPs
+/// of the sequence): 150 Newton steps by default.
+pub const NEWTON_STEPS_PER_ITERATION: u32 = 5;
+/// Largest equality or inequality residual (scaled units) of a feasible iterate.
+const PRIMAL_TOLERANCE: f64 = 1e-8;
+/// s'z below this fraction of (objective + floor).
+const GAP_TOLERANCE: f64 = 1e-7;
+/// ... plus this fraction of the floor: the objective's uncertainty the complementarity
+/// leaves is then a hundredth of what the stopping rule treats as noise.
+const GAP_FLOOR: f64 = 1e-2;
+/// The dual residual relative to the largest of its terms.
+const DUAL_TOLERANCE: f64 = 1e-6;
+/// See `p6::OBJECTIVE_CHANGE`: the objective change below this fraction of the
+/// objective (plus the floor) is no progress.
+const OBJECTIVE_CHANGE: f64 = 1e-5;
+/// See `p6::REFERENCE_SPEED`: the tolerance (m) times this speed is the momentum (per
+/// unit mass) the stopping rules treat as noise.
+const REFERENCE_SPEED: f64 = 1.0;
+/// The step goes at most this fraction of the way to the boundary of the slacks and the
+/// multipliers.
+const STEP_TO_BOUNDARY: f64 = 0.995;
+
+/// Tunables of the interior point, exposed for the bench.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GaussNewtonOptions {
+    pub step_to_boundary: f64,
+    /// Factor on alpha_1, alpha_2 (the Levenberg-Marquardt damping).
+    pub damping: f64,
+    pub gap_tolerance: f64,
+    pub dual_tolerance: f64,
+    /// Initial slack and multiplier scale.
+    pub initial_slack: f64,
+    pub initial_multiplier: f64,
+    /// Print one line per Newton step on stderr.
+    pub trace: bool,
+    pub linear_solver: LinearSolver,
+}
+
+/// How the Newton system is factorised.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LinearSolver {
+    /// Stage-wise Riccati recursion (`riccati.rs`): stable, linear in the knots.
+    Riccati,
+    /// Clarabel's QDLDL on the condensed KKT (`kkt.rs`): general, for comparison.
+    SparseLdl,
+}
+
+impl Default for GaussNewtonOptions {
+    fn default() -> Self {
+        GaussNewtonOptions {
+            step_to_boundary: STEP_TO_BOUNDARY,
+            damping: 1.0,
+            gap_tolerance: GAP_TOLERANCE,
+            dual_tolerance: DUAL_TOLERANCE,
+            initial_slack: 1.0,
+            initial_multiplier: 1e-2,
+            trace: false,
+            linear_solver: LinearSolver::Riccati,
+        }
+    }
+}
+
+/// The largest alpha in (0, 1] with v + alpha dv >= 0 (before the fraction to the
+/// boundary).
+fn max_step(v: &[f64], dv: &[f64]) -> f64 {
+    let mut alpha = 1.0f64;
+    for (&vi, &di) in v.iter().zip(dv) {
+        if di < 0.0 {
+            alpha = alpha.min(-vi / di);
+        }
+    }
+    alpha
+}
+
+fn norm_inf(v: &[f64]) -> f64 {
+    v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+}
+
+/// The primal-dual iterate and its residuals.
+struct State {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    z: Vec<f64>,
+    s: Vec<f64>,
+}
+
+impl Planner {
+    /// P6 by the Gauss-Newton interior point (module docs). Same contract as
+    /// [`Planner::solve_with`]: every iterate handed to `on_iterate` is feasible and
+    /// verified; a stop or the deadline returns the best of them.
+    pub(crate) fn solve_gauss_newton(
+        &self,
+        stop: &StopSignal,
+        options: &GaussNewtonOptions,
+        mut on_iterate: impl FnMut(&Iterate) -> ControlFlow<()>,
+    ) -> PlanResult {
+        let start = Instant::now();
+        let deadline = (self.settings.max_solve_time > 0.0)
+            .then(|| start + Duration::from_secs_f64(self.settings.max_solve_time));
+        let mut result = self.empty_result();
+        if let Some(msg) = self.initial_state_outside_box() {
+            result.status = PlanStatus::Infeasible;
+            result.message = msg;
+            result.solve_time = start.elapsed().as_secs_f64();
+            return result;
+        }
+        let problem = &self.problem;
+        let layout = &problem.layout;
+        let (n, n_eq, m) = (problem.n_vars(), problem.n_eq, problem.n_ineq);
+        let a = &problem.a;
+        let b = &problem.b;
+
+        let mut cost = AngularMomentumLinearization::new(
+            &self.plan,
+            &problem.schedule,
+            layout,
+            &problem.scaling,
+            &self.settings,
+        );
+        cost.set_proximal_factor(options.damping);
+        let x0 = match &self.warm_start {
+            Some((previous, offset)) => iterate_from_trajectory(
+                &self.plan,
+                previous,
+                *offset,
+                &problem.schedule,
+                layout,
+                &problem.scaling,
+            ),
+            None => initial_iterate(&self.plan, &self.state, &problem.schedule, layout),
+        };
+        let system: Result<Box<dyn NewtonSystem>, String> = match options.linear_solver {
+            LinearSolver::Riccati => {
+                RiccatiKkt::new(problem, cost.p()).map(|k| Box::new(k) as Box<dyn NewtonSystem>)
+            }
+            LinearSolver::SparseLdl => {
+                CondensedKkt::new(cost.p(), a, n_eq).map(|k| Box::new(k) as Box<dyn NewtonSystem>)
+            }
+        };
+        let mut kkt = match system {
+            Ok(k) => k,
+            Err(e) => {
+                self.fail(&mut result, e);
+                result.solve_time = start.elapsed().as_secs_f64();
+                return result;
+            }
+        };
+
+        // Slacks at the start's margins, raised to `initial_slack` where it is closer to
+        // (or beyond) the boundary; multipliers uniform.
+        let ax0 = multiply(a, &x0);
+        let s0: Vec<f64> = (0..m)
+            .map(|i| (b[n_eq + i] - ax0[n_eq + i]).max(options.initial_slack))
+            .collect();
+        let mut it = State {
+            x: x0,
+            y: vec![0.0; n_eq],
+            z: vec![options.initial_multiplier; m],
+            s: s0,
+        };
+
+        let duration = problem.schedule.times.last().copied().unwrap_or(0.0);
+        // The sequence's objective floor in the interior point's units (the SI objective
+        // divided by m^2): T (tolerance x speed)^2.
+        let floor = duration * (self.settings.tolerance * REFERENCE_SPEED).powi(2);
+        let max_steps = self
+            .settings
+            .max_iterations
+            .saturating_mul(NEWTON_STEPS_PER_ITERATION);
+        let mut objective_scale = None;
+        let mut best_objective = f64::INFINITY;
+        let mut previous_feasible: Option<Vec<f64>> = None;
+        let mut interrupted: Option<&str> = None;
+        let mut last_summary = String::from("no Newton step taken");
+
+        // Work vectors.
+        let mut rhs = vec![0.0; n + n_eq];
+        let mut w = vec![0.0; m];
+        let mut dz = vec![0.0; m];
+        let mut ds = vec![0.0; m];
+        let mut corr = vec![0.0; m];
+
+        for k in 1..=max_steps {
+            if let Some(what) = self.interruption(stop, deadline) {
+                interrupted = Some(what);
+                break;
+            }
+            let step_start = Instant::now();
+            cost.update(&it.x);
+            let c = *objective_scale.get_or_insert_with(|| {
+                let largest = cost
+                    .p()
+                    .nzval
+                    .iter()
+                    .chain(cost.q())
+                    .fold(0.0f64, |m, v| m.max(v.abs()));
+                1.0 / largest.max(1.0)
+            });
+            // Residuals of the true problem at the current iterate.
+            let ax = multiply(a, &it.x);
+            let r_eq: Vec<f64> = (0..n_eq).map(|i| ax[i] - b[i]).collect();
+            let r_in: Vec<f64> = (0..m)
+                .map(|i| ax[n_eq + i] + it.s[i] - b[n_eq + i])
+                .collect();
+            let mut yz = Vec::with_capacity(n_eq + m);
+            yz.extend_from_slice(&it.y);
+            yz.extend_from_slice(&it.z);
+            let aty = multiply_transpose(a, &yz, 0, n_eq);
+            let atz = multiply_transpose(a, &yz, n_eq, n_eq + m);
+            let q = cost.q();
+            let r_d: Vec<f64> = (0..n).map(|i| c * q[i] + aty[i] + atz[i]).collect();
+            let gap: f64 = it.s.iter().zip(&it.z).map(|(s, z)| s * z).sum();
+            let mu = gap / m.max(1) as f64;
+            let primal = norm_inf(&r_eq).max(norm_inf(&r_in));
+            let dual = norm_inf(&r_d);
+            let dual_scale = norm_inf(q)
+                .mul_add(c, 0.0)
+                .max(norm_inf(&aty))
+                .max(norm_inf(&atz));
+            let objective = cost.objective(&it.x) / (self.plan.mass * self.plan.mass);
+
+            // The Newton system.
+            for i in 0..m {
+                w[i] = it.z[i] / it.s[i];
+            }
+            if let Err(e) = kkt.factor(&cost.p().nzval, c, &w) {
+                self.fail(&mut result, format!("Newton step {k}: {e}"));
+                break;
+            }
+            // Predictor: r_c = -s z.
+            for i in 0..m {
+                corr[i] = -it.s[i] * it.z[i];
+            }
+            let (dx_aff, _) = newton_direction(
+                kkt.as_mut(),
+                a,
+                n,
+                n_eq,
+                &r_d,
+                &r_eq,
+                &r_in,
+                &it,
+                &w,
+                &corr,
+                &mut rhs,
+                &mut dz,
+                &mut ds,
+            );
+            let _ = dx_aff;
+            let alpha_p = max_step(&it.s, &ds);
+            let alpha_d = max_step(&it.z, &dz);
+            let mu_aff: f64 = (0..m)
+                .map(|i| (it.s[i] + alpha_p * ds[i]) * (it.z[i] + alpha_d * dz[i]))
+                .sum::<f64>()
+                / m.max(1) as f64;
+            let sigma = if mu > 0.0 {
+                (mu_aff / mu).powi(3).min(1.0)
+            } else {
+                0.0
+            };
+            // Corrector: r_c = sigma mu - s z - ds_aff dz_aff.
+            for i in 0..m {
+                corr[i] = sigma * mu - it.s[i] * it.z[i] - ds[i] * dz[i];
+            }
+            let (dx, dy) = newton_direction(
+                kkt.as_mut(),
+                a,
+                n,
+                n_eq,
+                &r_d,
+                &r_eq,
+                &r_in,
+                &it,
+                &w,
+                &corr,
+                &mut rhs,
+                &mut dz,
+                &mut ds,
+            );
+            let newton_com_step = max_com_step(&dx, layout);
+            // What the full Newton step changes: the momentum per unit mass (linearised,
+            // eq. 37) at every knot, and the objective in the Gauss-Newton model.
+            let momentum_step = max_linearized_momentum_step(&it.x, &dx, layout);
+            let predicted_change = {
+                let p = cost.p();
+                let mut quad = 0.0;
+                for col in 0..p.n {
+                    for kk in p.colptr[col]..p.colptr[col + 1] {
+                        let row = p.rowval[kk];
+                        let v = p.nzval[kk] * dx[row] * dx[col];
+                        quad += if row == col { 0.5 * v } else { v };
+                    }
+                }
+                q.iter().zip(&dx).map(|(a, b)| a * b).sum::<f64>() + quad
+            };
+
+            // Converged at the current iterate?
+            let feasible_now = primal <= PRIMAL_TOLERANCE;
+            let gap_ok = gap <= c * (options.gap_tolerance * objective + GAP_FLOOR * floor);
+            let dual_ok = dual <= options.dual_tolerance * dual_scale.max(1e-300);
+            let step_ok = newton_com_step < self.settings.tolerance;
+            // The sequence's momentum test on the Newton step: in flat directions (the
+            // L = 0 plans, redistributed wrenches) the step can stay large while neither
+            // L nor the objective changes.
+            let flat_ok = momentum_step < self.settings.tolerance * REFERENCE_SPEED
+                && predicted_change.abs() < OBJECTIVE_CHANGE * objective + floor;
+            if options.trace {
+                eprintln!(
+                    "gn {k:>3}  obj {objective:>12.5e}  primal {primal:>8.1e}  dual {dual:>8.1e} ({:>8.1e})  mu {mu:>8.1e}  sigma {sigma:>7.1e}  com step {newton_com_step:>8.1e}",
+                    dual / dual_scale.max(1e-300)
+                );
+                eprintln!(
+                    "       Newton step: momentum {momentum_step:.1e} m^2/s, objective {predicted_change:.1e} (floor {:.1e}); refinement steps so far {}",
+                    OBJECTIVE_CHANGE * objective + floor,
+                    kkt.stats().refinement_steps
+                );
+            }
+            if feasible_now
+                && gap_ok
+                && (dual_ok || step_ok || flat_ok)
+                && previous_feasible.is_some()
+            {
+                result.status = PlanStatus::Converged;
+                result.message = format!(
+                    "converged after {} Newton steps (feasible, gap {gap:.1e}; dual residual {:.1e} relative, Newton step: CoM {newton_com_step:.1e} m, momentum {:.1e} kg m^2/s, objective {:.1e})",
+                    k - 1,
+                    dual / dual_scale.max(1e-300),
+                    momentum_step * self.plan.mass,
+                    predicted_change * self.plan.mass * self.plan.mass,
+                );
+                if let Some(best) = result.best.as_mut() {
+                    best.converged = true;
+                }
+                if let Some(last) = result.iterates.last_mut() {
+                    last.converged = true;
+                }
+                break;
+            }
+
+            let alpha_p = (options.step_to_boundary * max_step(&it.s, &ds)).min(1.0);
+            let alpha_d = (options.step_to_boundary * max_step(&it.z, &dz)).min(1.0);
+            for i in 0..n {
+                it.x[i] += alpha_p * dx[i];
+            }
+            for i in 0..m {
+                it.s[i] += alpha_p * ds[i];
+                it.z[i] += alpha_d * dz[i];
+            }
+            for i in 0..n_eq {
+                it.y[i] += alpha_d * dy[i];
+            }
+            let step_time = step_start.elapsed().as_secs_f64();
+            last_summary = format!(
+                "Newton step {k}: primal residual {primal:.1e}, gap {gap:.1e}, dual residual {:.1e} relative",
+                dual / dual_scale.max(1e-300)
+            );
+
+            // A feasible iterate: the residuals after the step are (1 - alpha) times
+            // those before, the slacks positive.
+            let primal_after = primal * (1.0 - alpha_p);
+            if primal_after > PRIMAL_TOLERANCE {
+                continue;
+            }
+            let trajectory = self.decode(&it.x);
+            let verification = self.verify(&trajectory);
+            if !verification.passes(VERIFICATION_TOLERANCE) {
+                continue;
+            }
+            let objective_after = cost.objective(&it.x);
+            let record = IterationRecord {
+                iteration: k,
+                cost: trajectory.angular_momentum_cost,
+                objective: objective_after,
+                predicted_objective: f64::NAN,
+                step: previous_feasible
+                    .as_ref()
+                    .map_or(f64::INFINITY, |p| max_com_difference(p, &it.x, layout)),
+                momentum_step: previous_feasible.as_ref().map_or(f64::INFINITY, |p| {
+                    max_momentum_difference(p, &it.x, layout, self.plan.mass)
+                }),
+                proximal_factor: options.damping,
+                qp_tolerance: f64::NAN,
+                build_time: 0.0,
+                qp_time: step_time,
+                qp_iterations: 1,
+            };
+            let iterate = Iterate {
+                iteration: k,
+                trajectory,
+                step: record.step,
+                converged: false,
+                build_time: 0.0,
+                qp_time: step_time,
+                qp_iterations: 1,
+                qp_status: format!("Newton step (alpha primal {alpha_p:.3}, dual {alpha_d:.3})"),
+                verification,
+            };
+            previous_feasible = Some(it.x.clone());
+            let flow = on_iterate(&iterate);
+            result.history.push(record);
+            // Once feasible, the newest iterate is the answer: the interior point does
+            // not promise a monotone objective, but its last iterate is the closest to
+            // the KKT point.
+            best_objective = best_objective.min(record.objective);
+            match self.keep {
+                KeepIterates::All => {
+                    result.best = Some(iterate.clone());
+                    result.iterates.push(iterate);
+                }
+                KeepIterates::Best => result.best = Some(iterate),
+            }
+            if flow.is_break() {
+                result.message = format!(
+                    "stopped by the caller after Newton step {k}{}",
+                    self.best_note(&result)
+                );
+                break;
+            }
+        }
+        let _ = best_objective;
+        let stats: KktStats = kkt.stats();
+        result.newton_steps = stats.factorizations;
+        if result.best.is_none()
+            && matches!(
+                result.status,
+                PlanStatus::SolverError | PlanStatus::IterationLimit
+            )
+            && interrupted.is_none()
+        {
+            // No feasible iterate: the plan may be infeasible, which an interior point
+            // without a homogeneous embedding cannot certify. The sequence's first QP
+            // can (Clarabel's Farkas certificate, `infeasibility.rs`): its answer is the
+            // plan's, with the Newton steps spent here counted.
+            let why = if result.message.is_empty() {
+                format!("{max_steps} Newton steps without a feasible iterate")
+            } else {
+                result.message.clone()
+            };
+            let mut fallback = self.solve_sequence(stop, on_iterate);
+            fallback.message = format!(
+                "{} (gauss_newton found no feasible iterate: {why}; solved by the sequence)",
+                fallback.message
+            );
+            fallback.newton_steps += stats.factorizations;
+            fallback.solve_time = start.elapsed().as_secs_f64();
+            return fallback;
+        }
+        if let Some(what) = interrupted {
+            let reason = match what {
+                "deadline" => format!(
+                    "max_solve_time = {} s reached after {} Newton steps",
+                    self.settings.max_solve_time, stats.factorizations
+                ),
+                _ => format!("stopped after {} Newton steps", stats.factorizations),
+            };
+            if result.best.is_some() {
+                result.status = PlanStatus::IterationLimit;
+                result.message = format!("{reason}{}", self.best_note(&result));
+            } else {
+                result.status = PlanStatus::SolverError;
+                result.message = format!("{reason}, before any feasible iterate");
+            }
+        }
+        if result.status == PlanStatus::IterationLimit && result.message.is_empty() {
+            result.message = match result.best {
+                Some(_) => format!(
+                    "{max_steps} Newton steps (max_iterations = {} x {NEWTON_STEPS_PER_ITERATION}) reached; {last_summary}{}",
+                    self.settings.max_iterations,
+                    self.best_note(&result)
+                ),
+                None => {
+                    result.status = PlanStatus::SolverError;
+                    format!("{max_steps} Newton steps reached before any feasible iterate; {last_summary}")
+                }
+            };
+        }
+        result.solve_time = start.elapsed().as_secs_f64();
+        result
+    }
+}
+
+/// Solves the Newton system for the complementarity right-hand side `corr` (r_c) and
+/// recovers dz, ds. Returns (dx, dy).
+#[allow(clippy::too_many_arguments)]
+fn newton_direction(
+    kkt: &mut dyn NewtonSystem,
+    a: &clarabel::algebra::CscMatrix<f64>,
+    n: usize,
+    n_eq: usize,
+    r_d: &[f64],
+    r_eq: &[f64],
+    r_in: &[f64],
+    it: &State,
+    w: &[f64],
+    corr: &[f64],
+    rhs: &mut [f64],
+    dz: &mut [f64],
+    ds: &mut [f64],
+) -> (Vec<f64>, Vec<f64>) {
+    let m = it.s.len();
+    // t = S^-1 (r_c + Z r_in)
+    let t: Vec<f64> = (0..m)
+        .map(|i| (corr[i] + it.z[i] * r_in[i]) / it.s[i])
+        .collect();
+    let mut full = vec![0.0; n_eq + m];
+    full[n_eq..].copy_from_slice(&t);
+    let at = multiply_transpose(a, &full, n_eq, n_eq + m);
+    for i in 0..n {
+        rhs[i] = -r_d[i] - at[i];
+    }
+    for i in 0..n_eq {
+        rhs[n + i] = -r_eq[i];
+    }
+    kkt.solve(rhs);
+    let dx = rhs[..n].to_vec();
+    let dy = rhs[n..].to_vec();
+    let adx = multiply(a, &dx);
+    for i in 0..m {
+        let a_in_dx = adx[n_eq + i];
+        dz[i] = t[i] + w[i] * a_in_dx;
+        ds[i] = -r_in[i] - a_in_dx;
+    }
+    (dx, dy)
+}
+
+/// A x for the CSC matrix A.
+fn multiply(a: &clarabel::algebra::CscMatrix<f64>, x: &[f64]) -> Vec<f64> {
+    let mut y = vec![0.0; a.m];
+    for (col, &xc) in x.iter().enumerate().take(a.n) {
+        if xc == 0.0 {
+            continue;
+        }
+        for k in a.colptr[col]..a.colptr[col + 1] {
+            y[a.rowval[k]] += a.nzval[k] * xc;
+        }
+    }
+    y
+}
+
+/// A' v restricted to the rows first..last of A (v indexed by A's rows).
+fn multiply_transpose(
+    a: &clarabel::algebra::CscMatrix<f64>,
+    v: &[f64],
+    first: usize,
+    last: usize,
+) -> Vec<f64> {
+    (0..a.n)
+        .map(|col| {
+            let mut acc = 0.0;
+            for k in a.colptr[col]..a.colptr[col + 1] {
+                let row = a.rowval[k];
+                if row >= first && row < last {
+                    acc += a.nzval[k] * v[row];
+                }
+            }
+            acc
+        })
+        .collect()
+}
+
+/// max over knots of |dr_j| of a step.
+fn max_com_step(d: &[f64], layout: &VariableLayout) -> f64 {
+    (0..layout.knots)
+        .map(|j| {
+            let s = layout.state(j) + COM;
+            (d[s].powi(2) + d[s + 1].powi(2) + d[s + 2].powi(2)).sqrt()
+        })
+        .fold(0.0, f64::max)
+}
+
+/// max over knots of |J_j dx_j|: the linearised change of L / m (eq. 37).
+fn max_linearized_momentum_step(x: &[f64], d: &[f64], layout: &VariableLayout) -> f64 {
+    let v = |v: &[f64], i: usize| nalgebra::Vector3::new(v[i], v[i + 1], v[i + 2]);
+    (0..layout.knots)
+        .map(|j| {
+            let s = layout.state(j);
+            let (r, rd) = (v(x, s + COM), v(x, s + VEL));
+            let (dl, dr, dv) = (v(d, s + L2), v(d, s + COM), v(d, s + VEL));
+            (dl + rd.cross(&dr) - r.cross(&dv)).norm()
+        })
+        .fold(0.0, f64::max)
+}
+
+fn max_com_difference(a: &[f64], b: &[f64], layout: &VariableLayout) -> f64 {
+    let d: Vec<f64> = a.iter().zip(b).map(|(x, y)| y - x).collect();
+    max_com_step(&d, layout)
+}
+
+fn max_momentum_difference(a: &[f64], b: &[f64], layout: &VariableLayout, mass: f64) -> f64 {
+    let momentum = |x: &[f64], s: usize| {
+        let v = |i: usize| nalgebra::Vector3::new(x[i], x[i + 1], x[i + 2]);
+        v(s + L2) - v(s + COM).cross(&v(s + VEL))
+    };
+    (0..layout.knots)
+        .map(|j| {
+            let s = layout.state(j);
+            (momentum(b, s) - momentum(a, s)).norm() * mass
+        })
+        .fold(0.0, f64::max)
+}

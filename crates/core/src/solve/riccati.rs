@@ -1,0 +1,803 @@
+//! The Newton system of the Gauss-Newton interior point solved stage by stage: a
+//! Riccati recursion over the knots (the structure of an optimal control problem).
+//!
+//! The condensed KKT system (`kkt.rs`) of P6 is that of a linear-quadratic control
+//! problem: per knot j the state x_j (9) and the wrenches u_j of its active contacts,
+//! a dense stage Hessian `[Q S'; S R]` (the Gauss-Newton J'J on the state, the barrier's
+//! A_in' W A_in on the wrenches and the CoM box, the alpha terms, and with `simpson` the
+//! midpoint's coupling of state and wrenches), the dynamics `x_j+1 + F_j x_j + G_j u_j`
+//! (eq. 52), the initial state on x_0 and the final rest rows `C x_p + D u_p` on the
+//! last knot. A general sparse LDL^T without pivoting is unstable on it: six of the nine
+//! state directions of every knot have no curvature (only the dynamics pin them), so the
+//! quasi-definite pivots range over 20 orders of magnitude and break down late in the
+//! interior point. The Riccati recursion substitutes the dynamics instead of pivoting on
+//! them, needs only the wrench blocks `R + G'PG` to be positive definite (the cone
+//! barrier makes them so) and accepts a singular cost-to-go P: it is stable whatever the
+//! state curvature, and its work is linear in the knots.
+//!
+//! The final rest rows are coupled to the whole trajectory only through their
+//! multipliers nu (at most 15): the solution is affine in nu, so each factorisation also
+//! solves for the response to each component of nu and the final rows are met by a small
+//! dense system (a Schur complement).
+//!
+//! Terms that couple two knots' variables other than through the dynamics (alpha_5's
+//! wrench-rate pairs, `-c` between the same component of consecutive intervals) are
+//! majorised by their diagonal (`[a -c; -c b] <= [a + c, 0; 0, b + c]`): the Newton
+//! matrix is then a quasi-Newton one that is never weaker than the true Hessian, so a
+//! step never overshoots in the alternating modes alpha_5 is there to remove, while the
+//! gradient, and so the fixed point, stays exact. Carrying each active wrench in the
+//! state instead would make the recursion's state 15 to 33 wide.
+//!
+//! Hand-written: no crate does a Riccati recursion for a KKT system given as sparse
+//! matrices; the dense kernels are nalgebra's.
+
+use super::kkt::KktStats;
+use crate::transcription::constraint_set::GroupKind;
+use crate::transcription::layout::STATE_DIM;
+use crate::transcription::TranscribedProblem;
+use clarabel::algebra::CscMatrix;
+use nalgebra::{DMatrix, DVector};
+#[cfg(test)]
+use std::ops::AddAssign;
+
+const NX: usize = STATE_DIM;
+/// Refinement steps at most per solve (against the full matrix, cross-knot terms
+/// included), and the relative residual at which it stops.
+const REFINEMENT_STEPS: usize = 8;
+const REFINEMENT_TOLERANCE: f64 = 1e-12;
+
+/// Where an entry of the Hessian's pattern goes.
+#[derive(Debug, Clone, Copy)]
+enum Target {
+    /// Row and column of knot `stage`'s dense block over [x_j; u_j].
+    Stage {
+        stage: usize,
+        row: usize,
+        col: usize,
+    },
+    /// Couples two knots (alpha_5's wrench-rate pairs): majorised by the diagonal.
+    Cross {
+        row_stage: usize,
+        row: usize,
+        col_stage: usize,
+        col: usize,
+    },
+}
+
+/// One inequality row, all its columns in one knot's block.
+#[derive(Debug, Clone)]
+struct InequalityRow {
+    stage: usize,
+    /// (local column, coefficient)
+    entries: Vec<(usize, f64)>,
+}
+
+#[derive(Debug, Clone)]
+struct Stage {
+    /// First column of the state and of the wrenches in the decision vector.
+    x_col: usize,
+    u_col: usize,
+    nu: usize,
+    /// Dense Hessian over [x; u] (upper and lower both filled).
+    block: DMatrix<f64>,
+    /// Dynamics of the interval j -> j+1 (not for the last knot).
+    f: DMatrix<f64>,
+    g: DMatrix<f64>,
+    /// Row of the interval's dynamics in A (the first of nine).
+    dyn_row: usize,
+    // Factorisation.
+    p: DMatrix<f64>,
+    /// Cholesky factor of R + G'PG (lower), and the gain K = -M^-1 (S + G'PF).
+    m_chol: DMatrix<f64>,
+    gain: DMatrix<f64>,
+    // Per right-hand side.
+    p_vec: DVector<f64>,
+    k_vec: DVector<f64>,
+}
+
+/// A solution of the stage-wise system: x, u per knot and the multipliers.
+#[derive(Debug, Clone)]
+struct Sweep {
+    dx: Vec<f64>,
+    dy: Vec<f64>,
+}
+
+pub struct RiccatiKkt {
+    n: usize,
+    n_eq: usize,
+    stages: Vec<Stage>,
+    h_targets: Vec<Target>,
+    h_pattern: CscMatrix<f64>,
+    h_values: Vec<f64>,
+    h_scale: f64,
+    ineq: Vec<InequalityRow>,
+    w: Vec<f64>,
+    a: CscMatrix<f64>,
+    init_row: usize,
+    /// Final rows (rest and fixed CoM): their rows in A and C, D over x_p, u_p.
+    final_rows: Vec<usize>,
+    c: DMatrix<f64>,
+    d: DMatrix<f64>,
+    /// Responses to each unit multiplier of the final rows, and the Schur complement's LU.
+    responses: Vec<Sweep>,
+    schur: Option<nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>>,
+    pub stats: KktStats,
+    /// Refine against the true cross-knot coupling, with the majorised factorisation as
+    /// the preconditioner (the default: the Newton step of the true Gauss-Newton matrix
+    /// where 8 refinement steps reach it), instead of stopping at the majorised matrix's
+    /// solution. Measured on the shipped and test scenarios: the true step takes 12-23
+    /// Newton steps on every plan whose optimum keeps L != 0 (the majorised one up to 72).
+    pub exact_coupling: bool,
+}
+
+/// Wrench blocks whose cone rows are all inactive have almost no curvature (their
+/// barrier weights go to 0): a shift relative to the block's largest diagonal entry
+/// keeps the Cholesky factor defined. It is left out of the refinement's matrix, so it
+/// does not change the solution the refinement converges to.
+const WRENCH_REGULARIZATION: f64 = 1e-10;
+const WRENCH_REGULARIZATION_FLOOR: f64 = 1e-13;
+
+fn regularize(m: &mut DMatrix<f64>) {
+    let largest = (0..m.nrows()).map(|i| m[(i, i)].abs()).fold(0.0, f64::max);
+    let shift = (WRENCH_REGULARIZATION * largest).max(WRENCH_REGULARIZATION_FLOOR);
+    for i in 0..m.nrows() {
+        m[(i, i)] += shift;
+    }
+}
+
+fn cholesky_in_place(m: &mut DMatrix<f64>) -> Result<(), String> {
+    let n = m.nrows();
+    for j in 0..n {
+        let mut d = m[(j, j)];
+        for k in 0..j {
+            d -= m[(j, k)] * m[(j, k)];
+        }
+        if !(d > 0.0) || !d.is_finite() {
+            return Err(format!(
+                "wrench block not positive definite (pivot {d:.1e})"
+            ));
+        }
+        let d = d.sqrt();
+        m[(j, j)] = d;
+        for i in j + 1..n {
+            let mut v = m[(i, j)];
+            for k in 0..j {
+                v -= m[(i, k)] * m[(j, k)];
+            }
+            m[(i, j)] = v / d;
+        }
+        for i in 0..j {
+            m[(i, j)] = 0.0;
+        }
+    }
+    Ok(())
+}
+
+/// Solves L L' X = B in place (L lower, from `cholesky_in_place`).
+fn cholesky_solve(l: &DMatrix<f64>, b: &mut DMatrix<f64>) {
+    let n = l.nrows();
+    for c in 0..b.ncols() {
+        for i in 0..n {
+            let mut v = b[(i, c)];
+            for k in 0..i {
+                v -= l[(i, k)] * b[(k, c)];
+            }
+            b[(i, c)] = v / l[(i, i)];
+        }
+        for i in (0..n).rev() {
+            let mut v = b[(i, c)];
+            for k in i + 1..n {
+                v -= l[(k, i)] * b[(k, c)];
+            }
+            b[(i, c)] = v / l[(i, i)];
+        }
+    }
+}
+
+fn cholesky_solve_vec(l: &DMatrix<f64>, b: &mut DVector<f64>) {
+    let n = l.nrows();
+    for i in 0..n {
+        let mut v = b[i];
+        for k in 0..i {
+            v -= l[(i, k)] * b[k];
+        }
+        b[i] = v / l[(i, i)];
+    }
+    for i in (0..n).rev() {
+        let mut v = b[i];
+        for k in i + 1..n {
+            v -= l[(k, i)] * b[k];
+        }
+        b[i] = v / l[(i, i)];
+    }
+}
+
+impl RiccatiKkt {
+    /// Reads the stage structure from the transcription; refuses (Err) a problem whose
+    /// rows do not have it, so that the caller can use the general solver instead.
+    pub fn new(problem: &TranscribedProblem, h: &CscMatrix<f64>) -> Result<Self, String> {
+        let layout = &problem.layout;
+        let knots = layout.knots;
+        let a = &problem.a;
+        let (n, n_eq) = (problem.n_vars(), problem.n_eq);
+        // Which knot each column belongs to, and its local index in the knot's block.
+        let mut col_stage = vec![(0usize, 0usize); n];
+        let mut stages = Vec::with_capacity(knots);
+        for j in 0..knots {
+            let x_col = layout.state(j);
+            let u_col = layout.wrench_block_start(j);
+            let nu = layout.wrench_block_start(j + 1) - u_col;
+            for k in 0..NX {
+                col_stage[x_col + k] = (j, k);
+            }
+            for k in 0..nu {
+                col_stage[u_col + k] = (j, NX + k);
+            }
+            stages.push(Stage {
+                x_col,
+                u_col,
+                nu,
+                block: DMatrix::zeros(NX + nu, NX + nu),
+                f: DMatrix::zeros(NX, NX),
+                g: DMatrix::zeros(NX, nu),
+                dyn_row: usize::MAX,
+                p: DMatrix::zeros(NX, NX),
+                m_chol: DMatrix::zeros(nu, nu),
+                gain: DMatrix::zeros(nu, NX),
+                p_vec: DVector::zeros(NX),
+                k_vec: DVector::zeros(nu),
+            });
+        }
+        let h_targets = (0..h.n)
+            .flat_map(|col| (h.colptr[col]..h.colptr[col + 1]).map(move |k| (k, col)))
+            .map(|(k, col)| {
+                let (sr, r) = col_stage[h.rowval[k]];
+                let (sc, c) = col_stage[col];
+                if sr == sc {
+                    Target::Stage {
+                        stage: sr,
+                        row: r,
+                        col: c,
+                    }
+                } else {
+                    Target::Cross {
+                        row_stage: sr,
+                        row: r,
+                        col_stage: sc,
+                        col: c,
+                    }
+                }
+            })
+            .collect();
+
+        // Rows of A by groups.
+        let mut row_kind = vec![None; a.m];
+        for g in &problem.groups {
+            for r in g.rows.clone() {
+                row_kind[r] = Some(g.kind);
+            }
+        }
+        let mut rows: Vec<Vec<(usize, f64)>> = vec![Vec::new(); a.m];
+        for col in 0..n {
+            for k in a.colptr[col]..a.colptr[col + 1] {
+                rows[a.rowval[k]].push((col, a.nzval[k]));
+            }
+        }
+        let mut init_row = usize::MAX;
+        let mut final_rows = Vec::new();
+        let mut dyn_rows = Vec::new();
+        for (r, kind) in row_kind.iter().enumerate().take(n_eq) {
+            match kind {
+                Some(GroupKind::InitialState) => {
+                    if init_row == usize::MAX {
+                        init_row = r;
+                    }
+                }
+                Some(GroupKind::Dynamics) => dyn_rows.push(r),
+                Some(GroupKind::FinalRest) | Some(GroupKind::FinalCom) => final_rows.push(r),
+                other => return Err(format!("equality row {r} of unexpected kind {other:?}")),
+            }
+        }
+        if init_row == usize::MAX || dyn_rows.len() != NX * (knots - 1) {
+            return Err("no stage structure: initial state or dynamics rows missing".into());
+        }
+        // The initial rows are the identity on x_0.
+        for k in 0..NX {
+            if rows[init_row + k] != vec![(k, 1.0)] {
+                return Err(format!("initial state row {k} is not x_0[{k}] = ..."));
+            }
+        }
+        // Dynamics of interval j: nine consecutive rows, identity on x_j+1.
+        for j in 0..knots - 1 {
+            let first = dyn_rows[NX * j];
+            let st = &mut stages[j];
+            st.dyn_row = first;
+            for k in 0..NX {
+                let r = first + k;
+                if dyn_rows[NX * j + k] != r {
+                    return Err("dynamics rows are not consecutive".into());
+                }
+                let mut identity = false;
+                for &(col, v) in &rows[r] {
+                    let (s, local) = col_stage[col];
+                    if s == j + 1 && local == k && v == 1.0 {
+                        identity = true;
+                    } else if s == j && local < NX {
+                        st.f[(k, local)] = v;
+                    } else if s == j {
+                        st.g[(k, local - NX)] = v;
+                    } else {
+                        return Err(format!("dynamics row {r} touches knot {s}"));
+                    }
+                }
+                if !identity {
+                    return Err(format!("dynamics row {r} is not explicit in x_{}", j + 1));
+                }
+            }
+        }
+        let last = knots - 1;
+        let nf = final_rows.len();
+        let mut c = DMatrix::zeros(nf, NX);
+        let mut d = DMatrix::zeros(nf, stages[last].nu);
+        for (i, &r) in final_rows.iter().enumerate() {
+            for &(col, v) in &rows[r] {
+                let (s, local) = col_stage[col];
+                if s != last {
+                    return Err(format!("final row {r} touches knot {s}"));
+                }
+                if local < NX {
+                    c[(i, local)] = v;
+                } else {
+                    d[(i, local - NX)] = v;
+                }
+            }
+        }
+        let mut ineq = Vec::with_capacity(a.m - n_eq);
+        for (r, row) in rows.iter().enumerate().skip(n_eq) {
+            let stage = row.first().map_or(0, |&(col, _)| col_stage[col].0);
+            if row.iter().any(|&(col, _)| col_stage[col].0 != stage) {
+                return Err(format!("inequality row {r} spans two knots"));
+            }
+            ineq.push(InequalityRow {
+                stage,
+                entries: row.iter().map(|&(col, v)| (col_stage[col].1, v)).collect(),
+            });
+        }
+        Ok(RiccatiKkt {
+            n,
+            n_eq,
+            stages,
+            h_targets,
+            h_pattern: h.clone(),
+            h_values: vec![0.0; h.nzval.len()],
+            h_scale: 1.0,
+            ineq,
+            w: vec![0.0; a.m - n_eq],
+            a: a.clone(),
+            init_row,
+            final_rows,
+            c,
+            d,
+            responses: Vec::new(),
+            schur: None,
+            stats: KktStats::default(),
+            exact_coupling: true,
+        })
+    }
+
+    pub fn dim(&self) -> usize {
+        self.n + self.n_eq
+    }
+
+    /// Assembles the stage blocks from H (values in its pattern's order, times
+    /// `h_scale`) and the barrier weights, and runs the backward recursion.
+    pub fn factor(&mut self, h_values: &[f64], h_scale: f64, w: &[f64]) -> Result<(), String> {
+        self.h_values.copy_from_slice(h_values);
+        self.h_scale = h_scale;
+        self.w.copy_from_slice(w);
+        for st in self.stages.iter_mut() {
+            st.block.fill(0.0);
+        }
+        for (t, &v) in self.h_targets.iter().zip(h_values) {
+            match *t {
+                Target::Stage { stage, row, col } => {
+                    let b = &mut self.stages[stage].block;
+                    b[(row, col)] += h_scale * v;
+                    if row != col {
+                        b[(col, row)] += h_scale * v;
+                    }
+                }
+                Target::Cross {
+                    row_stage,
+                    row,
+                    col_stage,
+                    col,
+                } => {
+                    // [a b; b c] <= [a + |b| 0; 0 c + |b|]: the cross-knot term is
+                    // majorised by its diagonal.
+                    let m = (h_scale * v).abs();
+                    self.stages[row_stage].block[(row, row)] += m;
+                    self.stages[col_stage].block[(col, col)] += m;
+                }
+            }
+        }
+        for (row, &wi) in self.ineq.iter().zip(w) {
+            let b = &mut self.stages[row.stage].block;
+            for &(ca, va) in &row.entries {
+                for &(cb, vb) in &row.entries {
+                    b[(ca, cb)] += wi * va * vb;
+                }
+            }
+        }
+        let last = self.stages.len() - 1;
+        // Last knot: P_p = Q - S' R^-1 S.
+        {
+            let st = &mut self.stages[last];
+            let nu = st.nu;
+            let q = st.block.view((0, 0), (NX, NX)).into_owned();
+            let mut l = st.block.view((NX, NX), (nu, nu)).into_owned();
+            regularize(&mut l);
+            cholesky_in_place(&mut l).map_err(|e| format!("final knot: {e}"))?;
+            let s = st.block.view((NX, 0), (nu, NX)).into_owned();
+            let mut rs = s.clone();
+            cholesky_solve(&l, &mut rs);
+            st.p = q - s.transpose() * rs;
+            st.m_chol = l;
+        }
+        for j in (0..last).rev() {
+            let p_next = self.stages[j + 1].p.clone();
+            let st = &mut self.stages[j];
+            let nu = st.nu;
+            let q = st.block.view((0, 0), (NX, NX)).into_owned();
+            let pf = &p_next * &st.f;
+            let mut p = q + st.f.transpose() * &pf;
+            if nu > 0 {
+                let r = st.block.view((NX, NX), (nu, nu)).into_owned();
+                let s = st.block.view((NX, 0), (nu, NX)).into_owned();
+                let pg = &p_next * &st.g;
+                let mut m = r + st.g.transpose() * &pg;
+                regularize(&mut m);
+                let cross = s + st.g.transpose() * &pf; // S + G'PF
+                cholesky_in_place(&mut m).map_err(|e| format!("knot {j}: {e}"))?;
+                let mut gain = cross.clone();
+                cholesky_solve(&m, &mut gain);
+                p -= cross.transpose() * &gain;
+                st.gain = -gain;
+                st.m_chol = m;
+            }
+            // Symmetrise against rounding.
+            let pt = p.transpose();
+            st.p = (p + pt) * 0.5;
+        }
+        self.stats.factorizations += 1;
+        // Responses to the final rows' multipliers and their Schur complement.
+        let nf = self.final_rows.len();
+        self.responses.clear();
+        let mut phi = DMatrix::zeros(nf, nf);
+        let zero_x = vec![0.0; self.n];
+        let zero_y = vec![0.0; self.n_eq];
+        for i in 0..nf {
+            let mut nu = DVector::zeros(nf);
+            nu[i] = 1.0;
+            let sweep = self.sweep(&zero_x, &zero_y, &nu);
+            let (xp, up) = self.final_knot(&sweep);
+            let col = &self.c * xp + &self.d * up;
+            phi.set_column(i, &col);
+            self.responses.push(sweep);
+        }
+        let lu = phi.lu();
+        if nf > 0 && !lu.is_invertible() {
+            return Err(
+                "the final rest rows are dependent (no static balance in the last phase?)".into(),
+            );
+        }
+        self.schur = Some(lu);
+        Ok(())
+    }
+
+    fn final_knot(&self, sweep: &Sweep) -> (DVector<f64>, DVector<f64>) {
+        let st = self.stages.last().expect("at least one knot");
+        (
+            DVector::from_column_slice(&sweep.dx[st.x_col..st.x_col + NX]),
+            DVector::from_column_slice(&sweep.dx[st.u_col..st.u_col + st.nu]),
+        )
+    }
+
+    /// One backward and forward pass for the right-hand side (rx, ry) with the final
+    /// rows' multipliers fixed at `nu` (their rows of ry are not used).
+    fn sweep(&mut self, rx: &[f64], ry: &[f64], nu: &DVector<f64>) -> Sweep {
+        let last = self.stages.len() - 1;
+        let slice = |v: &[f64], start: usize, len: usize| {
+            DVector::from_column_slice(&v[start..start + len])
+        };
+        // Backward.
+        {
+            let (c, d) = (&self.c, &self.d);
+            let st = &mut self.stages[last];
+            let nu_p = st.nu;
+            let rxx = slice(rx, st.x_col, NX) - c.transpose() * nu;
+            let rxu = slice(rx, st.u_col, nu_p) - d.transpose() * nu;
+            let mut t = rxu;
+            cholesky_solve_vec(&st.m_chol, &mut t);
+            let s = st.block.view((NX, 0), (nu_p, NX));
+            st.p_vec = rxx - s.transpose() * &t;
+            st.k_vec = t; // R^-1 (rx_u - D' nu)
+        }
+        for j in (0..last).rev() {
+            let (p_next, pv_next) = {
+                let nx = &self.stages[j + 1];
+                (nx.p.clone(), nx.p_vec.clone())
+            };
+            let st = &mut self.stages[j];
+            let ryj = slice(ry, st.dyn_row, NX);
+            // p' - P' ry
+            let e = pv_next - &p_next * ryj;
+            let rxx = slice(rx, st.x_col, NX);
+            if st.nu > 0 {
+                let rxu = slice(rx, st.u_col, st.nu);
+                let mut k = rxu - st.g.transpose() * &e;
+                cholesky_solve_vec(&st.m_chol, &mut k);
+                // p_j = rx_x - F' e - (S' + F'P'G) k, with (S' + F'P'G) = (S + G'P'F)'
+                let s = st.block.view((NX, 0), (st.nu, NX)).into_owned();
+                let cross = s + st.g.transpose() * &p_next * &st.f;
+                st.p_vec = rxx - st.f.transpose() * &e - cross.transpose() * &k;
+                st.k_vec = k;
+            } else {
+                st.p_vec = rxx - st.f.transpose() * &e;
+            }
+        }
+        // Forward.
+        let mut dx = vec![0.0; self.n];
+        let mut dy = vec![0.0; self.n_eq];
+        let mut x = slice(ry, self.init_row, NX);
+        for j in 0..=last {
+            let st = &self.stages[j];
+            dx[st.x_col..st.x_col + NX].copy_from_slice(x.as_slice());
+            let lambda = &st.p_vec - &st.p * &x;
+            if j == 0 {
+                dy[self.init_row..self.init_row + NX].copy_from_slice(lambda.as_slice());
+            }
+            if j == last {
+                // u_p = R^-1 (rx_u - D' nu - S x_p)
+                let s = st.block.view((NX, 0), (st.nu, NX));
+                let mut sx = s * &x;
+                cholesky_solve_vec(&st.m_chol, &mut sx);
+                let u = &st.k_vec - sx;
+                dx[st.u_col..st.u_col + st.nu].copy_from_slice(u.as_slice());
+                break;
+            }
+            let u = if st.nu > 0 {
+                &st.k_vec + &st.gain * &x
+            } else {
+                DVector::zeros(0)
+            };
+            dx[st.u_col..st.u_col + st.nu].copy_from_slice(u.as_slice());
+            let ryj = slice(ry, st.dyn_row, NX);
+            let next = if st.nu > 0 {
+                ryj - &st.f * &x - &st.g * &u
+            } else {
+                ryj - &st.f * &x
+            };
+            // The multiplier of the row defining x_j+1.
+            let nx = &self.stages[j + 1];
+            let lambda_next = &nx.p_vec - &nx.p * &next;
+            dy[st.dyn_row..st.dyn_row + NX].copy_from_slice(lambda_next.as_slice());
+            x = next;
+        }
+        for (i, &r) in self.final_rows.iter().enumerate() {
+            dy[r] = nu[i];
+        }
+        Sweep { dx, dy }
+    }
+
+    /// Solves the stage-wise system once.
+    fn solve_stagewise(&mut self, rhs: &[f64]) -> Vec<f64> {
+        let (rx, ry) = rhs.split_at(self.n);
+        let nf = self.final_rows.len();
+        let zero = DVector::zeros(nf);
+        let base = self.sweep(rx, ry, &zero);
+        let mut out = Vec::with_capacity(self.dim());
+        if nf == 0 {
+            out.extend(base.dx);
+            out.extend(base.dy);
+            return out;
+        }
+        let (xp, up) = self.final_knot(&base);
+        let target = DVector::from_iterator(nf, self.final_rows.iter().map(|&r| ry[r]));
+        let residual = target - (&self.c * xp + &self.d * up);
+        let nu = self
+            .schur
+            .as_ref()
+            .and_then(|lu| lu.solve(&residual))
+            .unwrap_or_else(|| DVector::zeros(nf));
+        let mut dx = base.dx;
+        let mut dy = base.dy;
+        for (i, resp) in self.responses.iter().enumerate() {
+            let v = nu[i];
+            for (a, b) in dx.iter_mut().zip(&resp.dx) {
+                *a += v * b;
+            }
+            for (a, b) in dy.iter_mut().zip(&resp.dy) {
+                *a += v * b;
+            }
+        }
+        out.extend(dx);
+        out.extend(dy);
+        out
+    }
+
+    /// K v for the stage-wise matrix (cross-knot terms majorised, as factorised) without
+    /// the wrench blocks' regularisation.
+    fn multiply(&self, v: &[f64]) -> Vec<f64> {
+        let (vx, vy) = v.split_at(self.n);
+        let mut out = vec![0.0; self.dim()];
+        let h = &self.h_pattern;
+        for col in 0..h.n {
+            for k in h.colptr[col]..h.colptr[col + 1] {
+                let row = h.rowval[k];
+                let a = self.h_scale * self.h_values[k];
+                if let (Target::Cross { .. }, false) = (self.h_targets[k], self.exact_coupling) {
+                    out[row] += a.abs() * vx[row];
+                    out[col] += a.abs() * vx[col];
+                } else {
+                    out[row] += a * vx[col];
+                    if row != col {
+                        out[col] += a * vx[row];
+                    }
+                }
+            }
+        }
+        let a = &self.a;
+        let mut ax = vec![0.0; a.m];
+        for col in 0..a.n {
+            for k in a.colptr[col]..a.colptr[col + 1] {
+                ax[a.rowval[k]] += a.nzval[k] * vx[col];
+            }
+        }
+        // A_in' W A_in vx + A_eq' vy
+        for col in 0..a.n {
+            let mut acc = 0.0;
+            for k in a.colptr[col]..a.colptr[col + 1] {
+                let row = a.rowval[k];
+                acc += a.nzval[k]
+                    * if row < self.n_eq {
+                        vy[row]
+                    } else {
+                        self.w[row - self.n_eq] * ax[row]
+                    };
+            }
+            out[col] += acc;
+        }
+        out[self.n..].copy_from_slice(&ax[..self.n_eq]);
+        out
+    }
+
+    /// Solves K [dx; dy] = rhs in place, refined against the unregularised matrix.
+    pub fn solve(&mut self, rhs: &mut [f64]) {
+        let b = rhs.to_vec();
+        let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
+        let mut sol = self.solve_stagewise(&b);
+        self.stats.solves += 1;
+        for _ in 0..REFINEMENT_STEPS {
+            let k = self.multiply(&sol);
+            let residual: Vec<f64> = b.iter().zip(&k).map(|(bi, ki)| bi - ki).collect();
+            let worst = residual.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            if worst <= REFINEMENT_TOLERANCE * scale {
+                break;
+            }
+            let d = self.solve_stagewise(&residual);
+            for (s, di) in sol.iter_mut().zip(&d) {
+                *s += di;
+            }
+            self.stats.refinement_steps += 1;
+        }
+        rhs.copy_from_slice(&sol);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The recursion against a dense LU of the same KKT matrix, assembled here from the
+    //! transcription's sparse matrices directly.
+    use super::*;
+    use crate::model::{CostQuadrature, PlannerSettings};
+    use crate::transcription::{AngularMomentumLinearization, TranscribedProblem};
+
+    fn dense_kkt(
+        p: &CscMatrix<f64>,
+        scale: f64,
+        a: &CscMatrix<f64>,
+        n_eq: usize,
+        w: &[f64],
+    ) -> DMatrix<f64> {
+        let n = a.n;
+        let mut k = DMatrix::zeros(n + n_eq, n + n_eq);
+        for col in 0..n {
+            for i in p.colptr[col]..p.colptr[col + 1] {
+                let row = p.rowval[i];
+                k[(row, col)] += scale * p.nzval[i];
+                if row != col {
+                    k[(col, row)] += scale * p.nzval[i];
+                }
+            }
+        }
+        let mut dense_a = DMatrix::zeros(a.m, n);
+        for col in 0..n {
+            for i in a.colptr[col]..a.colptr[col + 1] {
+                dense_a[(a.rowval[i], col)] = a.nzval[i];
+            }
+        }
+        let a_eq = dense_a.rows(0, n_eq);
+        let a_in = dense_a.rows(n_eq, a.m - n_eq);
+        let wa = DMatrix::from_diagonal(&DVector::from_column_slice(w)) * a_in;
+        let h = a_in.transpose() * wa;
+        k.view_mut((0, 0), (n, n)).add_assign(&h);
+        k.view_mut((n, 0), (n_eq, n)).copy_from(&a_eq);
+        k.view_mut((0, n), (n, n_eq)).copy_from(&a_eq.transpose());
+        k
+    }
+
+    fn check(settings: PlannerSettings, tolerance: f64) {
+        let (plan, state) = crate::test_plans::capture_double_support();
+        let problem = TranscribedProblem::new(&plan, &state, &settings).unwrap();
+        let mut cost = AngularMomentumLinearization::new(
+            &plan,
+            &problem.schedule,
+            &problem.layout,
+            &problem.scaling,
+            &settings,
+        );
+        let n = problem.n_vars();
+        let x: Vec<f64> = (0..n).map(|i| 0.3 * ((i as f64) * 0.37).sin()).collect();
+        cost.update(&x);
+        // Barrier weights over ten orders of magnitude, as late in an interior point.
+        let w: Vec<f64> = (0..problem.n_ineq)
+            .map(|i| 10f64.powf(5.0 * ((i as f64) * 1.3).sin()))
+            .collect();
+        let mut kkt = RiccatiKkt::new(&problem, cost.p()).unwrap();
+        kkt.factor(&cost.p().nzval, 0.7, &w).unwrap();
+        let dim = n + problem.n_eq;
+        let rhs: Vec<f64> = (0..dim).map(|i| ((i as f64) * 0.91).cos()).collect();
+        let mut sol = rhs.clone();
+        kkt.solve(&mut sol);
+        let k = dense_kkt(cost.p(), 0.7, &problem.a, problem.n_eq, &w);
+        let reference = k
+            .clone()
+            .lu()
+            .solve(&DVector::from_column_slice(&rhs))
+            .unwrap();
+        let err = (DVector::from_column_slice(&sol) - &reference).amax() / reference.amax();
+        assert!(
+            err < tolerance,
+            "relative error {err:.1e} against the dense LU"
+        );
+        let residual =
+            (&k * DVector::from_column_slice(&sol) - DVector::from_column_slice(&rhs)).amax();
+        assert!(residual < tolerance * 1e3, "residual {residual:.1e}");
+    }
+
+    #[test]
+    fn stagewise_solve_matches_a_dense_lu_without_cross_knot_terms() {
+        for quadrature in [CostQuadrature::Knots, CostQuadrature::Simpson] {
+            let settings = PlannerSettings {
+                time_step: 0.05,
+                weight_wrench_rate: 0.0,
+                weight_wrench: 1e-4,
+                cost_quadrature: quadrature,
+                ..PlannerSettings::default()
+            };
+            check(settings, 1e-8);
+        }
+    }
+
+    #[test]
+    fn refinement_brings_back_the_wrench_rate_coupling() {
+        // alpha_5 large enough that the coupling matters against the barrier terms.
+        let settings = PlannerSettings {
+            time_step: 0.05,
+            weight_wrench_rate: 1e-4,
+            ..PlannerSettings::default()
+        };
+        check(settings, 1e-6);
+    }
+}

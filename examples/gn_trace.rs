@@ -1,0 +1,50 @@
+//! Both P6 methods side by side per scenario: status, Newton steps (KKT factorisations),
+//! QPs, cost, solve time, and the cost difference:
+//! `cargo run --release --example gn_trace -- scenarios/*.yaml [name=value ...]`;
+//! `TRACE=1` prints the interior point's line per Newton step.
+use centroidal_core::model::Method;
+use centroidal_core::solve::Planner;
+use centroidal_msgs::Scenario;
+use std::ops::ControlFlow;
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let trace = std::env::var("TRACE").is_ok();
+    for path in args.iter().filter(|a| !a.contains('=')) {
+        let s = Scenario::load(std::path::Path::new(path)).unwrap();
+        let sets: Vec<String> = args.iter().filter(|a| a.contains('=')).cloned().collect();
+        let settings = centroidal_session::NodeSettings::from_scenario(&s, &sets)
+            .unwrap()
+            .planner;
+        let (plan, state) = s.validate().unwrap();
+        let mut costs = Vec::new();
+        for method in [Method::Sequence, Method::GaussNewton] {
+            let mut settings = settings.clone();
+            settings.method = method;
+            let mut planner = Planner::new(plan.clone(), state.clone(), settings).unwrap();
+            planner.gauss_newton.trace = trace;
+            let r = planner.solve(|_| ControlFlow::Continue(()));
+            let cost = r
+                .best()
+                .map_or(f64::NAN, |b| b.trajectory.angular_momentum_cost);
+            costs.push(cost);
+            let objective = r.history.last().map_or(f64::NAN, |h| h.objective);
+            println!(
+                "{:<30} {:<12} {:<16} newton {:>4} qps {:>3} cost {:.7e} obj {objective:.4e} time {:>7.1} ms | {}",
+                path.rsplit('/').next().unwrap(),
+                method.name(),
+                r.status.name(),
+                r.newton_steps,
+                r.qp_count,
+                cost,
+                r.solve_time * 1e3,
+                r.message
+            );
+        }
+        println!(
+            "{:<30} cost difference {:+.3e} ({:+.4}%)",
+            "",
+            costs[1] - costs[0],
+            (costs[1] - costs[0]) / costs[0].abs().max(1e-300) * 100.0
+        );
+    }
+}
