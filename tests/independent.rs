@@ -69,12 +69,17 @@ fn temp_dir(test: &str) -> PathBuf {
 
 /// Plans `scenario` (relative to the repository root) and returns the trajectory JSON.
 fn plan(scenario: &str, dir: &Path) -> PathBuf {
+    plan_with(scenario, dir, &[])
+}
+
+fn plan_with(scenario: &str, dir: &Path, extra: &[&str]) -> PathBuf {
     let output = dir.join("trajectory.json");
     let out = Command::new(env!("CARGO_BIN_EXE_centroidal"))
         .arg("plan")
         .arg(root().join(scenario))
         .arg("--output")
         .arg(&output)
+        .args(extra)
         .output()
         .expect("cannot run the centroidal binary");
     assert!(
@@ -119,8 +124,12 @@ fn rk4(test: &str, scenario: &str) {
 /// the planner must also agree with it within 0.5 %, so that a change of the Python model
 /// that moved both optima together would not go unnoticed.
 fn ipopt(test: &str, scenario: &str, recorded: f64) {
+    ipopt_with(test, scenario, recorded, &[])
+}
+
+fn ipopt_with(test: &str, scenario: &str, recorded: f64, extra: &[&str]) {
     let dir = temp_dir(test);
-    let trajectory = plan(scenario, &dir);
+    let trajectory = plan_with(scenario, &dir, extra);
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&trajectory).unwrap()).unwrap();
     let cost = json["angular_momentum_cost"]
@@ -214,5 +223,17 @@ fn ipopt_finds_the_planner_cost_for_the_vertical_wall_run() {
         "ipopt_vertical_wall",
         "scenarios/wall_run_vertical.yaml",
         13.7720804,
+    );
+}
+
+/// The Gauss-Newton interior point (`method: gauss_newton`) on the plan Ipopt needs the
+/// most iterations for: its trajectory is a local optimum of Ipopt's model too.
+#[test]
+fn ipopt_finds_the_gauss_newton_cost_for_the_vertical_wall_run() {
+    ipopt_with(
+        "ipopt_vertical_wall_gn",
+        "scenarios/wall_run_vertical.yaml",
+        13.7720804,
+        &["--set", "method=gauss_newton"],
     );
 }
