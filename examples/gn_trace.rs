@@ -17,10 +17,15 @@ fn main() {
             .planner;
         let (plan, state) = s.validate().unwrap();
         let mut costs = Vec::new();
+        let only = std::env::var("ONLY").ok();
         for method in [Method::Sequence, Method::GaussNewton] {
+            if only.as_deref().is_some_and(|o| o != method.name()) {
+                costs.push(f64::NAN);
+                continue;
+            }
             let mut settings = settings.clone();
             settings.method = method;
-            let mut planner = Planner::new(plan.clone(), state.clone(), settings).unwrap();
+            let mut planner = Planner::new(plan.clone(), state, settings).unwrap();
             planner.gauss_newton.trace = trace;
             let r = planner.solve(|_| ControlFlow::Continue(()));
             let cost = r

@@ -261,16 +261,16 @@ impl Planner {
             let objective = cost.objective(&it.x) / (self.plan.mass * self.plan.mass);
 
             // The Newton system.
-            for i in 0..m {
-                w[i] = it.z[i] / it.s[i];
+            for ((wi, zi), si) in w.iter_mut().zip(&it.z).zip(&it.s) {
+                *wi = zi / si;
             }
             if let Err(e) = kkt.factor(&cost.p().nzval, c, &w) {
                 self.fail(&mut result, format!("Newton step {k}: {e}"));
                 break;
             }
             // Predictor: r_c = -s z.
-            for i in 0..m {
-                corr[i] = -it.s[i] * it.z[i];
+            for ((ci, zi), si) in corr.iter_mut().zip(&it.z).zip(&it.s) {
+                *ci = -si * zi;
             }
             let (dx_aff, _) = newton_direction(
                 kkt.as_mut(),
@@ -300,8 +300,8 @@ impl Planner {
                 0.0
             };
             // Corrector: r_c = sigma mu - s z - ds_aff dz_aff.
-            for i in 0..m {
-                corr[i] = sigma * mu - it.s[i] * it.z[i] - ds[i] * dz[i];
+            for (i, ci) in corr.iter_mut().enumerate() {
+                *ci = sigma * mu - it.s[i] * it.z[i] - ds[i] * dz[i];
             }
             let (dx, dy) = newton_direction(
                 kkt.as_mut(),
@@ -380,15 +380,17 @@ impl Planner {
 
             let alpha_p = (options.step_to_boundary * max_step(&it.s, &ds)).min(1.0);
             let alpha_d = (options.step_to_boundary * max_step(&it.z, &dz)).min(1.0);
-            for i in 0..n {
-                it.x[i] += alpha_p * dx[i];
+            for (xi, d) in it.x.iter_mut().zip(&dx) {
+                *xi += alpha_p * d;
             }
-            for i in 0..m {
-                it.s[i] += alpha_p * ds[i];
-                it.z[i] += alpha_d * dz[i];
+            for (si, d) in it.s.iter_mut().zip(&ds) {
+                *si += alpha_p * d;
             }
-            for i in 0..n_eq {
-                it.y[i] += alpha_d * dy[i];
+            for (zi, d) in it.z.iter_mut().zip(&dz) {
+                *zi += alpha_d * d;
+            }
+            for (yi, d) in it.y.iter_mut().zip(&dy) {
+                *yi += alpha_d * d;
             }
             let step_time = step_start.elapsed().as_secs_f64();
             last_summary = format!(

@@ -43,7 +43,7 @@ use std::ops::AddAssign;
 const NX: usize = STATE_DIM;
 /// Refinement steps at most per solve (against the full matrix, cross-knot terms
 /// included), and the relative residual at which it stops.
-const REFINEMENT_STEPS: usize = 8;
+const REFINEMENT_STEPS: usize = 4;
 const REFINEMENT_TOLERANCE: f64 = 1e-12;
 
 /// Where an entry of the Hessian's pattern goes.
@@ -90,9 +90,22 @@ struct Stage {
     /// Cholesky factor of R + G'PG (lower), and the gain K = -M^-1 (S + G'PF).
     m_chol: DMatrix<f64>,
     gain: DMatrix<f64>,
+    /// S + G'PF (nu x 9), kept for the right-hand-side passes.
+    cross: DMatrix<f64>,
+    /// Work: P'F (9 x 9), P'G (9 x nu).
+    pf: DMatrix<f64>,
+    pg: DMatrix<f64>,
     // Per right-hand side.
     p_vec: DVector<f64>,
     k_vec: DVector<f64>,
+    /// The responses of x_j, u_j and of the multiplier of the row defining x_j to each
+    /// multiplier of the final rows (9 x nf, nu x nf, 9 x nf), and the backward pass's
+    /// cost-to-go and gain terms for them.
+    resp_x: DMatrix<f64>,
+    resp_u: DMatrix<f64>,
+    resp_l: DMatrix<f64>,
+    p_nu: DMatrix<f64>,
+    k_nu: DMatrix<f64>,
 }
 
 /// A solution of the stage-wise system: x, u per knot and the multipliers.
@@ -118,8 +131,7 @@ pub struct RiccatiKkt {
     final_rows: Vec<usize>,
     c: DMatrix<f64>,
     d: DMatrix<f64>,
-    /// Responses to each unit multiplier of the final rows, and the Schur complement's LU.
-    responses: Vec<Sweep>,
+    /// The Schur complement's LU (the final rows' responses are in the stages).
     schur: Option<nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>>,
     pub stats: KktStats,
     /// Refine against the true cross-knot coupling, with the majorised factorisation as
@@ -152,7 +164,7 @@ fn cholesky_in_place(m: &mut DMatrix<f64>) -> Result<(), String> {
         for k in 0..j {
             d -= m[(j, k)] * m[(j, k)];
         }
-        if !(d > 0.0) || !d.is_finite() {
+        if d.is_nan() || d <= 0.0 || !d.is_finite() {
             return Err(format!(
                 "wrench block not positive definite (pivot {d:.1e})"
             ));
@@ -195,21 +207,8 @@ fn cholesky_solve(l: &DMatrix<f64>, b: &mut DMatrix<f64>) {
 }
 
 fn cholesky_solve_vec(l: &DMatrix<f64>, b: &mut DVector<f64>) {
-    let n = l.nrows();
-    for i in 0..n {
-        let mut v = b[i];
-        for k in 0..i {
-            v -= l[(i, k)] * b[k];
-        }
-        b[i] = v / l[(i, i)];
-    }
-    for i in (0..n).rev() {
-        let mut v = b[i];
-        for k in i + 1..n {
-            v -= l[(k, i)] * b[k];
-        }
-        b[i] = v / l[(i, i)];
-    }
+    l.solve_lower_triangular_unchecked_mut(b);
+    l.tr_solve_lower_triangular_unchecked_mut(b);
 }
 
 impl RiccatiKkt {
@@ -244,8 +243,16 @@ impl RiccatiKkt {
                 p: DMatrix::zeros(NX, NX),
                 m_chol: DMatrix::zeros(nu, nu),
                 gain: DMatrix::zeros(nu, NX),
+                cross: DMatrix::zeros(nu, NX),
+                pf: DMatrix::zeros(NX, NX),
+                pg: DMatrix::zeros(NX, nu),
                 p_vec: DVector::zeros(NX),
                 k_vec: DVector::zeros(nu),
+                resp_x: DMatrix::zeros(0, 0),
+                resp_u: DMatrix::zeros(0, 0),
+                resp_l: DMatrix::zeros(0, 0),
+                p_nu: DMatrix::zeros(0, 0),
+                k_nu: DMatrix::zeros(0, 0),
             });
         }
         let h_targets = (0..h.n)
@@ -378,7 +385,6 @@ impl RiccatiKkt {
             final_rows,
             c,
             d,
-            responses: Vec::new(),
             schur: None,
             stats: KktStats::default(),
             exact_coupling: true,
@@ -434,57 +440,93 @@ impl RiccatiKkt {
         {
             let st = &mut self.stages[last];
             let nu = st.nu;
-            let q = st.block.view((0, 0), (NX, NX)).into_owned();
-            let mut l = st.block.view((NX, NX), (nu, nu)).into_owned();
-            regularize(&mut l);
-            cholesky_in_place(&mut l).map_err(|e| format!("final knot: {e}"))?;
-            let s = st.block.view((NX, 0), (nu, NX)).into_owned();
-            let mut rs = s.clone();
-            cholesky_solve(&l, &mut rs);
-            st.p = q - s.transpose() * rs;
-            st.m_chol = l;
+            st.m_chol.copy_from(&st.block.view((NX, NX), (nu, nu)));
+            regularize(&mut st.m_chol);
+            cholesky_in_place(&mut st.m_chol).map_err(|e| format!("final knot: {e}"))?;
+            // cross = S here; gain = R^-1 S.
+            st.cross.copy_from(&st.block.view((NX, 0), (nu, NX)));
+            st.gain.copy_from(&st.cross);
+            cholesky_solve(&st.m_chol, &mut st.gain);
+            st.p.copy_from(&st.block.view((0, 0), (NX, NX)));
+            st.p.gemm_tr(-1.0, &st.cross, &st.gain, 1.0);
         }
         for j in (0..last).rev() {
-            let p_next = self.stages[j + 1].p.clone();
-            let st = &mut self.stages[j];
+            let (head, tail) = self.stages.split_at_mut(j + 1);
+            let st = &mut head[j];
+            let p_next = &tail[0].p;
             let nu = st.nu;
-            let q = st.block.view((0, 0), (NX, NX)).into_owned();
-            let pf = &p_next * &st.f;
-            let mut p = q + st.f.transpose() * &pf;
+            st.pf.gemm(1.0, p_next, &st.f, 0.0);
+            st.p.copy_from(&st.block.view((0, 0), (NX, NX)));
+            st.p.gemm_tr(1.0, &st.f, &st.pf, 1.0);
             if nu > 0 {
-                let r = st.block.view((NX, NX), (nu, nu)).into_owned();
-                let s = st.block.view((NX, 0), (nu, NX)).into_owned();
-                let pg = &p_next * &st.g;
-                let mut m = r + st.g.transpose() * &pg;
-                regularize(&mut m);
-                let cross = s + st.g.transpose() * &pf; // S + G'PF
-                cholesky_in_place(&mut m).map_err(|e| format!("knot {j}: {e}"))?;
-                let mut gain = cross.clone();
-                cholesky_solve(&m, &mut gain);
-                p -= cross.transpose() * &gain;
-                st.gain = -gain;
-                st.m_chol = m;
+                st.pg.gemm(1.0, p_next, &st.g, 0.0);
+                st.m_chol.copy_from(&st.block.view((NX, NX), (nu, nu)));
+                st.m_chol.gemm_tr(1.0, &st.g, &st.pg, 1.0);
+                regularize(&mut st.m_chol);
+                // S + G'PF
+                st.cross.copy_from(&st.block.view((NX, 0), (nu, NX)));
+                st.cross.gemm_tr(1.0, &st.g, &st.pf, 1.0);
+                cholesky_in_place(&mut st.m_chol).map_err(|e| format!("knot {j}: {e}"))?;
+                st.gain.copy_from(&st.cross);
+                cholesky_solve(&st.m_chol, &mut st.gain);
+                st.p.gemm_tr(-1.0, &st.cross, &st.gain, 1.0);
+                st.gain.neg_mut();
             }
             // Symmetrise against rounding.
-            let pt = p.transpose();
-            st.p = (p + pt) * 0.5;
+            for r in 0..NX {
+                for c in r + 1..NX {
+                    let v = 0.5 * (st.p[(r, c)] + st.p[(c, r)]);
+                    st.p[(r, c)] = v;
+                    st.p[(c, r)] = v;
+                }
+            }
         }
         self.stats.factorizations += 1;
-        // Responses to the final rows' multipliers and their Schur complement.
+        // Responses to the final rows' multipliers (one backward and forward pass with a
+        // column per multiplier) and their Schur complement.
         let nf = self.final_rows.len();
-        self.responses.clear();
-        let mut phi = DMatrix::zeros(nf, nf);
-        let zero_x = vec![0.0; self.n];
-        let zero_y = vec![0.0; self.n_eq];
-        for i in 0..nf {
-            let mut nu = DVector::zeros(nf);
-            nu[i] = 1.0;
-            let sweep = self.sweep(&zero_x, &zero_y, &nu);
-            let (xp, up) = self.final_knot(&sweep);
-            let col = &self.c * xp + &self.d * up;
-            phi.set_column(i, &col);
-            self.responses.push(sweep);
+        {
+            let (c, d) = (&self.c, &self.d);
+            let st = &mut self.stages[last];
+            st.k_nu = -d.transpose();
+            cholesky_solve(&st.m_chol, &mut st.k_nu);
+            st.p_nu = -c.transpose();
+            st.p_nu.gemm_tr(-1.0, &st.cross, &st.k_nu, 1.0);
         }
+        for j in (0..last).rev() {
+            let (head, tail) = self.stages.split_at_mut(j + 1);
+            let st = &mut head[j];
+            let e = &tail[0].p_nu;
+            st.p_nu = -(st.f.transpose() * e);
+            if st.nu > 0 {
+                st.k_nu = -(st.g.transpose() * e);
+                cholesky_solve(&st.m_chol, &mut st.k_nu);
+                st.p_nu.gemm_tr(-1.0, &st.cross, &st.k_nu, 1.0);
+            }
+        }
+        let mut x = DMatrix::<f64>::zeros(NX, nf);
+        for j in 0..=last {
+            let st = &mut self.stages[j];
+            st.resp_x = x.clone();
+            st.resp_l = st.p_nu.clone();
+            st.resp_l.gemm(-1.0, &st.p, &x, 1.0);
+            if j == last {
+                st.resp_u = st.k_nu.clone();
+                st.resp_u.gemm(-1.0, &st.gain, &x, 1.0);
+                break;
+            }
+            let mut next = -(&st.f * &x);
+            if st.nu > 0 {
+                st.resp_u = st.k_nu.clone();
+                st.resp_u.gemm(1.0, &st.gain, &x, 1.0);
+                next.gemm(-1.0, &st.g, &st.resp_u, 1.0);
+            } else {
+                st.resp_u = DMatrix::zeros(0, nf);
+            }
+            x = next;
+        }
+        let st = &self.stages[last];
+        let phi = &self.c * &st.resp_x + &self.d * &st.resp_u;
         let lu = phi.lu();
         if nf > 0 && !lu.is_invertible() {
             return Err(
@@ -507,82 +549,73 @@ impl RiccatiKkt {
     /// rows' multipliers fixed at `nu` (their rows of ry are not used).
     fn sweep(&mut self, rx: &[f64], ry: &[f64], nu: &DVector<f64>) -> Sweep {
         let last = self.stages.len() - 1;
-        let slice = |v: &[f64], start: usize, len: usize| {
-            DVector::from_column_slice(&v[start..start + len])
-        };
+        let mut e = DVector::<f64>::zeros(NX);
         // Backward.
         {
             let (c, d) = (&self.c, &self.d);
             let st = &mut self.stages[last];
             let nu_p = st.nu;
-            let rxx = slice(rx, st.x_col, NX) - c.transpose() * nu;
-            let rxu = slice(rx, st.u_col, nu_p) - d.transpose() * nu;
-            let mut t = rxu;
-            cholesky_solve_vec(&st.m_chol, &mut t);
-            let s = st.block.view((NX, 0), (nu_p, NX));
-            st.p_vec = rxx - s.transpose() * &t;
-            st.k_vec = t; // R^-1 (rx_u - D' nu)
+            st.k_vec.copy_from_slice(&rx[st.u_col..st.u_col + nu_p]);
+            st.k_vec.gemv_tr(-1.0, d, nu, 1.0);
+            cholesky_solve_vec(&st.m_chol, &mut st.k_vec);
+            st.p_vec.copy_from_slice(&rx[st.x_col..st.x_col + NX]);
+            st.p_vec.gemv_tr(-1.0, c, nu, 1.0);
+            st.p_vec.gemv_tr(-1.0, &st.cross, &st.k_vec, 1.0);
         }
         for j in (0..last).rev() {
-            let (p_next, pv_next) = {
-                let nx = &self.stages[j + 1];
-                (nx.p.clone(), nx.p_vec.clone())
-            };
-            let st = &mut self.stages[j];
-            let ryj = slice(ry, st.dyn_row, NX);
-            // p' - P' ry
-            let e = pv_next - &p_next * ryj;
-            let rxx = slice(rx, st.x_col, NX);
+            let (head, tail) = self.stages.split_at_mut(j + 1);
+            let st = &mut head[j];
+            let nx = &tail[0];
+            // e = p' - P' ry_j
+            e.copy_from(&nx.p_vec);
+            let ryj = DVector::from_column_slice(&ry[st.dyn_row..st.dyn_row + NX]);
+            e.gemv(-1.0, &nx.p, &ryj, 1.0);
+            st.p_vec.copy_from_slice(&rx[st.x_col..st.x_col + NX]);
+            st.p_vec.gemv_tr(-1.0, &st.f, &e, 1.0);
             if st.nu > 0 {
-                let rxu = slice(rx, st.u_col, st.nu);
-                let mut k = rxu - st.g.transpose() * &e;
-                cholesky_solve_vec(&st.m_chol, &mut k);
-                // p_j = rx_x - F' e - (S' + F'P'G) k, with (S' + F'P'G) = (S + G'P'F)'
-                let s = st.block.view((NX, 0), (st.nu, NX)).into_owned();
-                let cross = s + st.g.transpose() * &p_next * &st.f;
-                st.p_vec = rxx - st.f.transpose() * &e - cross.transpose() * &k;
-                st.k_vec = k;
-            } else {
-                st.p_vec = rxx - st.f.transpose() * &e;
+                st.k_vec.copy_from_slice(&rx[st.u_col..st.u_col + st.nu]);
+                st.k_vec.gemv_tr(-1.0, &st.g, &e, 1.0);
+                cholesky_solve_vec(&st.m_chol, &mut st.k_vec);
+                // p_j = rx_x - F'e - (S + G'P'F)' k
+                st.p_vec.gemv_tr(-1.0, &st.cross, &st.k_vec, 1.0);
             }
         }
         // Forward.
         let mut dx = vec![0.0; self.n];
         let mut dy = vec![0.0; self.n_eq];
-        let mut x = slice(ry, self.init_row, NX);
+        let mut x = DVector::from_column_slice(&ry[self.init_row..self.init_row + NX]);
+        let mut next = DVector::<f64>::zeros(NX);
+        let mut lambda = DVector::<f64>::zeros(NX);
         for j in 0..=last {
             let st = &self.stages[j];
             dx[st.x_col..st.x_col + NX].copy_from_slice(x.as_slice());
-            let lambda = &st.p_vec - &st.p * &x;
             if j == 0 {
+                lambda.copy_from(&st.p_vec);
+                lambda.gemv(-1.0, &st.p, &x, 1.0);
                 dy[self.init_row..self.init_row + NX].copy_from_slice(lambda.as_slice());
             }
+            let u = &mut dx[st.u_col..st.u_col + st.nu];
             if j == last {
-                // u_p = R^-1 (rx_u - D' nu - S x_p)
-                let s = st.block.view((NX, 0), (st.nu, NX));
-                let mut sx = s * &x;
-                cholesky_solve_vec(&st.m_chol, &mut sx);
-                let u = &st.k_vec - sx;
-                dx[st.u_col..st.u_col + st.nu].copy_from_slice(u.as_slice());
+                // u_p = R^-1 (rx_u - D' nu) - R^-1 S x_p
+                let mut v = st.k_vec.clone();
+                v.gemv(-1.0, &st.gain, &x, 1.0);
+                u.copy_from_slice(v.as_slice());
                 break;
             }
-            let u = if st.nu > 0 {
-                &st.k_vec + &st.gain * &x
-            } else {
-                DVector::zeros(0)
-            };
-            dx[st.u_col..st.u_col + st.nu].copy_from_slice(u.as_slice());
-            let ryj = slice(ry, st.dyn_row, NX);
-            let next = if st.nu > 0 {
-                ryj - &st.f * &x - &st.g * &u
-            } else {
-                ryj - &st.f * &x
-            };
+            next.copy_from_slice(&ry[st.dyn_row..st.dyn_row + NX]);
+            next.gemv(-1.0, &st.f, &x, 1.0);
+            if st.nu > 0 {
+                let mut uv = st.k_vec.clone();
+                uv.gemv(1.0, &st.gain, &x, 1.0);
+                next.gemv(-1.0, &st.g, &uv, 1.0);
+                u.copy_from_slice(uv.as_slice());
+            }
             // The multiplier of the row defining x_j+1.
             let nx = &self.stages[j + 1];
-            let lambda_next = &nx.p_vec - &nx.p * &next;
-            dy[st.dyn_row..st.dyn_row + NX].copy_from_slice(lambda_next.as_slice());
-            x = next;
+            lambda.copy_from(&nx.p_vec);
+            lambda.gemv(-1.0, &nx.p, &next, 1.0);
+            dy[st.dyn_row..st.dyn_row + NX].copy_from_slice(lambda.as_slice());
+            std::mem::swap(&mut x, &mut next);
         }
         for (i, &r) in self.final_rows.iter().enumerate() {
             dy[r] = nu[i];
@@ -612,14 +645,33 @@ impl RiccatiKkt {
             .unwrap_or_else(|| DVector::zeros(nf));
         let mut dx = base.dx;
         let mut dy = base.dy;
-        for (i, resp) in self.responses.iter().enumerate() {
-            let v = nu[i];
-            for (a, b) in dx.iter_mut().zip(&resp.dx) {
-                *a += v * b;
+        let last = self.stages.len() - 1;
+        for (j, st) in self.stages.iter().enumerate() {
+            let x = &st.resp_x * &nu;
+            for (a, b) in dx[st.x_col..st.x_col + NX].iter_mut().zip(x.iter()) {
+                *a += b;
             }
-            for (a, b) in dy.iter_mut().zip(&resp.dy) {
-                *a += v * b;
+            if st.nu > 0 {
+                let u = &st.resp_u * &nu;
+                for (a, b) in dx[st.u_col..st.u_col + st.nu].iter_mut().zip(u.iter()) {
+                    *a += b;
+                }
             }
+            // The multiplier of the row defining x_j: the initial rows for j = 0, else
+            // the dynamics of interval j - 1.
+            let row = if j == 0 {
+                self.init_row
+            } else {
+                self.stages[j - 1].dyn_row
+            };
+            let l = &st.resp_l * &nu;
+            for (a, b) in dy[row..row + NX].iter_mut().zip(l.iter()) {
+                *a += b;
+            }
+            let _ = last;
+        }
+        for (i, &r) in self.final_rows.iter().enumerate() {
+            dy[r] = nu[i];
         }
         out.extend(dx);
         out.extend(dy);
@@ -649,13 +701,13 @@ impl RiccatiKkt {
         }
         let a = &self.a;
         let mut ax = vec![0.0; a.m];
-        for col in 0..a.n {
+        for (col, &v) in vx.iter().enumerate().take(a.n) {
             for k in a.colptr[col]..a.colptr[col + 1] {
-                ax[a.rowval[k]] += a.nzval[k] * vx[col];
+                ax[a.rowval[k]] += a.nzval[k] * v;
             }
         }
         // A_in' W A_in vx + A_eq' vy
-        for col in 0..a.n {
+        for (col, o) in out.iter_mut().enumerate().take(a.n) {
             let mut acc = 0.0;
             for k in a.colptr[col]..a.colptr[col + 1] {
                 let row = a.rowval[k];
@@ -666,7 +718,7 @@ impl RiccatiKkt {
                         self.w[row - self.n_eq] * ax[row]
                     };
             }
-            out[col] += acc;
+            *o += acc;
         }
         out[self.n..].copy_from_slice(&ax[..self.n_eq]);
         out
