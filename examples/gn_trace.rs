@@ -33,8 +33,9 @@ fn main() {
                 .map_or(f64::NAN, |b| b.trajectory.angular_momentum_cost);
             costs.push(cost);
             let objective = r.history.last().map_or(f64::NAN, |h| h.objective);
+            let first = r.history.first().map_or(0, |h| h.iteration);
             println!(
-                "{:<30} {:<12} {:<16} newton {:>4} qps {:>3} cost {:.7e} obj {objective:.4e} time {:>7.1} ms | {}",
+                "{:<30} {:<12} {:<16} newton {:>4} qps {:>3} cost {:.7e} obj {objective:.4e} first feasible {first} time {:>7.1} ms | {}",
                 path.rsplit('/').next().unwrap(),
                 method.name(),
                 r.status.name(),

@@ -177,7 +177,7 @@ fn stops_deadlines_and_infeasible_plans() {
     assert!(result.message.contains("wrench cone"), "{}", result.message);
 }
 
-/// The command line's JSON carries the solve's statistics (docs/interface.md).
+/// The command line's JSON carries the solve's statistics (README, "Command line").
 #[test]
 fn the_trajectory_json_counts_the_work() {
     let dir = std::env::temp_dir().join(format!("centroidal-gn-json-{}", std::process::id()));

@@ -148,7 +148,7 @@ pub fn plan(
             ),
         };
         let mut value = serde_json::to_value(&message).unwrap();
-        // The solve's statistics (docs/interface.md, "The trajectory JSON").
+        // The solve's statistics (README, "Command line").
         value["method"] = serde_json::Value::from(result.method.name());
         value["newton_steps"] = serde_json::Value::from(result.newton_steps);
         value["qp_count"] = serde_json::Value::from(result.qp_count);

@@ -52,6 +52,8 @@ def run_planner(binary, scenario, overrides, repeats, workdir):
         "seconds": statistics.median(times),
         "status": names.get(doc["status"], str(doc["status"])),
         "iterations": doc["iteration"],
+        "newton_steps": doc.get("newton_steps"),
+        "method": doc.get("method", "?"),
         "cost": doc["angular_momentum_cost"],
         "knots": len(doc["knots"]),
     }
@@ -82,11 +84,13 @@ def main():
     args = parser.parse_args()
 
     header = (
-        f"{'scenario':<30} {'knots':>5} | {'centroidal':>10} {'QPs':>4} {'cost':>12} {'status':<15} | "
+        f"{'scenario':<30} {'knots':>5} | {'centroidal':>10} {'it':>4} {'KKT':>5} {'cost':>12} {'status':<15} | "
         f"{'Ipopt':>9} {'its':>4} {'cost':>12} | {'ratio':>6} {'cost vs Ipopt':>13}"
     )
     print(f"centroidal: whole `plan` process, median of {args.repeats}; "
           f"Ipopt: solver call, tol {args.ipopt_tol:g}, median of {args.repeats}")
+    print("it: the planner's iterations (QPs for `sequence`, Newton steps for `gauss_newton`); "
+          "KKT: its KKT factorisations over the whole solve (newton_steps); its: Ipopt's iterations")
     print(header)
     print("-" * len(header))
     failed = False
@@ -106,6 +110,7 @@ def main():
             ipopt_note = "" if ipopt["success"] else f"  Ipopt: {ipopt['status']}"
             print(
                 f"{name:<30} {planner['knots']:>5} | {planner['seconds'] * 1e3:>8.1f}ms {planner['iterations']:>4} "
+                f"{planner['newton_steps'] if planner['newton_steps'] is not None else '?':>5} "
                 f"{planner['cost']:>12.6g} {planner['status']:<15} | {ipopt['seconds'] * 1e3:>7.1f}ms "
                 f"{ipopt['iterations']:>4} {ipopt['cost']:>12.6g} | {ratio:>5.1f}x {rel * 100:>+12.4f}%{ipopt_note}"
             )
