@@ -22,11 +22,13 @@
 //! feasible, verified and handed out (the anytime property of the paper, every Newton
 //! step instead of every QP).
 //!
-//! Stopping rule (INTERFACE.md, `tolerance`): converged when the primal iterate is
-//! feasible, the complementarity gap s'z is below `GAP_TOLERANCE` of the objective plus
-//! the floor `T (tolerance x REFERENCE_SPEED)^2` the sequence's momentum test uses, and
-//! the Newton step moves no CoM knot by more than `tolerance` (m) while the dual residual
-//! (the gradient of the Lagrangian) is below `DUAL_TOLERANCE` relative to its terms.
+//! Stopping rule (README, "The Gauss-Newton interior point"; the `tolerance` setting):
+//! converged when the primal iterate is feasible, the complementarity gap s'z is below
+//! `GAP_TOLERANCE` of the objective plus `GAP_FLOOR` of the floor
+//! `T (tolerance x REFERENCE_SPEED)^2` the sequence's momentum test uses, and one of:
+//! the dual residual (the gradient of the Lagrangian) below `DUAL_TOLERANCE` relative
+//! to its terms; the Newton step moving no CoM knot by more than `tolerance` (m); the
+//! sequence's momentum test on the Newton step or on the step just taken.
 
 use super::initial_guess::{initial_iterate, iterate_from_trajectory};
 use super::kkt::{CondensedKkt, KktStats, NewtonSystem};
@@ -47,13 +49,15 @@ const PRIMAL_TOLERANCE: f64 = 1e-8;
 /// s'z below this fraction of (objective + floor).
 const GAP_TOLERANCE: f64 = 1e-7;
 /// ... plus this fraction of the floor: the objective's uncertainty the complementarity
-/// leaves is then a hundredth of what the stopping rule treats as noise.
-const GAP_FLOOR: f64 = 1e-2;
+/// leaves is then a tenth of what the stopping rule treats as noise.
+const GAP_FLOOR: f64 = 0.1;
 /// The dual residual relative to the largest of its terms.
 const DUAL_TOLERANCE: f64 = 1e-6;
 /// See `p6::OBJECTIVE_CHANGE`: the objective change below this fraction of the
 /// objective (plus the floor) is no progress.
 const OBJECTIVE_CHANGE: f64 = 1e-5;
+/// The settled test (stopping rule) only counts steps at least this long.
+const SETTLED_STEP: f64 = 0.9;
 /// See `p6::REFERENCE_SPEED`: the tolerance (m) times this speed is the momentum (per
 /// unit mass) the stopping rules treat as noise.
 const REFERENCE_SPEED: f64 = 1.0;
@@ -211,6 +215,10 @@ impl Planner {
         let mut objective_scale = None;
         let mut best_objective = f64::INFINITY;
         let mut previous_feasible: Option<Vec<f64>> = None;
+        let mut previous_objective = f64::INFINITY;
+        // (objective change, largest momentum change per unit mass, primal step length)
+        // of the last step between two feasible iterates.
+        let mut last_change: Option<(f64, f64, f64)> = None;
         let mut interrupted: Option<&str> = None;
         let mut last_summary = String::from("no Newton step taken");
 
@@ -345,6 +353,14 @@ impl Planner {
             // L nor the objective changes.
             let flat_ok = momentum_step < self.settings.tolerance * REFERENCE_SPEED
                 && predicted_change.abs() < OBJECTIVE_CHANGE * objective + floor;
+            // ... or on the step just taken, as the sequence tests it between its QPs:
+            // the momentum and the objective changed by less than the same bounds, over
+            // a step that was not cut short by the boundary.
+            let settled = last_change.is_some_and(|(objective_change, momentum_change, alpha)| {
+                alpha >= SETTLED_STEP
+                    && momentum_change < self.settings.tolerance * REFERENCE_SPEED
+                    && objective_change.abs() < OBJECTIVE_CHANGE * objective + floor
+            });
             if options.trace {
                 eprintln!(
                     "gn {k:>3}  obj {objective:>12.5e}  primal {primal:>8.1e}  dual {dual:>8.1e} ({:>8.1e})  mu {mu:>8.1e}  sigma {sigma:>7.1e}  com step {newton_com_step:>8.1e}",
@@ -358,7 +374,7 @@ impl Planner {
             }
             if feasible_now
                 && gap_ok
-                && (dual_ok || step_ok || flat_ok)
+                && (dual_ok || step_ok || flat_ok || settled)
                 && previous_feasible.is_some()
             {
                 result.status = PlanStatus::Converged;
@@ -380,6 +396,9 @@ impl Planner {
 
             let alpha_p = (options.step_to_boundary * max_step(&it.s, &ds)).min(1.0);
             let alpha_d = (options.step_to_boundary * max_step(&it.z, &dz)).min(1.0);
+            if options.trace {
+                eprintln!("       alpha primal {alpha_p:.3e} dual {alpha_d:.3e}");
+            }
             for (xi, d) in it.x.iter_mut().zip(&dx) {
                 *xi += alpha_p * d;
             }
@@ -438,6 +457,15 @@ impl Planner {
                 qp_status: format!("Newton step (alpha primal {alpha_p:.3}, dual {alpha_d:.3})"),
                 verification,
             };
+            last_change = previous_feasible.as_ref().map(|p| {
+                let m2 = self.plan.mass * self.plan.mass;
+                (
+                    (objective_after - previous_objective) / m2,
+                    max_momentum_difference(p, &it.x, layout, 1.0),
+                    alpha_p,
+                )
+            });
+            previous_objective = objective_after;
             previous_feasible = Some(it.x.clone());
             let flow = on_iterate(&iterate);
             result.history.push(record);
