@@ -56,6 +56,11 @@ const DUAL_TOLERANCE: f64 = 1e-6;
 /// See `p6::OBJECTIVE_CHANGE`: the objective change below this fraction of the
 /// objective (plus the floor) is no progress.
 const OBJECTIVE_CHANGE: f64 = 1e-5;
+/// Refinement steps of the predictor's solve. Measured: one step instead of the full
+/// refinement saves a fifth of the solve time but costs 3 to 12 more Newton steps on
+/// five of the eight shipped scenarios (the predictor sets the centring and the
+/// corrector's second-order term), so it gets the full refinement.
+const PREDICTOR_REFINEMENT: usize = usize::MAX;
 /// The settled test (stopping rule) only counts steps at least this long.
 const SETTLED_STEP: f64 = 0.9;
 /// See `p6::REFERENCE_SPEED`: the tolerance (m) times this speed is the momentum (per
@@ -291,6 +296,7 @@ impl Planner {
                 &it,
                 &w,
                 &corr,
+                PREDICTOR_REFINEMENT,
                 &mut rhs,
                 &mut dz,
                 &mut ds,
@@ -322,6 +328,7 @@ impl Planner {
                 &it,
                 &w,
                 &corr,
+                usize::MAX,
                 &mut rhs,
                 &mut dz,
                 &mut ds,
@@ -564,6 +571,7 @@ fn newton_direction(
     it: &State,
     w: &[f64],
     corr: &[f64],
+    refinement_steps: usize,
     rhs: &mut [f64],
     dz: &mut [f64],
     ds: &mut [f64],
@@ -582,7 +590,7 @@ fn newton_direction(
     for i in 0..n_eq {
         rhs[n + i] = -r_eq[i];
     }
-    kkt.solve(rhs);
+    kkt.solve(rhs, refinement_steps);
     let dx = rhs[..n].to_vec();
     let dy = rhs[n..].to_vec();
     let adx = multiply(a, &dx);

@@ -46,8 +46,9 @@ pub trait NewtonSystem {
     /// Assembles H (values in its pattern's order, times `h_scale`) and the barrier
     /// weights `w`, and factorises.
     fn factor(&mut self, h_values: &[f64], h_scale: f64, w: &[f64]) -> Result<(), String>;
-    /// Solves for the right-hand side [r_x; r_y] in place.
-    fn solve(&mut self, rhs: &mut [f64]);
+    /// Solves for the right-hand side [r_x; r_y] in place, with at most
+    /// `refinement_steps` steps of iterative refinement.
+    fn solve(&mut self, rhs: &mut [f64], refinement_steps: usize);
     fn stats(&self) -> KktStats;
 }
 
@@ -55,7 +56,7 @@ impl NewtonSystem for CondensedKkt {
     fn factor(&mut self, h_values: &[f64], h_scale: f64, w: &[f64]) -> Result<(), String> {
         CondensedKkt::factor(self, h_values, h_scale, w)
     }
-    fn solve(&mut self, rhs: &mut [f64]) {
+    fn solve(&mut self, rhs: &mut [f64], _refinement_steps: usize) {
         CondensedKkt::solve(self, rhs)
     }
     fn stats(&self) -> KktStats {
@@ -67,8 +68,8 @@ impl NewtonSystem for super::riccati::RiccatiKkt {
     fn factor(&mut self, h_values: &[f64], h_scale: f64, w: &[f64]) -> Result<(), String> {
         super::riccati::RiccatiKkt::factor(self, h_values, h_scale, w)
     }
-    fn solve(&mut self, rhs: &mut [f64]) {
-        super::riccati::RiccatiKkt::solve(self, rhs)
+    fn solve(&mut self, rhs: &mut [f64], refinement_steps: usize) {
+        super::riccati::RiccatiKkt::solve_refined(self, rhs, refinement_steps)
     }
     fn stats(&self) -> KktStats {
         self.stats

@@ -726,11 +726,16 @@ impl RiccatiKkt {
 
     /// Solves K [dx; dy] = rhs in place, refined against the unregularised matrix.
     pub fn solve(&mut self, rhs: &mut [f64]) {
+        self.solve_refined(rhs, REFINEMENT_STEPS)
+    }
+
+    /// [`Self::solve`] with at most `steps` refinement steps.
+    pub fn solve_refined(&mut self, rhs: &mut [f64], steps: usize) {
         let b = rhs.to_vec();
         let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
         let mut sol = self.solve_stagewise(&b);
         self.stats.solves += 1;
-        for _ in 0..REFINEMENT_STEPS {
+        for _ in 0..steps.min(REFINEMENT_STEPS) {
             let k = self.multiply(&sol);
             let residual: Vec<f64> = b.iter().zip(&k).map(|(bi, ki)| bi - ki).collect();
             let worst = residual.iter().fold(0.0f64, |m, v| m.max(v.abs()));
