@@ -129,8 +129,10 @@ fn compare(path: &std::path::Path, repeats: usize) -> Row {
     let dim = problem.n_vars() + problem.n_eq;
     let rhs: Vec<f64> = (0..dim).map(|i| ((i as f64) * 0.91).cos()).collect();
 
-    let mut riccati = RiccatiKkt::new(&problem, cost.p()).unwrap();
-    let riccati_factor = time(repeats, || riccati.factor(&cost.p().nzval, 1.0, &w).unwrap());
+    let mut riccati = RiccatiKkt::new(&problem, &plan, cost.p()).unwrap();
+    let riccati_factor = time(repeats, || {
+        riccati.factor(&cost.p().nzval, 1.0, &w).unwrap()
+    });
     let riccati_solve = time(repeats, || {
         let mut b = rhs.clone();
         riccati.solve_refined(&mut b, 0);
@@ -211,8 +213,17 @@ fn main() {
         println!("one factorisation and one solve (no refinement), thread CPU, median of 21:");
         println!(
             "{:<24} {:>5} | {:>9} {:>8} | {:>9} {:>7} | {:>9} {:>8} {:>7} | {:>8} {:>8}",
-            "scenario", "knots", "riccati", "solve", "condensed", "nnz(L)", "clarabel", "solve",
-            "nnz(L)", "factor x", "solve x"
+            "scenario",
+            "knots",
+            "riccati",
+            "solve",
+            "condensed",
+            "nnz(L)",
+            "clarabel",
+            "solve",
+            "nnz(L)",
+            "factor x",
+            "solve x"
         );
         for path in &paths {
             let r = compare(path, 21);

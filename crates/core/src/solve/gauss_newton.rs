@@ -180,9 +180,8 @@ impl Planner {
             None => initial_iterate(&self.plan, &self.state, &problem.schedule, layout),
         };
         let system: Result<Box<dyn NewtonSystem>, String> = match options.linear_solver {
-            LinearSolver::Riccati => {
-                RiccatiKkt::new(problem, cost.p()).map(|k| Box::new(k) as Box<dyn NewtonSystem>)
-            }
+            LinearSolver::Riccati => RiccatiKkt::new(problem, &self.plan, cost.p())
+                .map(|k| Box::new(k) as Box<dyn NewtonSystem>),
             LinearSolver::SparseLdl => {
                 CondensedKkt::new(cost.p(), a, n_eq).map(|k| Box::new(k) as Box<dyn NewtonSystem>)
             }

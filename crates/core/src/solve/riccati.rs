@@ -32,6 +32,7 @@
 //! matrices; the dense kernels are nalgebra's.
 
 use super::kkt::KktStats;
+use crate::model::ContactPlan;
 use crate::transcription::constraint_set::GroupKind;
 use crate::transcription::layout::STATE_DIM;
 use crate::transcription::TranscribedProblem;
@@ -90,7 +91,14 @@ struct Stage {
     /// Cholesky factor of R + G'PG (lower), and the gain K = -M^-1 (S + G'PF).
     m_chol: DMatrix<f64>,
     gain: DMatrix<f64>,
-    /// S + G'PF (nu x 9), kept for the right-hand-side passes.
+    /// The recursion's input: the wrenches (nr = nu), or for an aggregated knot their
+    /// 6-D aggregate wrench (nr = 6, `g` is then the aggregate's B of the dynamics).
+    nr: usize,
+    agg: Option<Aggregate>,
+    /// The input's stage Hessian R (nr x nr) and coupling S (nr x 9).
+    r_red: DMatrix<f64>,
+    s_red: DMatrix<f64>,
+    /// S + G'PF (nr x 9), kept for the right-hand-side passes.
     cross: DMatrix<f64>,
     /// Work: P'F (9 x 9), P'G (9 x nu).
     pf: DMatrix<f64>,
@@ -106,6 +114,27 @@ struct Stage {
     resp_l: DMatrix<f64>,
     p_nu: DMatrix<f64>,
     k_nu: DMatrix<f64>,
+}
+
+/// A knot whose wrenches enter the dynamics only through their aggregate
+/// zeta = Gamma u = (sum f, sum (tau + p x f)) and whose stage Hessian is block-diagonal
+/// per contact with no state coupling (the `knots` quadrature): the recursion runs on
+/// zeta (6-D) with R_zeta = (Gamma R^-1 Gamma')^-1, and u is recovered per contact
+/// (u = R^-1 (r_u + Gamma' eta)). It cuts the recursion's input from up to 24 wrench
+/// components to 6.
+#[derive(Debug, Clone)]
+struct Aggregate {
+    /// (offset in u, dimension) of each contact.
+    blocks: Vec<(usize, usize)>,
+    /// Gamma_c (6 x dim) of each contact.
+    gamma: Vec<DMatrix<f64>>,
+    /// Cholesky factors of the contacts' blocks R_c.
+    r_chol: Vec<DMatrix<f64>>,
+    /// R^-1 Gamma' (nu x 6).
+    y: DMatrix<f64>,
+    /// Per right-hand side: t = R^-1 r_u (nu) and Gamma t (6).
+    t: DVector<f64>,
+    gt: DVector<f64>,
 }
 
 /// A solution of the stage-wise system: x, u per knot and the multipliers.
@@ -211,10 +240,121 @@ fn cholesky_solve_vec(l: &DMatrix<f64>, b: &mut DVector<f64>) {
     l.tr_solve_lower_triangular_unchecked_mut(b);
 }
 
+/// Dimension of the aggregate wrench (sum of forces, sum of moments about the origin).
+const AGGREGATE_DIM: usize = 6;
+
+/// The contact (index into the knot's active contacts) of wrench component `k` of knot j.
+fn contact_of(layout: &crate::transcription::VariableLayout, j: usize, k: usize) -> usize {
+    let start = layout.wrench_block_start(j);
+    layout
+        .wrenches(j)
+        .position(|(_, col, dim)| k + start >= col && k + start < col + dim)
+        .unwrap_or(usize::MAX)
+}
+
+impl Aggregate {
+    /// Gamma of knot j's contacts and B with G = B Gamma, when Gamma has full rank and
+    /// the factorisation is exact.
+    fn new(
+        plan: &ContactPlan,
+        layout: &crate::transcription::VariableLayout,
+        j: usize,
+        g: &DMatrix<f64>,
+    ) -> Option<(Self, DMatrix<f64>)> {
+        let start = layout.wrench_block_start(j);
+        let nu = g.ncols();
+        let mut full = DMatrix::zeros(AGGREGATE_DIM, nu);
+        let mut blocks = Vec::new();
+        let mut gamma = Vec::new();
+        let mut r_chol = Vec::new();
+        for (contact, col, dim) in layout.wrenches(j) {
+            let skew = crate::transcription::dynamics::skew(&plan.contacts[contact].position);
+            let mut gc = DMatrix::zeros(AGGREGATE_DIM, dim);
+            for k in 0..3 {
+                gc[(k, k)] = 1.0;
+                for c in 0..3 {
+                    gc[(3 + k, c)] = skew[(k, c)];
+                }
+                if dim == 6 {
+                    gc[(3 + k, 3 + k)] = 1.0;
+                }
+            }
+            let off = col - start;
+            full.view_mut((0, off), (AGGREGATE_DIM, dim)).copy_from(&gc);
+            blocks.push((off, dim));
+            gamma.push(gc);
+            r_chol.push(DMatrix::zeros(dim, dim));
+        }
+        let ggt = &full * full.transpose();
+        let eig = ggt.clone().symmetric_eigenvalues();
+        let (lo, hi) = eig
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(a, b), &v| (a.min(v), b.max(v)));
+        if !(lo > 1e-8 * hi) {
+            return None;
+        }
+        let b_bar = g * full.transpose() * ggt.try_inverse()?;
+        let err = (&b_bar * &full - g).amax();
+        if err > 1e-12 * g.amax().max(1.0) {
+            return None;
+        }
+        Some((
+            Aggregate {
+                blocks,
+                gamma,
+                r_chol,
+                y: DMatrix::zeros(nu, AGGREGATE_DIM),
+                t: DVector::zeros(nu),
+                gt: DVector::zeros(AGGREGATE_DIM),
+            },
+            b_bar,
+        ))
+    }
+
+    /// Factorises the contacts' blocks of `r` (nu x nu) and returns R_zeta.
+    fn factor(&mut self, r: &DMatrix<f64>) -> Result<DMatrix<f64>, String> {
+        let mut lambda = DMatrix::<f64>::zeros(AGGREGATE_DIM, AGGREGATE_DIM);
+        for (i, &(off, dim)) in self.blocks.iter().enumerate() {
+            let l = &mut self.r_chol[i];
+            l.copy_from(&r.view((off, off), (dim, dim)));
+            regularize(l);
+            cholesky_in_place(l)?;
+            let mut yc = self.gamma[i].transpose();
+            cholesky_solve(l, &mut yc);
+            lambda.gemm(1.0, &self.gamma[i], &yc, 1.0);
+            self.y
+                .view_mut((off, 0), (dim, AGGREGATE_DIM))
+                .copy_from(&yc);
+        }
+        regularize(&mut lambda);
+        cholesky_in_place(&mut lambda)?;
+        let mut inverse = DMatrix::identity(AGGREGATE_DIM, AGGREGATE_DIM);
+        cholesky_solve(&lambda, &mut inverse);
+        Ok(inverse)
+    }
+
+    /// t = R^-1 r_u and Gamma t.
+    fn reduce(&mut self, r_u: &[f64]) {
+        self.t.copy_from_slice(r_u);
+        self.gt.fill(0.0);
+        for (i, &(off, dim)) in self.blocks.iter().enumerate() {
+            let mut tc = self.t.rows_mut(off, dim);
+            let l = &self.r_chol[i];
+            l.solve_lower_triangular_unchecked_mut(&mut tc);
+            l.tr_solve_lower_triangular_unchecked_mut(&mut tc);
+            self.gt.gemv(1.0, &self.gamma[i], &tc, 1.0);
+        }
+    }
+}
+
 impl RiccatiKkt {
     /// Reads the stage structure from the transcription; refuses (Err) a problem whose
     /// rows do not have it, so that the caller can use the general solver instead.
-    pub fn new(problem: &TranscribedProblem, h: &CscMatrix<f64>) -> Result<Self, String> {
+    pub fn new(
+        problem: &TranscribedProblem,
+        plan: &ContactPlan,
+        h: &CscMatrix<f64>,
+    ) -> Result<Self, String> {
         let layout = &problem.layout;
         let knots = layout.knots;
         let a = &problem.a;
@@ -240,6 +380,10 @@ impl RiccatiKkt {
                 f: DMatrix::zeros(NX, NX),
                 g: DMatrix::zeros(NX, nu),
                 dyn_row: usize::MAX,
+                nr: nu,
+                agg: None,
+                r_red: DMatrix::zeros(nu, nu),
+                s_red: DMatrix::zeros(nu, NX),
                 p: DMatrix::zeros(NX, NX),
                 m_chol: DMatrix::zeros(nu, nu),
                 gain: DMatrix::zeros(nu, NX),
@@ -255,7 +399,7 @@ impl RiccatiKkt {
                 k_nu: DMatrix::zeros(0, 0),
             });
         }
-        let h_targets = (0..h.n)
+        let h_targets: Vec<Target> = (0..h.n)
             .flat_map(|col| (h.colptr[col]..h.colptr[col + 1]).map(move |k| (k, col)))
             .map(|(k, col)| {
                 let (sr, r) = col_stage[h.rowval[k]];
@@ -370,6 +514,53 @@ impl RiccatiKkt {
                 entries: row.iter().map(|&(col, v)| (col_stage[col].1, v)).collect(),
             });
         }
+        // Knots whose recursion can run on the aggregate wrench: no Hessian entry couples
+        // their state with their wrenches or two of their contacts, no inequality row
+        // spans two contacts, and G = B Gamma with Gamma of full rank.
+        let mut aggregatable = vec![true; knots];
+        for t in h_targets.iter() {
+            if let Target::Stage { stage, row, col } = *t {
+                if (row < NX) != (col < NX) {
+                    aggregatable[stage] = false;
+                } else if row >= NX {
+                    let c = |local: usize| contact_of(layout, stage, local - NX);
+                    if c(row) != c(col) {
+                        aggregatable[stage] = false;
+                    }
+                }
+            }
+        }
+        for row in &ineq {
+            let first = row.entries.first().map(|e| e.0);
+            let mixed = row.entries.iter().any(|&(local, _)| {
+                let f = first.unwrap_or(local);
+                (local < NX) != (f < NX)
+                    || (local >= NX
+                        && f >= NX
+                        && contact_of(layout, row.stage, local - NX)
+                            != contact_of(layout, row.stage, f - NX))
+            });
+            if mixed {
+                aggregatable[row.stage] = false;
+            }
+        }
+        for (j, st) in stages.iter_mut().enumerate().take(knots - 1) {
+            if st.nu > AGGREGATE_DIM && aggregatable[j] {
+                if let Some((agg, b_bar)) = Aggregate::new(plan, layout, j, &st.g) {
+                    st.g = b_bar;
+                    st.nr = AGGREGATE_DIM;
+                    st.agg = Some(agg);
+                }
+            }
+            let nr = st.nr;
+            st.r_red = DMatrix::zeros(nr, nr);
+            st.s_red = DMatrix::zeros(nr, NX);
+            st.m_chol = DMatrix::zeros(nr, nr);
+            st.gain = DMatrix::zeros(nr, NX);
+            st.cross = DMatrix::zeros(nr, NX);
+            st.pg = DMatrix::zeros(NX, nr);
+            st.k_vec = DVector::zeros(nr);
+        }
         Ok(RiccatiKkt {
             n,
             n_eq,
@@ -393,6 +584,11 @@ impl RiccatiKkt {
 
     pub fn dim(&self) -> usize {
         self.n + self.n_eq
+    }
+
+    /// Knots whose recursion runs on the aggregate wrench.
+    pub fn aggregated_knots(&self) -> usize {
+        self.stages.iter().filter(|s| s.agg.is_some()).count()
     }
 
     /// Assembles the stage blocks from H (values in its pattern's order, times
@@ -455,16 +651,23 @@ impl RiccatiKkt {
             let st = &mut head[j];
             let p_next = &tail[0].p;
             let nu = st.nu;
+            if let Some(agg) = st.agg.as_mut() {
+                let r = st.block.view((NX, NX), (nu, nu)).into_owned();
+                st.r_red = agg.factor(&r).map_err(|e| format!("knot {j}: {e}"))?;
+            } else if nu > 0 {
+                st.r_red.copy_from(&st.block.view((NX, NX), (nu, nu)));
+                st.s_red.copy_from(&st.block.view((NX, 0), (nu, NX)));
+            }
             st.pf.gemm(1.0, p_next, &st.f, 0.0);
             st.p.copy_from(&st.block.view((0, 0), (NX, NX)));
             st.p.gemm_tr(1.0, &st.f, &st.pf, 1.0);
             if nu > 0 {
                 st.pg.gemm(1.0, p_next, &st.g, 0.0);
-                st.m_chol.copy_from(&st.block.view((NX, NX), (nu, nu)));
+                st.m_chol.copy_from(&st.r_red);
                 st.m_chol.gemm_tr(1.0, &st.g, &st.pg, 1.0);
                 regularize(&mut st.m_chol);
                 // S + G'PF
-                st.cross.copy_from(&st.block.view((NX, 0), (nu, NX)));
+                st.cross.copy_from(&st.s_red);
                 st.cross.gemm_tr(1.0, &st.g, &st.pf, 1.0);
                 cholesky_in_place(&mut st.m_chol).map_err(|e| format!("knot {j}: {e}"))?;
                 st.gain.copy_from(&st.cross);
@@ -517,9 +720,14 @@ impl RiccatiKkt {
             }
             let mut next = -(&st.f * &x);
             if st.nu > 0 {
-                st.resp_u = st.k_nu.clone();
-                st.resp_u.gemm(1.0, &st.gain, &x, 1.0);
-                next.gemm(-1.0, &st.g, &st.resp_u, 1.0);
+                let mut zeta = st.k_nu.clone();
+                zeta.gemm(1.0, &st.gain, &x, 1.0);
+                next.gemm(-1.0, &st.g, &zeta, 1.0);
+                st.resp_u = match &st.agg {
+                    // u = R^-1 Gamma' R_zeta zeta (the right-hand side is zero).
+                    Some(agg) => &agg.y * (&st.r_red * zeta),
+                    None => zeta,
+                };
             } else {
                 st.resp_u = DMatrix::zeros(0, nf);
             }
@@ -573,7 +781,15 @@ impl RiccatiKkt {
             st.p_vec.copy_from_slice(&rx[st.x_col..st.x_col + NX]);
             st.p_vec.gemv_tr(-1.0, &st.f, &e, 1.0);
             if st.nu > 0 {
-                st.k_vec.copy_from_slice(&rx[st.u_col..st.u_col + st.nu]);
+                let rx_u = &rx[st.u_col..st.u_col + st.nu];
+                match st.agg.as_mut() {
+                    // The aggregate's right-hand side R_zeta Gamma R^-1 r_u.
+                    Some(agg) => {
+                        agg.reduce(rx_u);
+                        st.k_vec.gemv(1.0, &st.r_red, &agg.gt, 0.0);
+                    }
+                    None => st.k_vec.copy_from_slice(rx_u),
+                }
                 st.k_vec.gemv_tr(-1.0, &st.g, &e, 1.0);
                 cholesky_solve_vec(&st.m_chol, &mut st.k_vec);
                 // p_j = rx_x - F'e - (S + G'P'F)' k
@@ -608,7 +824,16 @@ impl RiccatiKkt {
                 let mut uv = st.k_vec.clone();
                 uv.gemv(1.0, &st.gain, &x, 1.0);
                 next.gemv(-1.0, &st.g, &uv, 1.0);
-                u.copy_from_slice(uv.as_slice());
+                match &st.agg {
+                    // u = t + R^-1 Gamma' R_zeta (zeta - Gamma t)
+                    Some(agg) => {
+                        let eta = &st.r_red * (uv - &agg.gt);
+                        let mut w = agg.t.clone();
+                        w.gemv(1.0, &agg.y, &eta, 1.0);
+                        u.copy_from_slice(w.as_slice());
+                    }
+                    None => u.copy_from_slice(uv.as_slice()),
+                }
             }
             // The multiplier of the row defining x_j+1.
             let nx = &self.stages[j + 1];
@@ -794,7 +1019,7 @@ mod tests {
         k
     }
 
-    fn check(settings: PlannerSettings, tolerance: f64) {
+    fn check(settings: PlannerSettings, tolerance: f64) -> usize {
         let (plan, state) = crate::test_plans::capture_double_support();
         let problem = TranscribedProblem::new(&plan, &state, &settings).unwrap();
         let mut cost = AngularMomentumLinearization::new(
@@ -811,7 +1036,7 @@ mod tests {
         let w: Vec<f64> = (0..problem.n_ineq)
             .map(|i| 10f64.powf(5.0 * ((i as f64) * 1.3).sin()))
             .collect();
-        let mut kkt = RiccatiKkt::new(&problem, cost.p()).unwrap();
+        let mut kkt = RiccatiKkt::new(&problem, &plan, cost.p()).unwrap();
         kkt.factor(&cost.p().nzval, 0.7, &w).unwrap();
         let dim = n + problem.n_eq;
         let rhs: Vec<f64> = (0..dim).map(|i| ((i as f64) * 0.91).cos()).collect();
@@ -831,6 +1056,7 @@ mod tests {
         let residual =
             (&k * DVector::from_column_slice(&sol) - DVector::from_column_slice(&rhs)).amax();
         assert!(residual < tolerance * 1e3, "residual {residual:.1e}");
+        kkt.aggregated_knots()
     }
 
     #[test]
@@ -843,7 +1069,14 @@ mod tests {
                 cost_quadrature: quadrature,
                 ..PlannerSettings::default()
             };
-            check(settings, 1e-8);
+            let aggregated = check(settings, 1e-8);
+            // Two feet (12 wrench components) at every knot but the last: with the knot
+            // quadrature every one runs on the aggregate; Simpson couples state and
+            // wrenches, so none does.
+            match quadrature {
+                CostQuadrature::Knots => assert_eq!(aggregated, 20),
+                CostQuadrature::Simpson => assert_eq!(aggregated, 0),
+            }
         }
     }
 
@@ -855,6 +1088,6 @@ mod tests {
             weight_wrench_rate: 1e-4,
             ..PlannerSettings::default()
         };
-        check(settings, 1e-6);
+        assert!(check(settings, 1e-6) > 0);
     }
 }
