@@ -37,7 +37,16 @@ use crate::transcription::constraint_set::GroupKind;
 use crate::transcription::layout::STATE_DIM;
 use crate::transcription::TranscribedProblem;
 use clarabel::algebra::CscMatrix;
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{DMatrix, DVector, SMatrix, SVector};
+
+type M9 = SMatrix<f64, 9, 9>;
+type V9 = SVector<f64, 9>;
+type M96 = SMatrix<f64, 9, 6>;
+type M69 = SMatrix<f64, 6, 9>;
+type M6 = SMatrix<f64, 6, 6>;
+type V6 = SVector<f64, 6>;
+/// 9 rows, one column per multiplier of the final rows.
+type M9n = nalgebra::OMatrix<f64, nalgebra::U9, nalgebra::Dyn>;
 #[cfg(test)]
 use std::ops::AddAssign;
 
@@ -82,12 +91,12 @@ struct Stage {
     /// Dense Hessian over [x; u] (upper and lower both filled).
     block: DMatrix<f64>,
     /// Dynamics of the interval j -> j+1 (not for the last knot).
-    f: DMatrix<f64>,
+    f: M9,
     g: DMatrix<f64>,
     /// Row of the interval's dynamics in A (the first of nine).
     dyn_row: usize,
     // Factorisation.
-    p: DMatrix<f64>,
+    p: M9,
     /// Cholesky factor of R + G'PG (lower), and the gain K = -M^-1 (S + G'PF).
     m_chol: DMatrix<f64>,
     gain: DMatrix<f64>,
@@ -101,18 +110,18 @@ struct Stage {
     /// S + G'PF (nr x 9), kept for the right-hand-side passes.
     cross: DMatrix<f64>,
     /// Work: P'F (9 x 9), P'G (9 x nu).
-    pf: DMatrix<f64>,
+    pf: M9,
     pg: DMatrix<f64>,
     // Per right-hand side.
-    p_vec: DVector<f64>,
+    p_vec: V9,
     k_vec: DVector<f64>,
     /// The responses of x_j, u_j and of the multiplier of the row defining x_j to each
     /// multiplier of the final rows (9 x nf, nu x nf, 9 x nf), and the backward pass's
     /// cost-to-go and gain terms for them.
-    resp_x: DMatrix<f64>,
+    resp_x: M9n,
     resp_u: DMatrix<f64>,
-    resp_l: DMatrix<f64>,
-    p_nu: DMatrix<f64>,
+    resp_l: M9n,
+    p_nu: M9n,
     k_nu: DMatrix<f64>,
 }
 
@@ -135,6 +144,16 @@ struct Aggregate {
     /// Per right-hand side: t = R^-1 r_u (nu) and Gamma t (6).
     t: DVector<f64>,
     gt: DVector<f64>,
+    /// The recursion on zeta in fixed-size kernels: B of the dynamics, R_zeta, the
+    /// Cholesky factor of R_zeta + B'PB, S + B'PF (S = 0 here), the gain, P'B, and the
+    /// right-hand side's k.
+    b: M96,
+    r6: M6,
+    m6: M6,
+    cross6: M69,
+    gain6: M69,
+    pg6: M96,
+    k6: V6,
 }
 
 /// A solution of the stage-wise system: x, u per knot and the multipliers.
@@ -240,6 +259,25 @@ fn cholesky_solve_vec(l: &DMatrix<f64>, b: &mut DVector<f64>) {
     l.tr_solve_lower_triangular_unchecked_mut(b);
 }
 
+fn regularize_fixed(m: &mut M6) {
+    let largest = (0..6).map(|i| m[(i, i)].abs()).fold(0.0, f64::max);
+    let shift = (WRENCH_REGULARIZATION * largest).max(WRENCH_REGULARIZATION_FLOOR);
+    for i in 0..6 {
+        m[(i, i)] += shift;
+    }
+}
+
+/// P = (P + P') / 2 against rounding.
+fn symmetrize(p: &mut M9) {
+    for r in 0..NX {
+        for c in r + 1..NX {
+            let v = 0.5 * (p[(r, c)] + p[(c, r)]);
+            p[(r, c)] = v;
+            p[(c, r)] = v;
+        }
+    }
+}
+
 /// Dimension of the aggregate wrench (sum of forces, sum of moments about the origin).
 const AGGREGATE_DIM: usize = 6;
 
@@ -306,6 +344,13 @@ impl Aggregate {
                 y: DMatrix::zeros(nu, AGGREGATE_DIM),
                 t: DVector::zeros(nu),
                 gt: DVector::zeros(AGGREGATE_DIM),
+                b: M96::from_column_slice(b_bar.as_slice()),
+                r6: M6::zeros(),
+                m6: M6::zeros(),
+                cross6: M69::zeros(),
+                gain6: M69::zeros(),
+                pg6: M96::zeros(),
+                k6: V6::zeros(),
             },
             b_bar,
         ))
@@ -377,25 +422,25 @@ impl RiccatiKkt {
                 u_col,
                 nu,
                 block: DMatrix::zeros(NX + nu, NX + nu),
-                f: DMatrix::zeros(NX, NX),
+                f: M9::zeros(),
                 g: DMatrix::zeros(NX, nu),
                 dyn_row: usize::MAX,
                 nr: nu,
                 agg: None,
                 r_red: DMatrix::zeros(nu, nu),
                 s_red: DMatrix::zeros(nu, NX),
-                p: DMatrix::zeros(NX, NX),
+                p: M9::zeros(),
                 m_chol: DMatrix::zeros(nu, nu),
                 gain: DMatrix::zeros(nu, NX),
                 cross: DMatrix::zeros(nu, NX),
-                pf: DMatrix::zeros(NX, NX),
+                pf: M9::zeros(),
                 pg: DMatrix::zeros(NX, nu),
-                p_vec: DVector::zeros(NX),
+                p_vec: V9::zeros(),
                 k_vec: DVector::zeros(nu),
-                resp_x: DMatrix::zeros(0, 0),
+                resp_x: M9n::zeros(0),
                 resp_u: DMatrix::zeros(0, 0),
-                resp_l: DMatrix::zeros(0, 0),
-                p_nu: DMatrix::zeros(0, 0),
+                resp_l: M9n::zeros(0),
+                p_nu: M9n::zeros(0),
                 k_nu: DMatrix::zeros(0, 0),
             });
         }
@@ -653,7 +698,29 @@ impl RiccatiKkt {
             let nu = st.nu;
             if let Some(agg) = st.agg.as_mut() {
                 let r = st.block.view((NX, NX), (nu, nu)).into_owned();
-                st.r_red = agg.factor(&r).map_err(|e| format!("knot {j}: {e}"))?;
+                let r6 = agg.factor(&r).map_err(|e| format!("knot {j}: {e}"))?;
+                agg.r6 = M6::from_column_slice(r6.as_slice());
+                st.r_red = r6;
+                // The recursion on zeta, fixed-size (S = 0).
+                st.pf = p_next * st.f;
+                st.p.copy_from(&st.block.fixed_view::<NX, NX>(0, 0));
+                st.p.gemm_tr(1.0, &st.f, &st.pf, 1.0);
+                agg.pg6 = p_next * agg.b;
+                let mut m = agg.r6 + agg.b.transpose() * agg.pg6;
+                regularize_fixed(&mut m);
+                agg.cross6 = agg.b.transpose() * st.pf;
+                let chol = nalgebra::Cholesky::new(m)
+                    .ok_or_else(|| format!("knot {j}: aggregate block not positive definite"))?;
+                let solved = chol.solve(&agg.cross6);
+                st.p.gemm_tr(-1.0, &agg.cross6, &solved, 1.0);
+                agg.gain6 = -solved;
+                agg.m6 = chol.unpack();
+                // The general passes (the final rows' responses) read the same factors.
+                st.m_chol.copy_from(&agg.m6);
+                st.gain.copy_from(&agg.gain6);
+                st.cross.copy_from(&agg.cross6);
+                symmetrize(&mut st.p);
+                continue;
             } else if nu > 0 {
                 st.r_red.copy_from(&st.block.view((NX, NX), (nu, nu)));
                 st.s_red.copy_from(&st.block.view((NX, 0), (nu, NX)));
@@ -675,14 +742,7 @@ impl RiccatiKkt {
                 st.p.gemm_tr(-1.0, &st.cross, &st.gain, 1.0);
                 st.gain.neg_mut();
             }
-            // Symmetrise against rounding.
-            for r in 0..NX {
-                for c in r + 1..NX {
-                    let v = 0.5 * (st.p[(r, c)] + st.p[(c, r)]);
-                    st.p[(r, c)] = v;
-                    st.p[(c, r)] = v;
-                }
-            }
+            symmetrize(&mut st.p);
         }
         self.stats.factorizations += 1;
         // Responses to the final rows' multipliers (one backward and forward pass with a
@@ -693,7 +753,7 @@ impl RiccatiKkt {
             let st = &mut self.stages[last];
             st.k_nu = -d.transpose();
             cholesky_solve(&st.m_chol, &mut st.k_nu);
-            st.p_nu = -c.transpose();
+            st.p_nu = M9n::from_column_slice((-c.transpose()).as_slice());
             st.p_nu.gemm_tr(-1.0, &st.cross, &st.k_nu, 1.0);
         }
         for j in (0..last).rev() {
@@ -707,7 +767,7 @@ impl RiccatiKkt {
                 st.p_nu.gemm_tr(-1.0, &st.cross, &st.k_nu, 1.0);
             }
         }
-        let mut x = DMatrix::<f64>::zeros(NX, nf);
+        let mut x = M9n::zeros(nf);
         for j in 0..=last {
             let st = &mut self.stages[j];
             st.resp_x = x.clone();
@@ -757,7 +817,7 @@ impl RiccatiKkt {
     /// rows' multipliers fixed at `nu` (their rows of ry are not used).
     fn sweep(&mut self, rx: &[f64], ry: &[f64], nu: &DVector<f64>) -> Sweep {
         let last = self.stages.len() - 1;
-        let mut e = DVector::<f64>::zeros(NX);
+        let mut e = V9::zeros();
         // Backward.
         {
             let (c, d) = (&self.c, &self.d);
@@ -776,10 +836,21 @@ impl RiccatiKkt {
             let nx = &tail[0];
             // e = p' - P' ry_j
             e.copy_from(&nx.p_vec);
-            let ryj = DVector::from_column_slice(&ry[st.dyn_row..st.dyn_row + NX]);
+            let ryj = V9::from_column_slice(&ry[st.dyn_row..st.dyn_row + NX]);
             e.gemv(-1.0, &nx.p, &ryj, 1.0);
             st.p_vec.copy_from_slice(&rx[st.x_col..st.x_col + NX]);
             st.p_vec.gemv_tr(-1.0, &st.f, &e, 1.0);
+            if let Some(agg) = st.agg.as_mut() {
+                // k = (R_zeta + B'PB)^-1 (R_zeta Gamma R^-1 r_u - B'e)
+                agg.reduce(&rx[st.u_col..st.u_col + st.nu]);
+                let gt = V6::from_column_slice(agg.gt.as_slice());
+                let mut k = agg.r6 * gt - agg.b.transpose() * e;
+                agg.m6.solve_lower_triangular_unchecked_mut(&mut k);
+                agg.m6.tr_solve_lower_triangular_unchecked_mut(&mut k);
+                st.p_vec.gemv_tr(-1.0, &agg.cross6, &k, 1.0);
+                agg.k6 = k;
+                continue;
+            }
             if st.nu > 0 {
                 let rx_u = &rx[st.u_col..st.u_col + st.nu];
                 match st.agg.as_mut() {
@@ -799,9 +870,9 @@ impl RiccatiKkt {
         // Forward.
         let mut dx = vec![0.0; self.n];
         let mut dy = vec![0.0; self.n_eq];
-        let mut x = DVector::from_column_slice(&ry[self.init_row..self.init_row + NX]);
-        let mut next = DVector::<f64>::zeros(NX);
-        let mut lambda = DVector::<f64>::zeros(NX);
+        let mut x = V9::from_column_slice(&ry[self.init_row..self.init_row + NX]);
+        let mut next = V9::zeros();
+        let mut lambda = V9::zeros();
         for j in 0..=last {
             let st = &self.stages[j];
             dx[st.x_col..st.x_col + NX].copy_from_slice(x.as_slice());
@@ -820,7 +891,16 @@ impl RiccatiKkt {
             }
             next.copy_from_slice(&ry[st.dyn_row..st.dyn_row + NX]);
             next.gemv(-1.0, &st.f, &x, 1.0);
-            if st.nu > 0 {
+            if let Some(agg) = &st.agg {
+                let zeta = agg.k6 + agg.gain6 * x;
+                next.gemv(-1.0, &agg.b, &zeta, 1.0);
+                // u = t + R^-1 Gamma' R_zeta (zeta - Gamma t)
+                let gt = V6::from_column_slice(agg.gt.as_slice());
+                let eta = agg.r6 * (zeta - gt);
+                let mut w = agg.t.clone();
+                w.gemv(1.0, &agg.y, &eta, 1.0);
+                u.copy_from_slice(w.as_slice());
+            } else if st.nu > 0 {
                 let mut uv = st.k_vec.clone();
                 uv.gemv(1.0, &st.gain, &x, 1.0);
                 next.gemv(-1.0, &st.g, &uv, 1.0);
