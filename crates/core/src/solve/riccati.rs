@@ -328,7 +328,7 @@ impl Aggregate {
         let (lo, hi) = eig
             .iter()
             .fold((f64::INFINITY, 0.0f64), |(a, b), &v| (a.min(v), b.max(v)));
-        if !(lo > 1e-8 * hi) {
+        if lo.is_nan() || lo <= 1e-8 * hi {
             return None;
         }
         let b_bar = g * full.transpose() * ggt.try_inverse()?;
@@ -778,7 +778,7 @@ impl RiccatiKkt {
                 st.resp_u.gemm(-1.0, &st.gain, &x, 1.0);
                 break;
             }
-            let mut next = -(&st.f * &x);
+            let mut next = -(st.f * &x);
             if st.nu > 0 {
                 let mut zeta = st.k_nu.clone();
                 zeta.gemm(1.0, &st.gain, &x, 1.0);
