@@ -82,6 +82,21 @@ struct InequalityRow {
     entries: Vec<(usize, f64)>,
 }
 
+/// Consecutive cone rows of one contact at one knot: their contribution to the
+/// contact's wrench block is A' diag(w) A, accumulated densely.
+#[derive(Debug, Clone)]
+struct ConeBlock {
+    stage: usize,
+    /// Index of the first row among the inequality rows (into w).
+    first: usize,
+    rows: usize,
+    /// First local column (in the knot's block) and width.
+    col: usize,
+    dim: usize,
+    /// Row-major rows x dim.
+    a: Vec<f64>,
+}
+
 #[derive(Debug, Clone)]
 struct Stage {
     /// First column of the state and of the wrenches in the decision vector.
@@ -172,6 +187,10 @@ pub struct RiccatiKkt {
     h_values: Vec<f64>,
     h_scale: f64,
     ineq: Vec<InequalityRow>,
+    /// The cone rows grouped per contact and knot (`ineq` keeps the others' entries).
+    cone_blocks: Vec<ConeBlock>,
+    /// Inequality rows in no cone block.
+    loose_rows: Vec<usize>,
     w: Vec<f64>,
     a: CscMatrix<f64>,
     init_row: usize,
@@ -235,23 +254,8 @@ fn cholesky_in_place(m: &mut DMatrix<f64>) -> Result<(), String> {
 
 /// Solves L L' X = B in place (L lower, from `cholesky_in_place`).
 fn cholesky_solve(l: &DMatrix<f64>, b: &mut DMatrix<f64>) {
-    let n = l.nrows();
-    for c in 0..b.ncols() {
-        for i in 0..n {
-            let mut v = b[(i, c)];
-            for k in 0..i {
-                v -= l[(i, k)] * b[(k, c)];
-            }
-            b[(i, c)] = v / l[(i, i)];
-        }
-        for i in (0..n).rev() {
-            let mut v = b[(i, c)];
-            for k in i + 1..n {
-                v -= l[(k, i)] * b[(k, c)];
-            }
-            b[(i, c)] = v / l[(i, i)];
-        }
-    }
+    l.solve_lower_triangular_unchecked_mut(b);
+    l.tr_solve_lower_triangular_unchecked_mut(b);
 }
 
 fn cholesky_solve_vec(l: &DMatrix<f64>, b: &mut DVector<f64>) {
@@ -606,10 +610,57 @@ impl RiccatiKkt {
             st.pg = DMatrix::zeros(NX, nr);
             st.k_vec = DVector::zeros(nr);
         }
+        let mut cone_blocks: Vec<ConeBlock> = Vec::new();
+        let mut loose_rows = Vec::new();
+        for (i, row) in ineq.iter().enumerate() {
+            let kind = row_kind[n_eq + i];
+            let contact = match kind {
+                Some(GroupKind::ContactWrenchCone(c)) | Some(GroupKind::StaticWrenchCone(c)) => c,
+                _ => {
+                    loose_rows.push(i);
+                    continue;
+                }
+            };
+            let Some((_, col, dim)) = layout.wrenches(row.stage).find(|w| w.0 == contact) else {
+                loose_rows.push(i);
+                continue;
+            };
+            let local = NX + col - layout.wrench_block_start(row.stage);
+            if row
+                .entries
+                .iter()
+                .any(|&(c, _)| c < local || c >= local + dim)
+            {
+                loose_rows.push(i);
+                continue;
+            }
+            let extend = cone_blocks
+                .last()
+                .is_some_and(|b| b.stage == row.stage && b.col == local && b.first + b.rows == i);
+            if !extend {
+                cone_blocks.push(ConeBlock {
+                    stage: row.stage,
+                    first: i,
+                    rows: 0,
+                    col: local,
+                    dim,
+                    a: Vec::new(),
+                });
+            }
+            let b = cone_blocks.last_mut().expect("pushed above");
+            let mut dense = vec![0.0; dim];
+            for &(c, v) in &row.entries {
+                dense[c - local] += v;
+            }
+            b.a.extend(dense);
+            b.rows += 1;
+        }
         Ok(RiccatiKkt {
             n,
             n_eq,
             stages,
+            cone_blocks,
+            loose_rows,
             h_targets,
             h_pattern: h.clone(),
             h_values: vec![0.0; h.nzval.len()],
@@ -668,7 +719,28 @@ impl RiccatiKkt {
                 }
             }
         }
-        for (row, &wi) in self.ineq.iter().zip(w) {
+        for cb in &self.cone_blocks {
+            let b = &mut self.stages[cb.stage].block;
+            let ld = b.nrows();
+            let data = b.as_mut_slice();
+            for r in 0..cb.rows {
+                let wr = w[cb.first + r];
+                let row = &cb.a[r * cb.dim..(r + 1) * cb.dim];
+                for (j, &aj) in row.iter().enumerate() {
+                    if aj == 0.0 {
+                        continue;
+                    }
+                    let v = wr * aj;
+                    let column =
+                        &mut data[(cb.col + j) * ld + cb.col..(cb.col + j) * ld + cb.col + cb.dim];
+                    for (x, &ai) in column.iter_mut().zip(row) {
+                        *x += v * ai;
+                    }
+                }
+            }
+        }
+        for &i in &self.loose_rows {
+            let (row, wi) = (&self.ineq[i], w[i]);
             let b = &mut self.stages[row.stage].block;
             for &(ca, va) in &row.entries {
                 for &(cb, vb) in &row.entries {
