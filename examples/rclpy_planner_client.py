@@ -5,7 +5,10 @@ It publishes the ContactPlan and the CentroidalState of a scenario YAML (the fil
 scenarios/: a `plan:` and a `state:` mapping with the message field names) and prints
 every CentroidalTrajectory the node publishes: status, cost, iteration, knots.
 
-Build the message package first (once), in a colcon workspace:
+Build the message package first (once). With a pip-installed ROS 2 Jazzy (the
+ros-jazzy-* wheels, CPython 3.11), scripts/rclpy-env.sh does it with cmake and make into a
+venv, .venv-ros (README "rclpy"); run this script with its interpreter. In a colcon
+workspace of an apt-installed ROS 2:
 
     mkdir -p ~/centroidal_ws/src
     # The repository's msg/ folder is the package (package.xml, CMakeLists.txt, *.msg).
@@ -32,6 +35,7 @@ import rclpy
 import yaml
 from centroidal_msgs.msg import CentroidalState, CentroidalTrajectory, Contact, ContactPhase, ContactPlan
 from geometry_msgs.msg import Point, Vector3
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -137,7 +141,9 @@ def main():
     node = PlannerClient(scenario)
     try:
         rclpy.spin(node)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):
+        # Ctrl-C (SIGINT) and SIGTERM: rclpy's signal handlers shut the context down,
+        # and spin() ends with one of these. Both are a normal end: exit 0, no traceback.
         pass
     finally:
         node.destroy_node()
