@@ -6,6 +6,7 @@ cd "$(dirname "$0")/.."
 scripts/system-deps.sh  # Debian packages: ROS 2 IDL tools for tests/msg_package.rs
 export CENTROIDAL_PYTHON="$(scripts/python-env.sh)"
 export CENTROIDAL_FASTDDS_PEER="$(scripts/fastdds-peer.sh)"  # tests/fastdds: the Fast DDS peer
+export CENTROIDAL_RCLPY_PYTHON="$(scripts/rclpy-env.sh)"  # tests/node_rclpy.rs: pip ROS 2 Jazzy + centroidal_msgs
 cargo build --release --locked --workspace --bins
 log=$(mktemp)
 trap 'rm -f "$log"' EXIT
