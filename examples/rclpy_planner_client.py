@@ -29,15 +29,17 @@ state is best effort (the node's reader accepts best-effort and reliable writers
 real robot publishes its estimated state at its own rate instead of once per second.
 """
 
+import signal
 import sys
+import threading
 
 import rclpy
 import yaml
 from centroidal_msgs.msg import CentroidalState, CentroidalTrajectory, Contact, ContactPhase, ContactPlan
 from geometry_msgs.msg import Point, Vector3
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
 LATCHED = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
@@ -137,14 +139,19 @@ def main():
         sys.exit(f"usage: {sys.argv[0]} SCENARIO.yaml")
     with open(sys.argv[1]) as f:
         scenario = yaml.safe_load(f)
-    rclpy.init()
+    # Ctrl-C (SIGINT) and SIGTERM end the loop below; then the node is destroyed and
+    # rclpy shut down, and the script exits 0. rclpy's own handlers are left out: they
+    # shut the context down from the signal, under a running spin(), which then ends
+    # with ExternalShutdownException or, when the signal falls between two of its
+    # steps, an RCLError ("the given context is not valid").
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = PlannerClient(scenario)
     try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        # Ctrl-C (SIGINT) and SIGTERM: rclpy's signal handlers shut the context down,
-        # and spin() ends with one of these. Both are a normal end: exit 0, no traceback.
-        pass
+        while not stop.is_set():
+            rclpy.spin_once(node, timeout_sec=0.1)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
