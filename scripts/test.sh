@@ -11,13 +11,13 @@ cargo build --release --locked --workspace --bins
 log=$(mktemp)
 trap 'rm -f "$log"' EXIT
 status=0
-# The patch carried in vendor/rustdds (vendor/README.md), by the crate's own unit tests
-# of the code it changes (repair_waits_for_control_backlog is left out: it sends to a
+# The patches carried in vendor/rustdds (vendor/README.md), by the crate's own unit tests
+# of the code they change (repair_waits_for_control_backlog is left out: it sends to a
 # documentation address, 192.0.2.1). Release, with the workspace's target dir and
 # release settings (debug = 1), so it reuses the dependencies built above where their
 # versions and features agree instead of building them all again in debug.
 CARGO_PROFILE_RELEASE_DEBUG=1 cargo test --release --locked --manifest-path vendor/rustdds/Cargo.toml \
-  --target-dir target --lib -- repair:: path_mtu_ --skip repair_waits_for_control_backlog \
+  --target-dir target --lib -- repair:: path_mtu_ preemptive_acknack --skip repair_waits_for_control_backlog \
   2>&1 | tee "$log" || status=$?
 cargo test --release --locked --no-fail-fast --workspace --all-targets 2>&1 | tee -a "$log" || status=$?
 awk '/^test result:/ { for (i = 1; i < NF; i++) { if ($(i + 1) ~ /^passed/) p += $i; if ($(i + 1) ~ /^failed/) f += $i } }
