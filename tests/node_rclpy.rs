@@ -511,3 +511,97 @@ fn rclpy_parameter_client_and_graph_see_the_node() {
     );
     node.terminate(Duration::from_secs(15));
 }
+
+#[test]
+fn demo_delivers_to_an_rclpy_subscriber_already_up() {
+    let domain = random_domain(4);
+    let out = scratch("demo");
+    let mut command = rclpy_command(domain, &peer_script());
+    command.arg("listen").arg(&out).arg("10");
+    let listener = std::thread::spawn(move || run_to_completion(command, Duration::from_secs(60)));
+    let start = Instant::now();
+    while !out.join("ready").exists() {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "listener not ready"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_secs(1));
+    let demo = Command::new(env!("CARGO_BIN_EXE_centroidal"))
+        .arg("demo")
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .output()
+        .expect("the demo runs");
+    assert!(
+        demo.status.success(),
+        "{}",
+        String::from_utf8_lossy(&demo.stderr)
+    );
+    let (status, stdout, stderr) = listener.join().unwrap();
+    assert!(
+        status.is_some_and(|s| s.success()),
+        "listener: {status:?}\n{stdout}\n{stderr}"
+    );
+    let got: Vec<msg::CentroidalTrajectory> =
+        typed(&load_json(&out.join("listened.json")), "the trajectories");
+    // The demo's default is the wall run; its answer (the last trajectory) reached rclpy.
+    let last = got.last().unwrap_or_else(|| {
+        panic!(
+            "the demo delivered nothing to rclpy:\n{}",
+            String::from_utf8_lossy(&demo.stdout)
+        )
+    });
+    assert_eq!(last.plan_id, "wall_run");
+    assert_eq!(
+        last.status,
+        msg::CentroidalTrajectory::CONVERGED,
+        "{}",
+        last.message
+    );
+    let scenario = Scenario::load(&repo().join("scenarios/wall_run.yaml")).unwrap();
+    use node_support::physics::*;
+    let e = start_error(last, &scenario.state);
+    assert!(e < 1e-8, "knot 0 is {e:e} from the scenario's state");
+    let r = dynamics_residual(last, &scenario.plan);
+    assert!(r < 1e-6, "dynamics residual {r:e}");
+    let c = cone_violation(last, &scenario.plan);
+    assert!(c < 1e-6, "cone violation {c:e}");
+    let _ = std::fs::remove_dir_all(out);
+}
+
+/// A freshly started rclpy process's first plan and first service request, timed by
+/// tests/python/rclpy_peer.py. Generous bounds: with RustDDS's preemptive ACKNACK of
+/// base 1, Fast DDS left such a first sample to its next periodic heartbeat, 3 s; with
+/// the patch (vendor/README.md) they take 1-120 ms here (scripts/rclpy-latency.sh
+/// measures them). 1.5 s is far from both.
+#[test]
+fn fresh_rclpy_process_first_plan_and_service_answered_within_1_5_s() {
+    let domain = random_domain(5);
+    let node = NodeProcess::start(domain, "rclpy-latency", &[]);
+    std::thread::sleep(Duration::from_millis(500));
+    let scenario = repo().join("scenarios/capture_double_support.yaml");
+    for round in 0..3 {
+        for (mode, key) in [
+            ("latency-plan", "first_plan_s"),
+            ("latency-service", "first_service_s"),
+        ] {
+            let mut command = rclpy_command(domain, &peer_script());
+            command.arg(mode);
+            if mode == "latency-plan" {
+                command.arg(&scenario);
+            }
+            let (status, stdout, stderr) = run_to_completion(command, Duration::from_secs(60));
+            assert!(
+                status.is_some_and(|s| s.success()),
+                "{mode}: {status:?}\n{stdout}\n{stderr}\nnode log:\n{}",
+                node.log()
+            );
+            let got: Value = serde_json::from_str(stdout.lines().last().unwrap_or("")).unwrap();
+            let seconds = got[key].as_f64().unwrap();
+            eprintln!("round {round}: {key} = {seconds:.3} s");
+            assert!(seconds < 1.5, "{mode}: {key} = {seconds:.3} s\n{got}");
+        }
+    }
+    node.terminate(Duration::from_secs(15));
+}

@@ -12,6 +12,9 @@ physics); nothing is judged here except what only rclpy can see.
                             OUT/late.json. OUT/ready appears once the endpoints exist.
     params                  the parameter client (list, get, set, refusals) and the
                             graph (node, topic types, endpoint QoS); JSON on stdout.
+    listen OUT SECONDS      a VOLATILE trajectory subscription, already up when
+                            `centroidal demo` starts: every trajectory received within
+                            SECONDS, to OUT/listened.json (OUT/ready once it exists).
     latency-plan SCENARIO   from this fresh process: plan published -> its trajectory
                             received, less the solve time; JSON on stdout.
     latency-service         from this fresh process: the first GetParameters request
@@ -213,6 +216,19 @@ def params():
     print(json.dumps(result), flush=True)
 
 
+def listen(out, seconds):
+    node = rclpy.create_node("rclpy_listener")
+    got = []
+    node.create_subscription(CentroidalTrajectory, "/centroidal/trajectory", got.append, VOLATILE)
+    open(os.path.join(out, "ready"), "w").close()
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.02)
+    with open(os.path.join(out, "listened.json"), "w") as f:
+        json.dump([plain(m) for m in got], f)
+    print(f"{len(got)} trajectories", flush=True)
+
+
 def latency_plan(path):
     """The example's first plan, from a fresh process: published at once (zero stamp),
     states at 20 Hz; the time to its trajectory less the node's solve time."""
@@ -265,6 +281,8 @@ def main():
             plans(args[0], args[1:])
         elif mode == "params":
             params()
+        elif mode == "listen":
+            listen(args[0], float(args[1]))
         elif mode == "latency-plan":
             latency_plan(args[0])
         elif mode == "latency-service":
