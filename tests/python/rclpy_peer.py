@@ -15,6 +15,10 @@ physics); nothing is judged here except what only rclpy can see.
     listen OUT SECONDS      a VOLATILE trajectory subscription, already up when
                             `centroidal demo` starts: every trajectory received within
                             SECONDS, to OUT/listened.json (OUT/ready once it exists).
+    conversion-cost JSON... the time rclpy takes to turn a received CentroidalTrajectory
+                            (CDR) into Python objects, as a subscription's take does
+                            (rclpy.serialization.deserialize_message), for trajectories
+                            written by `centroidal plan --output`; median of 7 per file.
     latency-plan SCENARIO   from this fresh process: plan published -> its trajectory
                             received, less the solve time; JSON on stdout.
     latency-service         from this fresh process: the first GetParameters request
@@ -229,6 +233,43 @@ def listen(out, seconds):
     print(f"{len(got)} trajectories", flush=True)
 
 
+def message_from_plain(cls, value):
+    """The inverse of plain() for the trajectory's JSON (CentroidalTrajectory fields)."""
+    msg = cls()
+    types = msg.get_fields_and_field_types()
+    for name, v in value.items():
+        if name not in types:
+            continue
+        current = getattr(msg, name)
+        if isinstance(v, dict):
+            setattr(msg, name, message_from_plain(type(current), v))
+        elif isinstance(v, list) and v and isinstance(v[0], dict):
+            element = types[name].split("<")[1].rstrip(">").split("/")
+            module = __import__(f"{element[0]}.msg", fromlist=[element[-1]])
+            setattr(msg, name, [message_from_plain(getattr(module, element[-1]), x) for x in v])
+        else:
+            setattr(msg, name, v)
+    return msg
+
+
+def conversion_cost(paths):
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    for path in paths:
+        with open(path) as f:
+            traj = message_from_plain(CentroidalTrajectory, json.load(f))
+        raw = serialize_message(traj)
+        times = []
+        for _ in range(7):
+            t = time.perf_counter()
+            back = deserialize_message(raw, CentroidalTrajectory)
+            times.append(time.perf_counter() - t)
+        assert len(back.knots) == len(traj.knots)
+        median = sorted(times)[3]
+        print(json.dumps({"file": os.path.basename(path), "knots": len(traj.knots), "bytes": len(raw),
+                          "deserialize_ms": median * 1e3, "per_knot_ms": median * 1e3 / len(traj.knots)}), flush=True)
+
+
 def latency_plan(path):
     """The example's first plan, from a fresh process: published at once (zero stamp),
     states at 20 Hz; the time to its trajectory less the node's solve time."""
@@ -283,6 +324,8 @@ def main():
             params()
         elif mode == "listen":
             listen(args[0], float(args[1]))
+        elif mode == "conversion-cost":
+            conversion_cost(args)
         elif mode == "latency-plan":
             latency_plan(args[0])
         elif mode == "latency-service":
