@@ -5,7 +5,10 @@ It publishes the ContactPlan and the CentroidalState of a scenario YAML (the fil
 scenarios/: a `plan:` and a `state:` mapping with the message field names) and prints
 every CentroidalTrajectory the node publishes: status, cost, iteration, knots.
 
-Build the message package first (once), in a colcon workspace:
+Build the message package first (once). With a pip-installed ROS 2 Jazzy (the
+ros-jazzy-* wheels, CPython 3.11), scripts/rclpy-env.sh does it with cmake and make into a
+venv, .venv-ros (README "rclpy"); run this script with its interpreter. In a colcon
+workspace of an apt-installed ROS 2:
 
     mkdir -p ~/centroidal_ws/src
     # The repository's msg/ folder is the package (package.xml, CMakeLists.txt, *.msg).
@@ -26,7 +29,9 @@ state is best effort (the node's reader accepts best-effort and reliable writers
 real robot publishes its estimated state at its own rate instead of once per second.
 """
 
+import signal
 import sys
+import threading
 
 import rclpy
 import yaml
@@ -34,6 +39,7 @@ from centroidal_msgs.msg import CentroidalState, CentroidalTrajectory, Contact, 
 from geometry_msgs.msg import Point, Vector3
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
 LATCHED = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
@@ -133,12 +139,19 @@ def main():
         sys.exit(f"usage: {sys.argv[0]} SCENARIO.yaml")
     with open(sys.argv[1]) as f:
         scenario = yaml.safe_load(f)
-    rclpy.init()
+    # Ctrl-C (SIGINT) and SIGTERM end the loop below; then the node is destroyed and
+    # rclpy shut down, and the script exits 0. rclpy's own handlers are left out: they
+    # shut the context down from the signal, under a running spin(), which then ends
+    # with ExternalShutdownException or, when the signal falls between two of its
+    # steps, an RCLError ("the given context is not valid").
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = PlannerClient(scenario)
     try:
-        rclpy.spin(node)
-    except KeyboardInterrupt:
-        pass
+        while not stop.is_set():
+            rclpy.spin_once(node, timeout_sec=0.1)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
