@@ -1,7 +1,8 @@
 //! Both P6 methods side by side per scenario: status, Newton steps (KKT factorisations),
 //! QPs, cost, solve time, and the cost difference:
 //! `cargo run --release --example gn_trace -- scenarios/*.yaml [name=value ...]`;
-//! `TRACE=1` prints the interior point's line per Newton step.
+//! `TRACE=1` prints the interior point's line per Newton step; `WARM=0.3` also replans
+//! 0.3 s into each answer from a slightly perturbed state, cold and warm-started.
 use centroidal_core::model::Method;
 use centroidal_core::solve::Planner;
 use centroidal_msgs::Scenario;
@@ -25,13 +26,44 @@ fn main() {
             }
             let mut settings = settings.clone();
             settings.method = method;
-            let mut planner = Planner::new(plan.clone(), state, settings).unwrap();
+            let mut planner = Planner::new(plan.clone(), state, settings.clone()).unwrap();
             planner.gauss_newton.trace = trace;
             let r = planner.solve(|_| ControlFlow::Continue(()));
             let cost = r
                 .best()
                 .map_or(f64::NAN, |b| b.trajectory.angular_momentum_cost);
             costs.push(cost);
+            if let (Ok(at), Some(best)) = (std::env::var("WARM"), r.best()) {
+                let t: f64 = at.parse().unwrap();
+                let prev = &best.trajectory;
+                let j = prev.times.iter().position(|&x| x >= t - 1e-9).unwrap();
+                let t = prev.times[j];
+                let measured = centroidal_core::model::CentroidalState {
+                    com: prev.com[j] + nalgebra::Vector3::new(0.005, -0.003, 0.002),
+                    com_velocity: prev.com_velocity[j] + nalgebra::Vector3::new(0.02, 0.01, 0.0),
+                    angular_momentum: prev.angular_momentum[j],
+                };
+                let remaining = plan.remaining_after(t).unwrap();
+                let mut s2 = settings.clone();
+                s2.method = method;
+                let cold = Planner::new(remaining.clone(), measured, s2.clone())
+                    .unwrap()
+                    .solve(|_| ControlFlow::Continue(()));
+                let mut warm = Planner::new(remaining, measured, s2).unwrap();
+                warm.warm_start(prev, t);
+                let warm = warm.solve(|_| ControlFlow::Continue(()));
+                println!(
+                    "{:<30} {:<12} replan at {t:.2} s: cold {} {} KKT {:.1} ms, warm {} {} KKT {:.1} ms",
+                    "",
+                    method.name(),
+                    cold.status.name(),
+                    cold.newton_steps,
+                    cold.solve_time * 1e3,
+                    warm.status.name(),
+                    warm.newton_steps,
+                    warm.solve_time * 1e3
+                );
+            }
             let objective = r.history.last().map_or(f64::NAN, |h| h.objective);
             let first = r.history.first().map_or(0, |h| h.iteration);
             println!(
