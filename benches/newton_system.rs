@@ -63,7 +63,7 @@ fn clarabel_kkt(p: &CscMatrix<f64>, a: &CscMatrix<f64>, n_eq: usize, w: &[f64]) 
     let (n, m) = (a.n, a.m);
     let dim = n + m;
     let mut cols: Vec<Vec<(usize, f64)>> = vec![Vec::new(); dim];
-    for col in 0..n {
+    for (col, entries) in cols.iter_mut().enumerate().take(n) {
         let mut has_diag = false;
         for k in p.colptr[col]..p.colptr[col + 1] {
             let v = if p.rowval[k] == col {
@@ -72,10 +72,10 @@ fn clarabel_kkt(p: &CscMatrix<f64>, a: &CscMatrix<f64>, n_eq: usize, w: &[f64]) 
             } else {
                 p.nzval[k]
             };
-            cols[col].push((p.rowval[k], v));
+            entries.push((p.rowval[k], v));
         }
         if !has_diag {
-            cols[col].push((col, 1e-8));
+            entries.push((col, 1e-8));
         }
     }
     for col in 0..n {

@@ -30,16 +30,15 @@
 //! to its terms; the Newton step moving no CoM knot by more than `tolerance` (m); the
 //! sequence's momentum test on the Newton step or on the step just taken.
 
-use super::initial_guess::{initial_iterate, iterate_from_trajectory};
 use super::kkt::{CondensedKkt, KktStats, NewtonSystem};
 use super::p6::{Planner, VERIFICATION_TOLERANCE};
 use super::result::{Iterate, IterationRecord, KeepIterates, PlanResult, PlanStatus};
 use super::riccati::RiccatiKkt;
 use super::stop::StopSignal;
 use crate::transcription::layout::{COM, L2, VEL};
-use crate::transcription::{AngularMomentumLinearization, VariableLayout};
+use crate::transcription::VariableLayout;
 use std::ops::ControlFlow;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 /// Newton steps at most per unit of `max_iterations` (whose default, 30, bounds the QPs
 /// of the sequence): 150 Newton steps by default.
@@ -144,15 +143,10 @@ impl Planner {
         options: &GaussNewtonOptions,
         mut on_iterate: impl FnMut(&Iterate) -> ControlFlow<()>,
     ) -> PlanResult {
-        let start = Instant::now();
-        let deadline = (self.settings.max_solve_time > 0.0)
-            .then(|| start + Duration::from_secs_f64(self.settings.max_solve_time));
+        let (start, deadline) = self.clock();
         let mut result = self.empty_result();
-        if let Some(msg) = self.initial_state_outside_box() {
-            result.status = PlanStatus::Infeasible;
-            result.message = msg;
-            result.solve_time = start.elapsed().as_secs_f64();
-            return result;
+        if let Some(early) = self.refuse_outside_box(start) {
+            return early;
         }
         let problem = &self.problem;
         let layout = &problem.layout;
@@ -160,25 +154,9 @@ impl Planner {
         let a = &problem.a;
         let b = &problem.b;
 
-        let mut cost = AngularMomentumLinearization::new(
-            &self.plan,
-            &problem.schedule,
-            layout,
-            &problem.scaling,
-            &self.settings,
-        );
+        let mut cost = self.cost();
         cost.set_proximal_factor(options.damping);
-        let x0 = match &self.warm_start {
-            Some((previous, offset)) => iterate_from_trajectory(
-                &self.plan,
-                previous,
-                *offset,
-                &problem.schedule,
-                layout,
-                &problem.scaling,
-            ),
-            None => initial_iterate(&self.plan, &self.state, &problem.schedule, layout),
-        };
+        let x0 = self.starting_iterate();
         let system: Result<Box<dyn NewtonSystem>, String> = match options.linear_solver {
             LinearSolver::Riccati => RiccatiKkt::new(problem, &self.plan, cost.p())
                 .map(|k| Box::new(k) as Box<dyn NewtonSystem>),

@@ -130,6 +130,52 @@ impl Planner {
         }
     }
 
+    /// The solve's start and its deadline (`max_solve_time`).
+    pub(crate) fn clock(&self) -> (Instant, Option<Instant>) {
+        let start = Instant::now();
+        let deadline = (self.settings.max_solve_time > 0.0)
+            .then(|| start + Duration::from_secs_f64(self.settings.max_solve_time));
+        (start, deadline)
+    }
+
+    /// INFEASIBLE at once when the measured CoM is outside the CoM box.
+    pub(crate) fn refuse_outside_box(&self, start: Instant) -> Option<PlanResult> {
+        let msg = self.initial_state_outside_box()?;
+        let mut result = self.empty_result();
+        result.status = PlanStatus::Infeasible;
+        result.message = msg;
+        result.solve_time = start.elapsed().as_secs_f64();
+        Some(result)
+    }
+
+    /// The first iterate: the warm start read at its offset, or the cubic of eq. 31.
+    pub(crate) fn starting_iterate(&self) -> Vec<f64> {
+        let problem = &self.problem;
+        match &self.warm_start {
+            Some((previous, offset)) => iterate_from_trajectory(
+                &self.plan,
+                previous,
+                *offset,
+                &problem.schedule,
+                &problem.layout,
+                &problem.scaling,
+            ),
+            None => initial_iterate(&self.plan, &self.state, &problem.schedule, &problem.layout),
+        }
+    }
+
+    /// The objective and its linearisation (eq. 37) for this plan.
+    pub(crate) fn cost(&self) -> AngularMomentumLinearization {
+        let problem = &self.problem;
+        AngularMomentumLinearization::new(
+            &self.plan,
+            &problem.schedule,
+            &problem.layout,
+            &problem.scaling,
+            &self.settings,
+        )
+    }
+
     /// A result with nothing in it yet: ITERATION_LIMIT until something else is known.
     pub(crate) fn empty_result(&self) -> PlanResult {
         PlanResult {
@@ -153,36 +199,15 @@ impl Planner {
         stop: &StopSignal,
         mut on_iterate: impl FnMut(&Iterate) -> ControlFlow<()>,
     ) -> PlanResult {
-        let start = Instant::now();
-        let deadline = (self.settings.max_solve_time > 0.0)
-            .then(|| start + Duration::from_secs_f64(self.settings.max_solve_time));
+        let (start, deadline) = self.clock();
         let mut result = self.empty_result();
-        if let Some(msg) = self.initial_state_outside_box() {
-            result.status = PlanStatus::Infeasible;
-            result.message = msg;
-            result.solve_time = start.elapsed().as_secs_f64();
-            return result;
+        if let Some(early) = self.refuse_outside_box(start) {
+            return early;
         }
         let problem = &self.problem;
         let layout = &problem.layout;
-        let mut x = match &self.warm_start {
-            Some((previous, offset)) => iterate_from_trajectory(
-                &self.plan,
-                previous,
-                *offset,
-                &problem.schedule,
-                layout,
-                &problem.scaling,
-            ),
-            None => initial_iterate(&self.plan, &self.state, &problem.schedule, layout),
-        };
-        let mut cost = AngularMomentumLinearization::new(
-            &self.plan,
-            &problem.schedule,
-            layout,
-            &problem.scaling,
-            &self.settings,
-        );
+        let mut x = self.starting_iterate();
+        let mut cost = self.cost();
         let mut qps = match self.settings.qp_solver {
             QpSolverKind::Clarabel => QpSequence::new(problem, self.qp_options.clone()),
         };
