@@ -342,7 +342,7 @@ static PLANNER_SETTINGS: [SettingSpec<PlannerSettings>; 15] = [
     SettingSpec {
         name: "max_iterations",
         kind: SettingKind::Int,
-        doc: "QPs of the P6 sequence at most",
+        doc: "method sequence: QPs of the P6 sequence at most; method gauss_newton: 5 x this many Newton steps at most",
         get: |s| SettingValue::Int(s.max_iterations as i64),
         set: |s, v| {
             s.max_iterations = int_in(v, 1, 10_000)? as u32;
