@@ -195,7 +195,6 @@ impl Planner {
             .max_iterations
             .saturating_mul(NEWTON_STEPS_PER_ITERATION);
         let mut objective_scale = None;
-        let mut best_objective = f64::INFINITY;
         let mut previous_feasible: Option<Vec<f64>> = None;
         let mut previous_objective = f64::INFINITY;
         // (objective change, largest momentum change per unit mass, primal step length)
@@ -262,7 +261,7 @@ impl Planner {
             for ((ci, zi), si) in corr.iter_mut().zip(&it.z).zip(&it.s) {
                 *ci = -si * zi;
             }
-            let (dx_aff, _) = newton_direction(
+            newton_direction(
                 kkt.as_mut(),
                 a,
                 n,
@@ -278,7 +277,6 @@ impl Planner {
                 &mut dz,
                 &mut ds,
             );
-            let _ = dx_aff;
             let alpha_p = max_step(&it.s, &ds);
             let alpha_d = max_step(&it.z, &dz);
             let mu_aff: f64 = (0..m)
@@ -456,7 +454,6 @@ impl Planner {
             // Once feasible, the newest iterate is the answer: the interior point does
             // not promise a monotone objective, but its last iterate is the closest to
             // the KKT point.
-            best_objective = best_objective.min(record.objective);
             match self.keep {
                 KeepIterates::All => {
                     result.best = Some(iterate.clone());
@@ -472,7 +469,6 @@ impl Planner {
                 break;
             }
         }
-        let _ = best_objective;
         let stats: KktStats = kkt.stats();
         result.newton_steps = stats.factorizations;
         if result.best.is_none()
