@@ -16,28 +16,8 @@ packages=(python3-rosidl rosidl-tools python3-catkin-pkg python3-empy
   libfastrtps-dev fastddsgen cmake make g++
   nftables iproute2)  # tests/node_fastdds.rs: packet loss in a network namespace
 
-missing=()
-for pkg in "${packages[@]}"; do
-  if [ "$(dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null)" != "install ok installed" ]; then
-    missing+=("$pkg")
-  fi
-done
-if [ ${#missing[@]} -gt 0 ]; then
-  if [ "$(id -u)" -eq 0 ]; then
-    as_root=()
-  elif command -v sudo >/dev/null 2>&1; then
-    as_root=(sudo)
-  else
-    echo "fastdds-peer.sh: need root (or sudo) to install: ${missing[*]}" >&2
-    exit 1
-  fi
-  export DEBIAN_FRONTEND=noninteractive
-  echo "fastdds-peer.sh: installing ${missing[*]}" >&2
-  if ! "${as_root[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null 2>&1; then
-    "${as_root[@]}" apt-get update -qq >/dev/null
-    "${as_root[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
-  fi
-fi
+. "$(dirname "$0")/lib/apt-install.sh"
+apt_install fastdds-peer.sh "${packages[@]}"
 
 mkdir -p "$build"
 if [ ! -f "$build/CMakeCache.txt" ]; then

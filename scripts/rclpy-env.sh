@@ -29,28 +29,8 @@ packages=(cmake make g++)
 if [ ! -f "$("$python" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')/Python.h" ]; then
   packages+=(python3-dev)
 fi
-missing=()
-for pkg in "${packages[@]}"; do
-  if [ "$(dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null)" != "install ok installed" ]; then
-    missing+=("$pkg")
-  fi
-done
-if [ ${#missing[@]} -gt 0 ]; then
-  if [ "$(id -u)" -eq 0 ]; then
-    as_root=()
-  elif command -v sudo >/dev/null 2>&1; then
-    as_root=(sudo)
-  else
-    echo "rclpy-env.sh: need root (or sudo) to install: ${missing[*]}" >&2
-    exit 1
-  fi
-  export DEBIAN_FRONTEND=noninteractive
-  echo "rclpy-env.sh: installing ${missing[*]}" >&2
-  if ! "${as_root[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null 2>&1; then
-    "${as_root[@]}" apt-get update -qq >/dev/null
-    "${as_root[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
-  fi
-fi
+. "$(dirname "$0")/lib/apt-install.sh"
+apt_install rclpy-env.sh "${packages[@]}"
 
 if [ ! -x "$venv/bin/python" ]; then
   "$python" -m venv "$venv" >&2

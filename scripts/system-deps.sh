@@ -12,28 +12,5 @@ set -euo pipefail
 
 packages=(python3-rosidl rosidl-tools python3-catkin-pkg python3-empy)
 
-missing=()
-for pkg in "${packages[@]}"; do
-  if [ "$(dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null)" != "install ok installed" ]; then
-    missing+=("$pkg")
-  fi
-done
-[ ${#missing[@]} -eq 0 ] && exit 0
-
-if [ "$(id -u)" -eq 0 ]; then
-  as_root=()
-elif command -v sudo >/dev/null 2>&1; then
-  as_root=(sudo)
-else
-  echo "system-deps.sh: need root (or sudo) to install: ${missing[*]}" >&2
-  exit 1
-fi
-
-export DEBIAN_FRONTEND=noninteractive
-echo "system-deps.sh: installing ${missing[*]}" >&2
-# A fresh image may carry no package lists; refresh them once, then retry the install
-# after an update if the first attempt fails on stale lists.
-if ! "${as_root[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null 2>&1; then
-  "${as_root[@]}" apt-get update -qq >/dev/null
-  "${as_root[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
-fi
+. "$(dirname "$0")/lib/apt-install.sh"
+apt_install system-deps.sh "${packages[@]}"

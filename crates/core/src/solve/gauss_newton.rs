@@ -31,7 +31,7 @@
 //! sequence's momentum test on the Newton step or on the step just taken.
 
 use super::kkt::{CondensedKkt, KktStats, NewtonSystem};
-use super::p6::{Planner, VERIFICATION_TOLERANCE};
+use super::p6::{max_com_step, max_momentum_step, Planner, VERIFICATION_TOLERANCE};
 use super::result::{Iterate, IterationRecord, KeepIterates, PlanResult, PlanStatus};
 use super::riccati::RiccatiKkt;
 use super::stop::StopSignal;
@@ -308,7 +308,7 @@ impl Planner {
                 &mut dz,
                 &mut ds,
             );
-            let newton_com_step = max_com_step(&dx, layout);
+            let newton_com_step = max_com_of_step(&dx, layout);
             // What the full Newton step changes: the momentum per unit mass (linearised,
             // eq. 37) at every knot, and the objective in the Gauss-Newton model.
             let momentum_step = max_linearized_momentum_step(&it.x, &dx, layout);
@@ -418,9 +418,9 @@ impl Planner {
                 predicted_objective: f64::NAN,
                 step: previous_feasible
                     .as_ref()
-                    .map_or(f64::INFINITY, |p| max_com_difference(p, &it.x, layout)),
+                    .map_or(f64::INFINITY, |p| max_com_step(p, &it.x, layout)),
                 momentum_step: previous_feasible.as_ref().map_or(f64::INFINITY, |p| {
-                    max_momentum_difference(p, &it.x, layout, self.plan.mass)
+                    max_momentum_step(p, &it.x, layout, self.plan.mass)
                 }),
                 proximal_factor: options.damping,
                 qp_tolerance: f64::NAN,
@@ -443,7 +443,7 @@ impl Planner {
                 let m2 = self.plan.mass * self.plan.mass;
                 (
                     (objective_after - previous_objective) / m2,
-                    max_momentum_difference(p, &it.x, layout, 1.0),
+                    max_momentum_step(p, &it.x, layout, 1.0),
                     alpha_p,
                 )
             });
@@ -611,7 +611,7 @@ fn multiply_transpose(
 }
 
 /// max over knots of |dr_j| of a step.
-fn max_com_step(d: &[f64], layout: &VariableLayout) -> f64 {
+fn max_com_of_step(d: &[f64], layout: &VariableLayout) -> f64 {
     (0..layout.knots)
         .map(|j| {
             let s = layout.state(j) + COM;
@@ -629,24 +629,6 @@ fn max_linearized_momentum_step(x: &[f64], d: &[f64], layout: &VariableLayout) -
             let (r, rd) = (v(x, s + COM), v(x, s + VEL));
             let (dl, dr, dv) = (v(d, s + L2), v(d, s + COM), v(d, s + VEL));
             (dl + rd.cross(&dr) - r.cross(&dv)).norm()
-        })
-        .fold(0.0, f64::max)
-}
-
-fn max_com_difference(a: &[f64], b: &[f64], layout: &VariableLayout) -> f64 {
-    let d: Vec<f64> = a.iter().zip(b).map(|(x, y)| y - x).collect();
-    max_com_step(&d, layout)
-}
-
-fn max_momentum_difference(a: &[f64], b: &[f64], layout: &VariableLayout, mass: f64) -> f64 {
-    let momentum = |x: &[f64], s: usize| {
-        let v = |i: usize| nalgebra::Vector3::new(x[i], x[i + 1], x[i + 2]);
-        v(s + L2) - v(s + COM).cross(&v(s + VEL))
-    };
-    (0..layout.knots)
-        .map(|j| {
-            let s = layout.state(j);
-            (momentum(b, s) - momentum(a, s)).norm() * mass
         })
         .fold(0.0, f64::max)
 }

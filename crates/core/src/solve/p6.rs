@@ -627,7 +627,8 @@ impl ConvergenceTest {
     }
 }
 
-fn max_com_step(a: &[f64], b: &[f64], layout: &VariableLayout) -> f64 {
+/// max over knots of |R_b - R_a| (m).
+pub(crate) fn max_com_step(a: &[f64], b: &[f64], layout: &VariableLayout) -> f64 {
     (0..layout.knots)
         .map(|j| {
             let s = layout.state(j) + COM;
@@ -638,7 +639,7 @@ fn max_com_step(a: &[f64], b: &[f64], layout: &VariableLayout) -> f64 {
 }
 
 /// max over knots of |L_b - L_a| in kg m^2/s, with L = m (l - r x rdot) exactly.
-fn max_momentum_step(a: &[f64], b: &[f64], layout: &VariableLayout, mass: f64) -> f64 {
+pub(crate) fn max_momentum_step(a: &[f64], b: &[f64], layout: &VariableLayout, mass: f64) -> f64 {
     let momentum = |x: &[f64], s: usize| {
         let v = |i: usize| nalgebra::Vector3::new(x[i], x[i + 1], x[i + 2]);
         v(s + L2) - v(s + COM).cross(&v(s + VEL))
