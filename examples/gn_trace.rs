@@ -28,6 +28,12 @@ fn main() {
             settings.method = method;
             let mut planner = Planner::new(plan.clone(), state, settings.clone()).unwrap();
             planner.gauss_newton.trace = trace;
+            if let Ok(v) = std::env::var("REFINE") {
+                planner.gauss_newton.refinement_steps = v.parse().unwrap();
+            }
+            if let Ok(v) = std::env::var("CG") {
+                planner.gauss_newton.conjugate_gradient = v != "0";
+            }
             let r = planner.solve(|_| ControlFlow::Continue(()));
             let cost = r
                 .best()
@@ -35,12 +41,14 @@ fn main() {
             costs.push(cost);
             if let (Ok(at), Some(best)) = (std::env::var("WARM"), r.best()) {
                 let t: f64 = at.parse().unwrap();
+                let dp: f64 = std::env::var("PERTURB").map_or(1.0, |v| v.parse().unwrap());
                 let prev = &best.trajectory;
                 let j = prev.times.iter().position(|&x| x >= t - 1e-9).unwrap();
                 let t = prev.times[j];
                 let measured = centroidal_core::model::CentroidalState {
-                    com: prev.com[j] + nalgebra::Vector3::new(0.005, -0.003, 0.002),
-                    com_velocity: prev.com_velocity[j] + nalgebra::Vector3::new(0.02, 0.01, 0.0),
+                    com: prev.com[j] + dp * nalgebra::Vector3::new(0.005, -0.003, 0.002),
+                    com_velocity: prev.com_velocity[j]
+                        + dp * nalgebra::Vector3::new(0.02, 0.01, 0.0),
                     angular_momentum: prev.angular_momentum[j],
                 };
                 let remaining = plan.remaining_after(t).unwrap();
@@ -50,6 +58,7 @@ fn main() {
                     .unwrap()
                     .solve(|_| ControlFlow::Continue(()));
                 let mut warm = Planner::new(remaining, measured, s2).unwrap();
+
                 warm.warm_start(prev, t);
                 let warm = warm.solve(|_| ControlFlow::Continue(()));
                 println!(

@@ -83,6 +83,15 @@ pub struct GaussNewtonOptions {
     /// Print one line per Newton step on stderr.
     pub trace: bool,
     pub linear_solver: LinearSolver,
+    /// The Riccati solve's refinement: steps at most per solve, and conjugate gradients
+    /// (true) or stationary refinement (`RiccatiKkt::solve_refined`). Stationary by
+    /// default, by measurement: with 4 steps per solve, conjugate gradients (the more
+    /// exact Newton step) take 21 instead of 25 Newton steps on the vertical wall run but
+    /// 62 instead of 27 on the wall run and 106 instead of 39 on the double wall run,
+    /// whose flat optima (L near 0) the exact step crosses in short steps cut by the
+    /// cones' boundary (`examples/gn_trace.rs`, `CG=1`).
+    pub refinement_steps: usize,
+    pub conjugate_gradient: bool,
 }
 
 /// How the Newton system is factorised.
@@ -105,6 +114,8 @@ impl Default for GaussNewtonOptions {
             initial_multiplier: 1e-2,
             trace: false,
             linear_solver: LinearSolver::Riccati,
+            refinement_steps: 4,
+            conjugate_gradient: false,
         }
     }
 }
@@ -158,8 +169,11 @@ impl Planner {
         cost.set_proximal_factor(options.damping);
         let x0 = self.starting_iterate();
         let system: Result<Box<dyn NewtonSystem>, String> = match options.linear_solver {
-            LinearSolver::Riccati => RiccatiKkt::new(problem, &self.plan, cost.p())
-                .map(|k| Box::new(k) as Box<dyn NewtonSystem>),
+            LinearSolver::Riccati => RiccatiKkt::new(problem, &self.plan, cost.p()).map(|mut k| {
+                k.max_refinement_steps = options.refinement_steps;
+                k.conjugate_gradient = options.conjugate_gradient;
+                Box::new(k) as Box<dyn NewtonSystem>
+            }),
             LinearSolver::SparseLdl => {
                 CondensedKkt::new(cost.p(), a, n_eq).map(|k| Box::new(k) as Box<dyn NewtonSystem>)
             }

@@ -50,6 +50,30 @@ type M9n = nalgebra::OMatrix<f64, nalgebra::U9, nalgebra::Dyn>;
 #[cfg(test)]
 use std::ops::AddAssign;
 
+/// C = beta C + alpha A B (`gemm_small!`) or alpha A' B (`gemm_tr_small!`), a column of
+/// B at a time. nalgebra hands every product with a dynamic dimension of 5 or more to
+/// matrixmultiply, whose packing buffers (allocated per call) cost more than the
+/// product itself at the recursion's sizes (at most 9 x 33); its matrix-vector product
+/// is a plain loop.
+macro_rules! gemm_small {
+    ($c:expr, $alpha:expr, $a:expr, $b:expr, $beta:expr) => {{
+        let (a, b) = (&$a, &$b);
+        let c = &mut $c;
+        for j in 0..b.ncols() {
+            c.column_mut(j).gemv($alpha, a, &b.column(j), $beta);
+        }
+    }};
+}
+macro_rules! gemm_tr_small {
+    ($c:expr, $alpha:expr, $a:expr, $b:expr, $beta:expr) => {{
+        let (a, b) = (&$a, &$b);
+        let c = &mut $c;
+        for j in 0..b.ncols() {
+            c.column_mut(j).gemv_tr($alpha, a, &b.column(j), $beta);
+        }
+    }};
+}
+
 const NX: usize = STATE_DIM;
 /// Refinement steps at most per solve (against the full matrix, cross-knot terms
 /// included), and the relative residual at which it stops.
@@ -108,6 +132,12 @@ struct Stage {
     /// Dynamics of the interval j -> j+1 (not for the last knot).
     f: M9,
     g: DMatrix<f64>,
+    /// G of the dynamics over the wrenches themselves (`g` is B for an aggregated knot),
+    /// for products with the true matrix.
+    g_full: DMatrix<f64>,
+    /// Work: [x_j; u_j] of a vector, and the block's product with it.
+    gather: DVector<f64>,
+    scatter: DVector<f64>,
     /// Row of the interval's dynamics in A (the first of nine).
     dyn_row: usize,
     // Factorisation.
@@ -119,6 +149,7 @@ struct Stage {
     /// 6-D aggregate wrench (nr = 6, `g` is then the aggregate's B of the dynamics).
     nr: usize,
     agg: Option<Aggregate>,
+    direct6: Option<Direct6>,
     /// The input's stage Hessian R (nr x nr) and coupling S (nr x 9).
     r_red: DMatrix<f64>,
     s_red: DMatrix<f64>,
@@ -171,6 +202,22 @@ struct Aggregate {
     k6: V6,
 }
 
+/// A knot with exactly six wrench components that is not aggregated (one surface
+/// contact with the state coupled by Simpson, two point contacts): the same recursion as
+/// the general path in fixed-size kernels, which nalgebra unrolls (the general path's
+/// dynamically sized products run at a third of the speed at this size).
+#[derive(Debug, Clone)]
+struct Direct6 {
+    g: M96,
+    r: M6,
+    s: M69,
+    m6: M6,
+    cross6: M69,
+    gain6: M69,
+    pg6: M96,
+    k6: V6,
+}
+
 /// A solution of the stage-wise system: x, u per knot and the multipliers.
 #[derive(Debug, Clone)]
 struct Sweep {
@@ -183,16 +230,16 @@ pub struct RiccatiKkt {
     n_eq: usize,
     stages: Vec<Stage>,
     h_targets: Vec<Target>,
-    h_pattern: CscMatrix<f64>,
     h_values: Vec<f64>,
     h_scale: f64,
+    /// The cross-knot entries of H: (index in its values, row, column).
+    cross_terms: Vec<(usize, usize, usize)>,
     ineq: Vec<InequalityRow>,
     /// The cone rows grouped per contact and knot (`ineq` keeps the others' entries).
     cone_blocks: Vec<ConeBlock>,
     /// Inequality rows in no cone block.
     loose_rows: Vec<usize>,
     w: Vec<f64>,
-    a: CscMatrix<f64>,
     init_row: usize,
     /// Final rows (rest and fixed CoM): their rows in A and C, D over x_p, u_p.
     final_rows: Vec<usize>,
@@ -207,6 +254,11 @@ pub struct RiccatiKkt {
     /// solution. Measured on the shipped and test scenarios: the true step takes 12-23
     /// Newton steps on every plan whose optimum keeps L != 0 (the majorised one up to 72).
     pub exact_coupling: bool,
+    /// Refinement steps at most per solve (with the caller's bound).
+    pub max_refinement_steps: usize,
+    /// Refine by preconditioned conjugate gradients (`solve_refined`) instead of
+    /// stationary refinement.
+    pub conjugate_gradient: bool,
 }
 
 /// Wrench blocks whose cone rows are all inactive have almost no curvature (their
@@ -370,7 +422,7 @@ impl Aggregate {
             cholesky_in_place(l)?;
             let mut yc = self.gamma[i].transpose();
             cholesky_solve(l, &mut yc);
-            lambda.gemm(1.0, &self.gamma[i], &yc, 1.0);
+            gemm_small!(lambda, 1.0, self.gamma[i], yc, 1.0);
             self.y
                 .view_mut((off, 0), (dim, AGGREGATE_DIM))
                 .copy_from(&yc);
@@ -428,9 +480,13 @@ impl RiccatiKkt {
                 block: DMatrix::zeros(NX + nu, NX + nu),
                 f: M9::zeros(),
                 g: DMatrix::zeros(NX, nu),
+                g_full: DMatrix::zeros(0, 0),
+                gather: DVector::zeros(NX + nu),
+                scatter: DVector::zeros(NX + nu),
                 dyn_row: usize::MAX,
                 nr: nu,
                 agg: None,
+                direct6: None,
                 r_red: DMatrix::zeros(nu, nu),
                 s_red: DMatrix::zeros(nu, NX),
                 p: M9::zeros(),
@@ -594,12 +650,25 @@ impl RiccatiKkt {
             }
         }
         for (j, st) in stages.iter_mut().enumerate().take(knots - 1) {
+            st.g_full = st.g.clone();
             if st.nu > AGGREGATE_DIM && aggregatable[j] {
                 if let Some((agg, b_bar)) = Aggregate::new(plan, layout, j, &st.g) {
                     st.g = b_bar;
                     st.nr = AGGREGATE_DIM;
                     st.agg = Some(agg);
                 }
+            }
+            if st.agg.is_none() && st.nu == AGGREGATE_DIM {
+                st.direct6 = Some(Direct6 {
+                    g: M96::from_column_slice(st.g.as_slice()),
+                    r: M6::zeros(),
+                    s: M69::zeros(),
+                    m6: M6::zeros(),
+                    cross6: M69::zeros(),
+                    gain6: M69::zeros(),
+                    pg6: M96::zeros(),
+                    k6: V6::zeros(),
+                });
             }
             let nr = st.nr;
             st.r_red = DMatrix::zeros(nr, nr);
@@ -655,19 +724,23 @@ impl RiccatiKkt {
             b.a.extend(dense);
             b.rows += 1;
         }
+        let cross_terms = (0..h.n)
+            .flat_map(|col| (h.colptr[col]..h.colptr[col + 1]).map(move |k| (k, col)))
+            .filter(|&(k, _)| matches!(h_targets[k], Target::Cross { .. }))
+            .map(|(k, col)| (k, h.rowval[k], col))
+            .collect();
         Ok(RiccatiKkt {
             n,
             n_eq,
+            cross_terms,
             stages,
             cone_blocks,
             loose_rows,
             h_targets,
-            h_pattern: h.clone(),
             h_values: vec![0.0; h.nzval.len()],
             h_scale: 1.0,
             ineq,
             w: vec![0.0; a.m - n_eq],
-            a: a.clone(),
             init_row,
             final_rows,
             c,
@@ -675,6 +748,8 @@ impl RiccatiKkt {
             schur: None,
             stats: KktStats::default(),
             exact_coupling: true,
+            max_refinement_steps: REFINEMENT_STEPS,
+            conjugate_gradient: false,
         })
     }
 
@@ -761,7 +836,7 @@ impl RiccatiKkt {
             st.gain.copy_from(&st.cross);
             cholesky_solve(&st.m_chol, &mut st.gain);
             st.p.copy_from(&st.block.view((0, 0), (NX, NX)));
-            st.p.gemm_tr(-1.0, &st.cross, &st.gain, 1.0);
+            gemm_tr_small!(st.p, -1.0, st.cross, st.gain, 1.0);
         }
         for j in (0..last).rev() {
             let (head, tail) = self.stages.split_at_mut(j + 1);
@@ -793,6 +868,28 @@ impl RiccatiKkt {
                 st.cross.copy_from(&agg.cross6);
                 symmetrize(&mut st.p);
                 continue;
+            } else if let Some(d) = st.direct6.as_mut() {
+                d.r = st.block.fixed_view::<6, 6>(NX, NX).into_owned();
+                d.s = st.block.fixed_view::<6, NX>(NX, 0).into_owned();
+                st.pf = p_next * st.f;
+                st.p.copy_from(&st.block.fixed_view::<NX, NX>(0, 0));
+                st.p.gemm_tr(1.0, &st.f, &st.pf, 1.0);
+                d.pg6 = p_next * d.g;
+                let mut m = d.r + d.g.transpose() * d.pg6;
+                regularize_fixed(&mut m);
+                d.cross6 = d.s + d.g.transpose() * st.pf;
+                let chol = nalgebra::Cholesky::new(m)
+                    .ok_or_else(|| format!("knot {j}: wrench block not positive definite"))?;
+                let solved = chol.solve(&d.cross6);
+                st.p.gemm_tr(-1.0, &d.cross6, &solved, 1.0);
+                d.gain6 = -solved;
+                d.m6 = chol.unpack();
+                // The general passes (the final rows' responses) read the same factors.
+                st.m_chol.copy_from(&d.m6);
+                st.gain.copy_from(&d.gain6);
+                st.cross.copy_from(&d.cross6);
+                symmetrize(&mut st.p);
+                continue;
             } else if nu > 0 {
                 st.r_red.copy_from(&st.block.view((NX, NX), (nu, nu)));
                 st.s_red.copy_from(&st.block.view((NX, 0), (nu, NX)));
@@ -801,17 +898,17 @@ impl RiccatiKkt {
             st.p.copy_from(&st.block.view((0, 0), (NX, NX)));
             st.p.gemm_tr(1.0, &st.f, &st.pf, 1.0);
             if nu > 0 {
-                st.pg.gemm(1.0, p_next, &st.g, 0.0);
+                gemm_small!(st.pg, 1.0, *p_next, st.g, 0.0);
                 st.m_chol.copy_from(&st.r_red);
-                st.m_chol.gemm_tr(1.0, &st.g, &st.pg, 1.0);
+                gemm_tr_small!(st.m_chol, 1.0, st.g, st.pg, 1.0);
                 regularize(&mut st.m_chol);
                 // S + G'PF
                 st.cross.copy_from(&st.s_red);
-                st.cross.gemm_tr(1.0, &st.g, &st.pf, 1.0);
+                gemm_tr_small!(st.cross, 1.0, st.g, st.pf, 1.0);
                 cholesky_in_place(&mut st.m_chol).map_err(|e| format!("knot {j}: {e}"))?;
                 st.gain.copy_from(&st.cross);
                 cholesky_solve(&st.m_chol, &mut st.gain);
-                st.p.gemm_tr(-1.0, &st.cross, &st.gain, 1.0);
+                gemm_tr_small!(st.p, -1.0, st.cross, st.gain, 1.0);
                 st.gain.neg_mut();
             }
             symmetrize(&mut st.p);
@@ -826,17 +923,19 @@ impl RiccatiKkt {
             st.k_nu = -d.transpose();
             cholesky_solve(&st.m_chol, &mut st.k_nu);
             st.p_nu = M9n::from_column_slice((-c.transpose()).as_slice());
-            st.p_nu.gemm_tr(-1.0, &st.cross, &st.k_nu, 1.0);
+            gemm_tr_small!(st.p_nu, -1.0, st.cross, st.k_nu, 1.0);
         }
         for j in (0..last).rev() {
             let (head, tail) = self.stages.split_at_mut(j + 1);
             let st = &mut head[j];
             let e = &tail[0].p_nu;
-            st.p_nu = -(st.f.transpose() * e);
+            st.p_nu = M9n::zeros(e.ncols());
+            gemm_tr_small!(st.p_nu, -1.0, st.f, *e, 0.0);
             if st.nu > 0 {
-                st.k_nu = -(st.g.transpose() * e);
+                st.k_nu = DMatrix::zeros(st.g.ncols(), e.ncols());
+                gemm_tr_small!(st.k_nu, -1.0, st.g, *e, 0.0);
                 cholesky_solve(&st.m_chol, &mut st.k_nu);
-                st.p_nu.gemm_tr(-1.0, &st.cross, &st.k_nu, 1.0);
+                gemm_tr_small!(st.p_nu, -1.0, st.cross, st.k_nu, 1.0);
             }
         }
         let mut x = M9n::zeros(nf);
@@ -844,20 +943,27 @@ impl RiccatiKkt {
             let st = &mut self.stages[j];
             st.resp_x = x.clone();
             st.resp_l = st.p_nu.clone();
-            st.resp_l.gemm(-1.0, &st.p, &x, 1.0);
+            gemm_small!(st.resp_l, -1.0, st.p, x, 1.0);
             if j == last {
                 st.resp_u = st.k_nu.clone();
-                st.resp_u.gemm(-1.0, &st.gain, &x, 1.0);
+                gemm_small!(st.resp_u, -1.0, st.gain, x, 1.0);
                 break;
             }
-            let mut next = -(st.f * &x);
+            let mut next = M9n::zeros(nf);
+            gemm_small!(next, -1.0, st.f, x, 0.0);
             if st.nu > 0 {
                 let mut zeta = st.k_nu.clone();
-                zeta.gemm(1.0, &st.gain, &x, 1.0);
-                next.gemm(-1.0, &st.g, &zeta, 1.0);
+                gemm_small!(zeta, 1.0, st.gain, x, 1.0);
+                gemm_small!(next, -1.0, st.g, zeta, 1.0);
                 st.resp_u = match &st.agg {
                     // u = R^-1 Gamma' R_zeta zeta (the right-hand side is zero).
-                    Some(agg) => &agg.y * (&st.r_red * zeta),
+                    Some(agg) => {
+                        let mut eta = DMatrix::zeros(AGGREGATE_DIM, nf);
+                        gemm_small!(eta, 1.0, st.r_red, zeta, 0.0);
+                        let mut u = DMatrix::zeros(st.nu, nf);
+                        gemm_small!(u, 1.0, agg.y, eta, 0.0);
+                        u
+                    }
                     None => zeta,
                 };
             } else {
@@ -866,7 +972,9 @@ impl RiccatiKkt {
             x = next;
         }
         let st = &self.stages[last];
-        let phi = &self.c * &st.resp_x + &self.d * &st.resp_u;
+        let mut phi = DMatrix::zeros(nf, nf);
+        gemm_small!(phi, 1.0, self.c, st.resp_x, 0.0);
+        gemm_small!(phi, 1.0, self.d, st.resp_u, 1.0);
         let lu = phi.lu();
         if nf > 0 && !lu.is_invertible() {
             return Err(
@@ -923,6 +1031,15 @@ impl RiccatiKkt {
                 agg.k6 = k;
                 continue;
             }
+            if let Some(d) = st.direct6.as_mut() {
+                let ru = V6::from_column_slice(&rx[st.u_col..st.u_col + AGGREGATE_DIM]);
+                let mut k = ru - d.g.transpose() * e;
+                d.m6.solve_lower_triangular_unchecked_mut(&mut k);
+                d.m6.tr_solve_lower_triangular_unchecked_mut(&mut k);
+                st.p_vec.gemv_tr(-1.0, &d.cross6, &k, 1.0);
+                d.k6 = k;
+                continue;
+            }
             if st.nu > 0 {
                 let rx_u = &rx[st.u_col..st.u_col + st.nu];
                 match st.agg.as_mut() {
@@ -972,6 +1089,10 @@ impl RiccatiKkt {
                 let mut w = agg.t.clone();
                 w.gemv(1.0, &agg.y, &eta, 1.0);
                 u.copy_from_slice(w.as_slice());
+            } else if let Some(d) = &st.direct6 {
+                let uv = d.k6 + d.gain6 * x;
+                next.gemv(-1.0, &d.g, &uv, 1.0);
+                u.copy_from_slice(uv.as_slice());
             } else if st.nu > 0 {
                 let mut uv = st.k_vec.clone();
                 uv.gemv(1.0, &st.gain, &x, 1.0);
@@ -1055,49 +1176,84 @@ impl RiccatiKkt {
         out
     }
 
-    /// K v for the stage-wise matrix (cross-knot terms majorised, as factorised) without
-    /// the wrench blocks' regularisation.
-    fn multiply(&self, v: &[f64]) -> Vec<f64> {
+    /// K v for the true matrix (with `exact_coupling`; else the majorised one that is
+    /// factorised) without the wrench blocks' regularisation, from the assembled stage
+    /// blocks (dense, contiguous) and the dynamics' F and G: the Hessian's sparse pattern
+    /// and A are not read.
+    fn multiply(&mut self, v: &[f64]) -> Vec<f64> {
         let (vx, vy) = v.split_at(self.n);
         let mut out = vec![0.0; self.dim()];
-        let h = &self.h_pattern;
-        for col in 0..h.n {
-            for k in h.colptr[col]..h.colptr[col + 1] {
-                let row = h.rowval[k];
-                let a = self.h_scale * self.h_values[k];
-                if let (Target::Cross { .. }, false) = (self.h_targets[k], self.exact_coupling) {
-                    out[row] += a.abs() * vx[row];
-                    out[col] += a.abs() * vx[col];
-                } else {
-                    out[row] += a * vx[col];
-                    if row != col {
-                        out[col] += a * vx[row];
-                    }
+        let (ox, oy) = out.split_at_mut(self.n);
+        let last = self.stages.len() - 1;
+        for (j, st) in self.stages.iter_mut().enumerate() {
+            let (x, u) = (st.x_col, st.u_col);
+            st.gather.as_mut_slice()[..NX].copy_from_slice(&vx[x..x + NX]);
+            st.gather.as_mut_slice()[NX..].copy_from_slice(&vx[u..u + st.nu]);
+            st.scatter.gemv(1.0, &st.block, &st.gather, 0.0);
+            // The rows of A_eq' that this knot's variables have: the row defining x_j
+            // (identity) and, but for the last knot, the dynamics out of it (F, G).
+            let def = if j == 0 { self.init_row } else { usize::MAX };
+            if def != usize::MAX {
+                for k in 0..NX {
+                    st.scatter[k] += vy[def + k];
                 }
             }
+            if j < last {
+                let yj = V9::from_column_slice(&vy[st.dyn_row..st.dyn_row + NX]);
+                let ftx = st.f.tr_mul(&yj);
+                for k in 0..NX {
+                    st.scatter[k] += ftx[k];
+                }
+                if st.nu > 0 {
+                    let mut gu = st.scatter.rows_mut(NX, st.nu);
+                    gu.gemv_tr(1.0, &st.g_full, &yj, 1.0);
+                }
+                // Dynamics rows: x_j+1 + F x_j + G u_j.
+                let xj = V9::from_column_slice(&vx[x..x + NX]);
+                let mut row = st.f * xj;
+                if st.nu > 0 {
+                    row.gemv(1.0, &st.g_full, &st.gather.rows(NX, st.nu), 1.0);
+                }
+                for k in 0..NX {
+                    oy[st.dyn_row + k] = row[k];
+                }
+            }
+            ox[x..x + NX].copy_from_slice(&st.scatter.as_slice()[..NX]);
+            ox[u..u + st.nu].copy_from_slice(&st.scatter.as_slice()[NX..]);
         }
-        let a = &self.a;
-        let mut ax = vec![0.0; a.m];
-        for (col, &v) in vx.iter().enumerate().take(a.n) {
-            for k in a.colptr[col]..a.colptr[col + 1] {
-                ax[a.rowval[k]] += a.nzval[k] * v;
+        for j in 0..last {
+            let (row, next) = (self.stages[j].dyn_row, self.stages[j + 1].x_col);
+            for k in 0..NX {
+                oy[row + k] += vx[next + k];
+                ox[next + k] += vy[row + k];
             }
         }
-        // A_in' W A_in vx + A_eq' vy
-        for (col, o) in out.iter_mut().enumerate().take(a.n) {
+        for k in 0..NX {
+            oy[self.init_row + k] = vx[k + self.stages[0].x_col];
+        }
+        // Final rows: C x_p + D u_p, and their transposes.
+        let st = &self.stages[last];
+        for (i, &r) in self.final_rows.iter().enumerate() {
             let mut acc = 0.0;
-            for k in a.colptr[col]..a.colptr[col + 1] {
-                let row = a.rowval[k];
-                acc += a.nzval[k]
-                    * if row < self.n_eq {
-                        vy[row]
-                    } else {
-                        self.w[row - self.n_eq] * ax[row]
-                    };
+            for k in 0..NX {
+                acc += self.c[(i, k)] * vx[st.x_col + k];
+                ox[st.x_col + k] += self.c[(i, k)] * vy[r];
             }
-            *o += acc;
+            for k in 0..st.nu {
+                acc += self.d[(i, k)] * vx[st.u_col + k];
+                ox[st.u_col + k] += self.d[(i, k)] * vy[r];
+            }
+            oy[r] = acc;
         }
-        out[self.n..].copy_from_slice(&ax[..self.n_eq]);
+        // The cross-knot terms: majorised by their diagonal in the blocks, which the
+        // true matrix replaces by the pair itself.
+        if self.exact_coupling {
+            for &(k, row, col) in &self.cross_terms {
+                let a = self.h_scale * self.h_values[k];
+                ox[row] += a * vx[col] - a.abs() * vx[row];
+                ox[col] += a * vx[row] - a.abs() * vx[col];
+            }
+        }
         out
     }
 
@@ -1107,25 +1263,85 @@ impl RiccatiKkt {
     }
 
     /// [`Self::solve`] with at most `steps` refinement steps.
+    ///
+    /// The factorised matrix M (cross-knot terms majorised, wrench blocks regularised)
+    /// and the true K share their constraint rows, so every correction M^-1 r keeps the
+    /// equalities and K is positive definite on their null space. That makes M a
+    /// constraint preconditioner, and conjugate gradients on K preconditioned by M
+    /// (the projected CG of Gould, Hribar and Nocedal, run on the full KKT vectors)
+    /// converge where stationary refinement (sol += M^-1 r) would need many more steps:
+    /// its rate is 1 - lambda_min(M^-1 K), and alpha_5's smooth modes, which the
+    /// majorisation doubles, put lambda_min near 1/2 or below.
     pub fn solve_refined(&mut self, rhs: &mut [f64], steps: usize) {
         let b = rhs.to_vec();
         let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
         let mut sol = self.solve_stagewise(&b);
         self.stats.solves += 1;
-        for _ in 0..steps.min(REFINEMENT_STEPS) {
+        let steps = steps.min(self.max_refinement_steps);
+        if steps > 0 {
             let k = self.multiply(&sol);
-            let residual: Vec<f64> = b.iter().zip(&k).map(|(bi, ki)| bi - ki).collect();
-            let worst = residual.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            if worst <= REFINEMENT_TOLERANCE * scale {
-                break;
+            let mut r: Vec<f64> = b.iter().zip(&k).map(|(bi, ki)| bi - ki).collect();
+            if self.conjugate_gradient {
+                self.conjugate_gradient(&mut sol, &mut r, steps, scale);
+            } else {
+                for _ in 0..steps {
+                    let worst = r.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                    if worst <= REFINEMENT_TOLERANCE * scale {
+                        break;
+                    }
+                    let d = self.solve_stagewise(&r);
+                    for (s, di) in sol.iter_mut().zip(&d) {
+                        *s += di;
+                    }
+                    self.stats.refinement_steps += 1;
+                    let k = self.multiply(&sol);
+                    for ((ri, bi), ki) in r.iter_mut().zip(&b).zip(&k) {
+                        *ri = bi - ki;
+                    }
+                }
             }
-            let d = self.solve_stagewise(&residual);
-            for (s, di) in sol.iter_mut().zip(&d) {
-                *s += di;
-            }
-            self.stats.refinement_steps += 1;
         }
         rhs.copy_from_slice(&sol);
+    }
+
+    /// Preconditioned conjugate gradients on K d = r from d = 0, added to `sol`; `r`
+    /// is the residual b - K sol and is kept up to date.
+    fn conjugate_gradient(&mut self, sol: &mut [f64], r: &mut [f64], steps: usize, scale: f64) {
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+        let worst = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        if worst(r) <= REFINEMENT_TOLERANCE * scale {
+            return;
+        }
+        let mut z = self.solve_stagewise(r);
+        self.stats.refinement_steps += 1;
+        let mut rz = dot(r, &z);
+        let mut p = z.clone();
+        let mut kp = self.multiply(&p);
+        for i in 0..steps {
+            let pkp = dot(&p, &kp);
+            // Both are positive in exact arithmetic (K and M are positive definite on
+            // the null space the corrections stay in); rounding can end it early.
+            if !(pkp > 0.0 && rz > 0.0) {
+                break;
+            }
+            let alpha = rz / pkp;
+            for ((s, ri), (pi, kpi)) in sol.iter_mut().zip(r.iter_mut()).zip(p.iter().zip(&kp)) {
+                *s += alpha * pi;
+                *ri -= alpha * kpi;
+            }
+            if i + 1 == steps || worst(r) <= REFINEMENT_TOLERANCE * scale {
+                break;
+            }
+            z = self.solve_stagewise(r);
+            self.stats.refinement_steps += 1;
+            let rz_next = dot(r, &z);
+            let beta = rz_next / rz;
+            rz = rz_next;
+            for (pi, zi) in p.iter_mut().zip(&z) {
+                *pi = zi + beta * *pi;
+            }
+            kp = self.multiply(&p);
+        }
     }
 }
 
@@ -1172,7 +1388,41 @@ mod tests {
     }
 
     fn check(settings: PlannerSettings, tolerance: f64) -> usize {
-        let (plan, state) = crate::test_plans::capture_double_support();
+        check_with(
+            crate::test_plans::capture_double_support(),
+            settings,
+            tolerance,
+            |_| (),
+        )
+        .0
+    }
+
+    /// The capture with its first 0.3 s on the left foot alone: six wrench components
+    /// at those knots.
+    fn single_support_first() -> (ContactPlan, crate::model::CentroidalState) {
+        let (mut plan, state) = crate::test_plans::capture_double_support();
+        plan.phases = vec![
+            crate::model::ContactPhase {
+                duration: 0.3,
+                active: vec![0],
+            },
+            crate::model::ContactPhase {
+                duration: 0.7,
+                active: vec![0, 1],
+            },
+        ];
+        (plan, state)
+    }
+
+    /// Solves one KKT system and checks it against a dense LU and the dense matrix's
+    /// product (which `multiply`, the refinement's product, must equal); returns the
+    /// numbers of aggregated and of fixed-size six-wrench knots.
+    fn check_with(
+        (plan, state): (ContactPlan, crate::model::CentroidalState),
+        settings: PlannerSettings,
+        tolerance: f64,
+        configure: impl Fn(&mut RiccatiKkt),
+    ) -> (usize, usize) {
         let problem = TranscribedProblem::new(&plan, &state, &settings).unwrap();
         let mut cost = AngularMomentumLinearization::new(
             &plan,
@@ -1189,6 +1439,7 @@ mod tests {
             .map(|i| 10f64.powf(5.0 * ((i as f64) * 1.3).sin()))
             .collect();
         let mut kkt = RiccatiKkt::new(&problem, &plan, cost.p()).unwrap();
+        configure(&mut kkt);
         kkt.factor(&cost.p().nzval, 0.7, &w).unwrap();
         let dim = n + problem.n_eq;
         let rhs: Vec<f64> = (0..dim).map(|i| ((i as f64) * 0.91).cos()).collect();
@@ -1208,7 +1459,12 @@ mod tests {
         let residual =
             (&k * DVector::from_column_slice(&sol) - DVector::from_column_slice(&rhs)).amax();
         assert!(residual < tolerance * 1e3, "residual {residual:.1e}");
-        kkt.aggregated_knots()
+        let product = DVector::from_vec(kkt.multiply(&rhs));
+        let dense = &k * DVector::from_column_slice(&rhs);
+        let err = (&product - &dense).amax() / dense.amax();
+        assert!(err < 1e-13, "product off the dense matrix's by {err:.1e}");
+        let direct6 = kkt.stages.iter().filter(|s| s.direct6.is_some()).count();
+        (kkt.aggregated_knots(), direct6)
     }
 
     #[test]
@@ -1241,5 +1497,50 @@ mod tests {
             ..PlannerSettings::default()
         };
         assert!(check(settings, 1e-6) > 0);
+    }
+
+    #[test]
+    fn conjugate_gradients_reach_the_wrench_rate_coupled_solution() {
+        let settings = PlannerSettings {
+            time_step: 0.05,
+            weight_wrench_rate: 1e-4,
+            ..PlannerSettings::default()
+        };
+        check_with(
+            crate::test_plans::capture_double_support(),
+            settings,
+            1e-8,
+            |k| {
+                k.conjugate_gradient = true;
+                k.max_refinement_steps = 12;
+            },
+        );
+    }
+
+    #[test]
+    fn six_wrench_knots_run_in_fixed_size_kernels() {
+        for quadrature in [CostQuadrature::Knots, CostQuadrature::Simpson] {
+            for weight_wrench_rate in [0.0, 1e-6] {
+                let settings = PlannerSettings {
+                    time_step: 0.05,
+                    weight_wrench_rate,
+                    weight_wrench: 1e-4,
+                    cost_quadrature: quadrature,
+                    ..PlannerSettings::default()
+                };
+                // Without the coupling the recursion alone must solve it (no refinement
+                // to hide an error in the kernels).
+                let (tolerance, steps) = if weight_wrench_rate > 0.0 {
+                    (1e-6, REFINEMENT_STEPS)
+                } else {
+                    (1e-6, 0)
+                };
+                let (_, direct6) = check_with(single_support_first(), settings, tolerance, |k| {
+                    k.max_refinement_steps = steps
+                });
+                // The six knots of the 0.3 s on one foot.
+                assert_eq!(direct6, 6, "{quadrature:?}, alpha_5 {weight_wrench_rate}");
+            }
+        }
     }
 }
