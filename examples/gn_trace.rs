@@ -34,7 +34,9 @@ fn main() {
             if let Ok(v) = std::env::var("CG") {
                 planner.gauss_newton.conjugate_gradient = v != "0";
             }
+            let cpu = thread_cpu_seconds();
             let r = planner.solve(|_| ControlFlow::Continue(()));
+            let cpu = thread_cpu_seconds() - cpu;
             let cost = r
                 .best()
                 .map_or(f64::NAN, |b| b.trajectory.angular_momentum_cost);
@@ -76,7 +78,7 @@ fn main() {
             let objective = r.history.last().map_or(f64::NAN, |h| h.objective);
             let first = r.history.first().map_or(0, |h| h.iteration);
             println!(
-                "{:<30} {:<12} {:<16} newton {:>4} qps {:>3} cost {:.7e} obj {objective:.4e} first feasible {first} time {:>7.1} ms | {}",
+                "{:<30} {:<12} {:<16} newton {:>4} qps {:>3} cost {:.7e} obj {objective:.4e} first feasible {first} time {:>7.1} ms cpu {:>7.1} ms | {}",
                 path.rsplit('/').next().unwrap(),
                 method.name(),
                 r.status.name(),
@@ -84,6 +86,7 @@ fn main() {
                 r.qp_count,
                 cost,
                 r.solve_time * 1e3,
+                cpu * 1e3,
                 r.message
             );
         }
@@ -94,4 +97,15 @@ fn main() {
             (costs[1] - costs[0]) / costs[0].abs().max(1e-300) * 100.0
         );
     }
+}
+
+/// This thread's CPU time (s): the solve's work, whatever else the machine runs.
+fn thread_cpu_seconds() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes one timespec.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
 }

@@ -1143,17 +1143,16 @@ impl RiccatiKkt {
             .unwrap_or_else(|| DVector::zeros(nf));
         let mut dx = base.dx;
         let mut dy = base.dy;
-        let last = self.stages.len() - 1;
         for (j, st) in self.stages.iter().enumerate() {
-            let x = &st.resp_x * &nu;
-            for (a, b) in dx[st.x_col..st.x_col + NX].iter_mut().zip(x.iter()) {
-                *a += b;
-            }
+            nalgebra::DVectorViewMut::from_slice(&mut dx[st.x_col..st.x_col + NX], NX).gemv(
+                1.0,
+                &st.resp_x,
+                &nu,
+                1.0,
+            );
             if st.nu > 0 {
-                let u = &st.resp_u * &nu;
-                for (a, b) in dx[st.u_col..st.u_col + st.nu].iter_mut().zip(u.iter()) {
-                    *a += b;
-                }
+                nalgebra::DVectorViewMut::from_slice(&mut dx[st.u_col..st.u_col + st.nu], st.nu)
+                    .gemv(1.0, &st.resp_u, &nu, 1.0);
             }
             // The multiplier of the row defining x_j: the initial rows for j = 0, else
             // the dynamics of interval j - 1.
@@ -1162,11 +1161,12 @@ impl RiccatiKkt {
             } else {
                 self.stages[j - 1].dyn_row
             };
-            let l = &st.resp_l * &nu;
-            for (a, b) in dy[row..row + NX].iter_mut().zip(l.iter()) {
-                *a += b;
-            }
-            let _ = last;
+            nalgebra::DVectorViewMut::from_slice(&mut dy[row..row + NX], NX).gemv(
+                1.0,
+                &st.resp_l,
+                &nu,
+                1.0,
+            );
         }
         for (i, &r) in self.final_rows.iter().enumerate() {
             dy[r] = nu[i];
