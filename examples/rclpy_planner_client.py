@@ -23,7 +23,7 @@ Then, with the node running (`centroidal node`, same ROS_DOMAIN_ID):
 
     python3 rclpy_planner_client.py scenarios/capture_double_support.yaml
 
-QoS, as the node's topics (INTERFACE.md): the plan and the trajectory are reliable,
+QoS, as the node's topics (docs/topics.md): the plan and the trajectory are reliable,
 transient local, keep last 1 (latched: a late subscriber still gets the last one); the
 state is best effort (the node's reader accepts best-effort and reliable writers). A
 real robot publishes its estimated state at its own rate instead of once per second.

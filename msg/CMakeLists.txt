@@ -8,7 +8,7 @@ find_package(geometry_msgs REQUIRED)
 find_package(std_msgs REQUIRED)
 
 # The .msg files sit directly in this package's folder (the repository's msg/, as
-# INTERFACE.md says), not in the conventional msg/msg/. rosidl takes the kind of an
+# docs/messages.md says), not in the conventional msg/msg/. rosidl takes the kind of an
 # interface from the name of its file's parent folder ("msg", "srv", "action"): it
 # installs Contact.msg to share/centroidal_msgs/<parent>/ and registers
 # "<parent>/Contact.msg" in the ament index, where `ros2 interface` and rosidl_runtime_py

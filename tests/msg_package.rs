@@ -2,7 +2,7 @@
 //! Debian (installed by scripts/system-deps.sh): `rosidl translate --to idl` must accept
 //! every .msg file (it is the step `rosidl_generate_interfaces` runs first), rosidl's
 //! IDL parser must read the result, and the fields, types and constants must be those
-//! of INTERFACE.md and of the Rust mirrors in src/interface/messages.rs. package.xml is
+//! of docs/messages.md and of the Rust mirrors in crates/msgs/src/messages.rs. package.xml is
 //! parsed and validated by catkin_pkg, the parser colcon uses.
 //!
 //! A missing tool is a failure, not a skip: CI installs it.
@@ -40,7 +40,7 @@ fn system_python(script: &str, args: &[&Path]) -> String {
     String::from_utf8(output.stdout).unwrap()
 }
 
-/// The contract of INTERFACE.md: fields in order, with their .msg types.
+/// The messages of docs/messages.md: fields in order, with their .msg types.
 fn contract() -> BTreeMap<&'static str, Vec<(&'static str, &'static str)>> {
     BTreeMap::from([
         (
@@ -262,7 +262,7 @@ fn every_msg_file_passes_rosidl_and_matches_the_contract() {
             .iter()
             .map(|(n, t)| (n.to_string(), t.to_string()))
             .collect();
-        assert_eq!(idl_fields, contract_fields, "{message}.msg vs INTERFACE.md");
+        assert_eq!(idl_fields, contract_fields, "{message}.msg vs docs/messages.md");
         let names: Vec<String> = idl_fields.iter().map(|(n, _)| n.clone()).collect();
         assert_eq!(names, rust_order[message], "{message}.msg vs messages.rs");
 
@@ -287,7 +287,7 @@ fn every_msg_file_passes_rosidl_and_matches_the_contract() {
             "{message}.msg constants vs messages.rs"
         );
 
-        // INTERFACE.md: depending only on std_msgs, geometry_msgs, builtin_interfaces.
+        // docs/messages.md: depending only on std_msgs, geometry_msgs, builtin_interfaces.
         for (_, field_type) in fields {
             if let Some((package, _)) = field_type.split_once('/') {
                 assert!(

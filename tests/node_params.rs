@@ -21,7 +21,7 @@ use std::time::{Duration, Instant};
 
 const LIMIT: Duration = Duration::from_secs(120);
 
-/// What validation accepts, written here from INTERFACE.md's parameter table (not read
+/// What validation accepts, written here from docs/settings.md's tables (not read
 /// from the code's own tables): a parameter the node has and this test does not know
 /// fails the test, so a new one must be given its edges here.
 enum Range {

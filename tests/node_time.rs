@@ -1,4 +1,4 @@
-//! INTERFACE.md's *Time* rules, over DDS, against the node binary: a ros2-client peer
+//! The Time rules of docs/time.md, over DDS, against the node binary: a ros2-client peer
 //! in this process plays a robot stack (plans stamped T0, states stamped with their
 //! measurement time, made from the node's own last trajectory, with a push), and
 //! every refusal is followed by a good plan that is answered.

@@ -133,7 +133,7 @@ fn every_iterate_of_every_shipped_scenario_obeys_newton_euler_and_the_sequence_c
         );
         assert!(checked >= 1, "{name}: no iterate");
         eprintln!("{name}: {checked} iterates, largest violation {worst:.1e}");
-        // The stopping rule (INTERFACE.md, tolerance), recomputed from the last two
+        // The stopping rule (docs/settings.md, "Stopping rule"), recomputed from the last two
         // trajectories: the CoM step below the tolerance, or every knot's angular
         // momentum changed by less than m tolerance x 1 m/s.
         let last = result.best().unwrap();

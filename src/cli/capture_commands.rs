@@ -163,7 +163,7 @@ fn points(poly: &[[f64; 2]]) -> Value {
     json!(poly.iter().map(|p| vec![p[0], p[1]]).collect::<Vec<_>>())
 }
 
-/// INTERFACE.md "Capture region output", plus what helps read it.
+/// The JSON of `--output` (docs/cli.md, "capture-region": every key is listed there).
 pub fn region_json(plan_id: &str, region: &CaptureRegion) -> Value {
     let [lo, hi] = region.window;
     json!({

@@ -71,7 +71,7 @@ pub enum Command {
         /// Support LPs at most.
         #[arg(long, default_value_t = 400)]
         max_lps: usize,
-        /// Write the region as JSON (INTERFACE.md "Capture region output").
+        /// Write the region as JSON (docs/cli.md, "capture-region").
         #[arg(long)]
         output: Option<PathBuf>,
         /// Write capture_region.svg (the region over the contacts) here.

@@ -50,8 +50,8 @@ impl Violations {
 }
 
 /// World-frame wrench generators of a contact about its centre: the 4 edges of the
-/// inner friction pyramid (mu / sqrt 2, INTERFACE.md) at each corner (the centre for a
-/// POINT contact), as [f; corner x f] (forces only for a POINT).
+/// inner friction pyramid (mu / sqrt 2, docs/conventions.md "Friction") at each corner
+/// (the centre for a POINT contact), as [f; corner x f] (forces only for a POINT).
 pub fn generators(c: &Contact) -> Vec<Vec<f64>> {
     let rot = c.rotation();
     let mu = c.friction_coefficient / std::f64::consts::SQRT_2;

@@ -2,7 +2,7 @@
 // libfastrtps), speaking as an rmw_fastrtps stack would: the types generated from msg/
 // by rosidl and fastddsgen under rmw_fastrtps' names
 // (`centroidal_msgs::msg::dds_::CentroidalTrajectory_`, ...), CDR little endian, the
-// participant's default transports (shared memory + UDPv4), the QoS of INTERFACE.md,
+// participant's default transports (shared memory + UDPv4), the QoS of docs/topics.md,
 // and the parameter service through rmw_fastrtps' request/reply mapping.
 //
 //   peer session PLAN.cdr STATE.cdr

@@ -276,7 +276,7 @@ impl PlannerPeer {
     }
 }
 
-/// Independent checks of a received trajectory against INTERFACE.md's conventions,
+/// Independent checks of a received trajectory against docs/conventions.md,
 /// written here from the formulas (not with the planner's own verification).
 pub mod physics {
     use centroidal_msgs::messages as msg;

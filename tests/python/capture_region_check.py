@@ -5,7 +5,7 @@ another transcription of P1 (eq. 28), solved by another LP solver (HiGHS, via sc
     capture_region_check.py SCENARIO.yaml REGION.json [--points N] [--directions K] [--set k=v ...]
 
 The constraints are those of problem (30) in ipopt_check.py (written from the paper and
-INTERFACE.md, not from the planner): the `exact` (or Euler) dynamics, the closed-form
+docs/conventions.md, not from the planner): the `exact` (or Euler) dynamics, the closed-form
 cones, the final rest, the CoM box. They are linear, so CasADi's Jacobian gives them
 exactly as a sparse matrix. The initial state x_0 = [L2 / m, r, rdot] is computed here as
 a function of the slice's two coordinates s (eq. 10, L2 = L + m r x rdot, the rest of the
@@ -187,7 +187,7 @@ def main():
         region = json.load(f)
     for key in ("slice", "inner", "outer", "tolerance", "empty"):
         if key not in region:
-            fail(f"{args.region}: no '{key}' (INTERFACE.md, capture region output)")
+            fail(f"{args.region}: no '{key}' (docs/cli.md, capture-region --output)")
     names = region["slice"]
     if len(names) != 2:
         fail(f"slice {names!r} is not two coordinates")

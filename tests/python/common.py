@@ -1,4 +1,4 @@
-"""Shared loaders for the independent checks: a scenario (INTERFACE.md "Scenario files")
+"""Shared loaders for the independent checks: a scenario (docs/scenarios.md)
 and a trajectory JSON written by `centroidal plan --output` (CentroidalTrajectory's
 field names). Written from the contract, not from the planner's Rust code, so that the
 checks are independent of it.
@@ -18,7 +18,7 @@ STANDARD_GRAVITY = (0.0, 0.0, -9.81)
 POINT, SURFACE = 0, 1
 FINAL_AT_REST, FINAL_FIXED = 0, 1
 STATUS_NAMES = {0: "CONVERGED", 1: "ITERATION_LIMIT", 2: "INFEASIBLE", 3: "INVALID_PLAN", 4: "SOLVER_ERROR"}
-# Defaults of the solver settings this code needs (INTERFACE.md, "Solver settings").
+# Defaults of the solver settings this code needs (docs/settings.md, "Planner settings").
 DEFAULT_TIME_STEP = 0.02
 DEFAULT_INTEGRATOR = "exact"
 # A phase whose duration is a multiple of the time step up to rounding

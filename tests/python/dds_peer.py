@@ -2,7 +2,7 @@
 
 Speaks to `centroidal node` the way an rclpy stack would: the topics
 /centroidal/{contact_plan,state,trajectory} with the DDS type names
-`centroidal_msgs::msg::dds_::X_`, CDR (XCDR1) little endian, the QoS of INTERFACE.md.
+`centroidal_msgs::msg::dds_::X_`, CDR (XCDR1) little endian, the QoS of docs/topics.md.
 
 It sends a plan and a state (best effort, as a state estimator would), checks the
 trajectory against the physics with its own integration of the exact dynamics,

@@ -9,7 +9,7 @@ Problem, on the scenario's knots (common.Scenario.schedule):
              origin per unit mass, eq. 10), j = 0..p; the wrench of every contact active
              in knot j's phase, in body weights (N / (m |g|)), force then torque about the
              contact centre (surfaces) or force only (points);
-  dynamics   the `exact` zero-order-hold formulas of INTERFACE.md (or forward Euler,
+  dynamics   the `exact` zero-order-hold formulas of docs/conventions.md (or forward Euler,
              eqs. 20-21, with integrator: euler), linear in the variables;
   cones      Caron et al.'s closed form of the rectangle CWC with mu' = mu / sqrt(2), the
              point pyramid, max_normal_force; written here from the paper, in the

@@ -99,7 +99,7 @@ def compare(expected, actual, where, float_rel=0.0):
 
 
 # --------------------------------------------------------------------------------------
-# Physics of a decoded CentroidalTrajectory (INTERFACE.md "Conventions").
+# Physics of a decoded CentroidalTrajectory (docs/conventions.md).
 
 
 def seconds(d):

@@ -23,7 +23,7 @@ pub use writer::{
     RecorderStatus,
 };
 
-/// Topic names of INTERFACE.md, as recorded (absolute).
+/// The node's topic names (docs/topics.md), as recorded (absolute).
 pub use centroidal_session::topics::{
     COM_PATH_TOPIC, CONTACT_PLAN_TOPIC, MARKERS_TOPIC, STATE_TOPIC, TRAJECTORY_TOPIC,
 };

@@ -58,7 +58,7 @@ pub struct OfferedQos {
 
 impl OfferedQos {
     /// Reliable, transient local, keep last 1, infinite durations: the node's published
-    /// topics (INTERFACE.md's QoS of the trajectory, also used for the path and markers).
+    /// topics (docs/topics.md: the trajectory's QoS, also the path's and the markers').
     pub const fn latched() -> Self {
         OfferedQos {
             history: History::KeepLast(1),

@@ -1,8 +1,8 @@
 //! `centroidal recover IN OUT`: rewrites a file whose writer was killed (no summary, no
-//! footer, a dangling placeholder chunk; NOTES §4.3) into a valid one. Every message of
-//! the closed chunks is kept, with the schemas, channels (same ids), metadata records
-//! and attachments, in file order; only the unfinished tail is lost. A complete file
-//! comes out equivalent (re-chunked, with a fresh summary).
+//! footer, a dangling placeholder chunk; docs/recordings.md, "Killed writers") into a
+//! valid one. Every message of the closed chunks is kept, with the schemas, channels
+//! (same ids), metadata records and attachments, in file order; only the unfinished
+//! tail is lost. A complete file comes out equivalent (re-chunked, with a fresh summary).
 
 use super::scan::{self, Event, ScanReport};
 use mcap::records::MessageHeader;

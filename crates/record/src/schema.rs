@@ -1,7 +1,8 @@
 //! The `ros2msg` schemas stored in the recordings, as rosbag2 writes them: the
 //! top-level `.msg` text, then every dependency (transitively, once each), each after a
-//! line of 80 `=` and a line `MSG: pkg/Type` (NOTES §5). Readers that decode from the
-//! file alone (Foxglove, `mcap-ros2-support`, `rosbags`) need nothing else.
+//! line of 80 `=` and a line `MSG: pkg/Type` (docs/recordings.md, "File layout").
+//! Readers that decode from the file alone (Foxglove, `mcap-ros2-support`, `rosbags`)
+//! need nothing else.
 //!
 //! The `centroidal_msgs` texts are the package's own files (`msg/*.msg`), so a recording
 //! always describes exactly the messages the node was built with. The standard messages

@@ -11,15 +11,16 @@
 //!   and an I/O error (disk full, unwritable path) is reported once, after which
 //!   messages are dropped.
 //!
-//! What a file holds (NOTES §5): Header profile `ros2`; one Schema per type (`pkg/msg/Type`,
-//! encoding `ros2msg`, the `.msg` text with its dependencies); one Channel per topic
-//! (`cdr`, metadata `offered_qos_profiles`); Messages whose data is the full CDR payload
-//! with its 4-byte encapsulation header, `log_time` = receive (or send) time and
-//! `publish_time` = the sender's source timestamp; zstd-compressed chunks, closed at least
-//! every `flush_interval` while messages flow so that a killed process loses at most that
-//! much; a Metadata record `centroidal` (crate version, git revision, the node's
-//! parameters) at the start of every file and after every parameter change; and at the
-//! end a Metadata record `rosbag2` with `serialized_metadata`, as rosbag2 writes it.
+//! What a file holds (docs/recordings.md, "File layout"): Header profile `ros2`; one
+//! Schema per type (`pkg/msg/Type`, encoding `ros2msg`, the `.msg` text with its
+//! dependencies); one Channel per topic (`cdr`, metadata `offered_qos_profiles`);
+//! Messages whose data is the full CDR payload with its 4-byte encapsulation header,
+//! `log_time` = receive (or send) time and `publish_time` = the sender's source
+//! timestamp; zstd-compressed chunks, closed at least every `flush_interval` while
+//! messages flow so that a killed process loses at most that much; a Metadata record
+//! `centroidal` (crate version, git revision, the node's parameters) at the start of
+//! every file and after every parameter change; and at the end a Metadata record
+//! `rosbag2` with `serialized_metadata`, as rosbag2 writes it.
 //!
 //! QoS: each channel's `offered_qos_profiles` is the YAML of its writers' QoS as
 //! rosbag2 records it ([`super::qos`]): the node's own QoS for what it publishes, the

@@ -1,4 +1,4 @@
-//! The ROS 2 node: the planner behind the topics of INTERFACE.md, over DDS with
+//! The ROS 2 node: the planner behind the topics of docs/topics.md, over DDS with
 //! ros2-client.
 //!
 //! - [`node`]: DDS wiring (context, topics, QoS, the event loop, shutdown on signals).
@@ -115,7 +115,7 @@ pub fn type_name(message: &str) -> MessageTypeName {
     MessageTypeName::new(MESSAGE_PACKAGE, message)
 }
 
-/// QoS of the topics, as INTERFACE.md specifies them.
+/// QoS of the topics (docs/topics.md, "Topics").
 pub mod qos {
     use ros2_client::qos::{Durability, History, WhenFull};
     use ros2_client::QosProfile;

@@ -1,5 +1,5 @@
 //! The DDS side of the node: one ros2-client participant with the topics of
-//! INTERFACE.md, the parameter services (through the spinner), and a main loop that
+//! docs/topics.md, the parameter services (through the spinner), and a main loop that
 //! hands work to the solver thread so that DDS keeps being serviced during a solve.
 //! What is solved when is `centroidal_session::planning`, shared with replay.
 //!

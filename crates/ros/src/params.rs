@@ -1,5 +1,5 @@
-//! The node's ROS parameters: every [`NodeSettings`] parameter (the planner settings of
-//! INTERFACE.md plus the node's own), declared with the type its spec gives and
+//! The node's ROS parameters: every [`NodeSettings`] parameter (the planner settings plus
+//! the node's own, docs/settings.md), declared with the type its spec gives and
 //! validated by the same checks the CLI and scenario files use, so the node refuses the
 //! same values with the same reasons.
 //!

@@ -246,8 +246,8 @@ pub fn marker_knot(trajectory: &msg::CentroidalTrajectory, marker_time: f64) -> 
 }
 
 /// The contacts active at knot `j` of a trajectory with knot times `times`: those of
-/// the phase holding [t_j, t_j+1], the last phase's for the final knot (the convention
-/// of INTERFACE.md).
+/// the phase holding [t_j, t_j+1], the last phase's for the final knot (docs/conventions.md,
+/// "Knots").
 pub fn active_at(plan: &model::ContactPlan, times: &[f64], j: usize) -> Vec<usize> {
     let t = if j + 1 < times.len() {
         0.5 * (times[j] + times[j + 1])

@@ -2,8 +2,9 @@
 //! a peer sent (not a re-encoding of what we decoded), and the node's readers with a
 //! bounded DDS cache.
 //!
-//! ros2-client's subscriptions only hand out deserialized values. RustDDS's raw reader
-//! (NOTES §8) would give the bytes, but its readers are not announced in
+//! ros2-client's subscriptions only hand out deserialized values. A RustDDS reader made
+//! directly on the participant (`create_simple_datareader_no_key` with a pass-through
+//! deserializer adapter) would give the bytes, but such readers are not announced in
 //! `ros_discovery_info`, so `ros2 node info` and rqt_graph would no longer show the
 //! node's subscriptions. Instead the subscription's value type is [`WireBytes`], whose
 //! `Deserialize` asks the CDR deserializer for an unbounded tuple of bytes: CDR reads a

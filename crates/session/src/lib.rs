@@ -1,7 +1,7 @@
 //! What the `centroidal_planner` node does with the plans and states it receives, free of
 //! DDS, so that the node and offline replay share one definition of it:
 //!
-//! - [`topics`]: the node's name and the topic names of INTERFACE.md.
+//! - [`topics`]: the node's name and its topic names (docs/topics.md).
 //! - [`settings`]: [`NodeSettings`], the node's parameters (the planner settings plus the
 //!   node's own), one typed, validated struct that every outer layer takes its names from.
 //! - [`planning`]: plan time and the remaining plan, when to (re)plan, warm starts, a solve

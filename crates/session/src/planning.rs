@@ -1,7 +1,7 @@
 //! What the node solves and when, free of DDS so that the node and `centroidal replay`
 //! run the same code.
 //!
-//! Time (INTERFACE.md, *Time*): T0, a plan's start, is its header stamp; a zero stamp
+//! Time (docs/time.md): T0, a plan's start, is its header stamp; a zero stamp
 //! means "the time of the first state it is planned from". A state's time is its stamp;
 //! a zero stamp means its receive time on the node's clock. Times are kept as integer
 //! nanoseconds so that plan times are exact to the nanosecond even 1.7e9 s after the
@@ -159,7 +159,7 @@ impl ActivePlan {
         })
     }
 
-    /// INTERFACE.md's *Time* rules for planning this plan from `state`. A plan without
+    /// The Time rules (docs/time.md) for planning this plan from `state`. A plan without
     /// a start takes the state's time as T0 (the caller stores it once it plans).
     pub fn start_at(&self, state: &StampedState, max_state_age: f64) -> PlanStart {
         let start = self.start.unwrap_or(state.stamp);
@@ -636,7 +636,7 @@ impl WarmStart {
     }
 }
 
-/// Solves one job, publishing what INTERFACE.md promises: with `publish_iterations`
+/// Solves one job, publishing what docs/messages.md promises: with `publish_iterations`
 /// every feasible iterate as it comes (ITERATION_LIMIT), then always the final result
 /// (CONVERGED, ITERATION_LIMIT, INFEASIBLE, INVALID_PLAN or SOLVER_ERROR). Stops, within
 /// an interior-point iteration of the running QP, when `superseded` is raised (e.g.

@@ -1,5 +1,5 @@
 //! The node's parameters as one typed, validated struct: the planner's settings
-//! ([`PlannerSettings`], INTERFACE.md) plus the node's own. The ROS parameter
+//! ([`PlannerSettings`]) plus the node's own (docs/settings.md). The ROS parameter
 //! declarations, a scenario's `solver:` keys, `--set`, a parameters file and the
 //! parameters written into recordings all take their names, types and checks from the
 //! two [`SettingSpec`] tables here and in the core: there is no other list.
@@ -218,7 +218,7 @@ pub struct ParameterInfo {
 }
 
 impl NodeSettings {
-    /// Every parameter: the planner settings in INTERFACE.md's order, then the node's.
+    /// Every parameter: the planner settings in their table's order, then the node's.
     pub fn parameters() -> impl Iterator<Item = ParameterInfo> {
         let planner = PlannerSettings::specs().iter().map(|s| ParameterInfo {
             name: s.name,

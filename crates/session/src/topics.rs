@@ -1,4 +1,4 @@
-//! Names of INTERFACE.md: the node, its message package and its topics.
+//! The names of docs/topics.md: the node, its message package and its topics.
 
 /// The node's name in the ROS graph.
 pub const NODE_NAME: &str = "centroidal_planner";

@@ -1,5 +1,5 @@
 //! Solver settings: the ROS parameters of the node and the `solver:` keys of a scenario,
-//! with the names and defaults of INTERFACE.md.
+//! with the names, defaults and ranges of docs/settings.md ("Planner settings").
 
 use std::fmt;
 
@@ -57,7 +57,7 @@ impl QpSolverKind {
     }
 }
 
-/// How P6 is solved (INTERFACE.md's `method`). Both converge to the same point.
+/// How P6 is solved (the `method` setting, docs/settings.md). Both converge to the same point.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Method {
     /// The paper's sequence: one QP per linearisation of r x rdot, each solved by
@@ -102,7 +102,7 @@ pub struct PlannerSettings {
     /// planner's heap peaks near 36 kB per knot (`cargo bench --bench planner -- sweep`),
     /// so the default bounds what one plan from a peer can take at about 180 MB.
     pub max_knots: usize,
-    /// Extension of INTERFACE.md: the quadrature of the cost.
+    /// The quadrature of the cost (beyond the paper's settings; docs/settings.md).
     pub cost_quadrature: CostQuadrature,
     /// Plans whose QP is estimated to need more heap than this (MB) are refused as
     /// INVALID_PLAN before anything is allocated for them (`transcription::budget`).
@@ -496,7 +496,7 @@ impl DescribedSettings for PlannerSettings {
 }
 
 impl PlannerSettings {
-    /// Every setting name, in the order of INTERFACE.md.
+    /// Every setting name, in the order of the table (and of docs/settings.md).
     pub fn names() -> impl Iterator<Item = &'static str> {
         PLANNER_SETTINGS.iter().map(|s| s.name)
     }

@@ -512,7 +512,7 @@ const OBJECTIVE_CHANGE: f64 = 1e-5;
 /// `tolerance` across a velocity of this speed changes L / m by `tolerance` x this.
 const REFERENCE_SPEED: f64 = 1.0;
 
-/// The stopping rule (INTERFACE.md, `tolerance`) and the trust-region control of the
+/// The stopping rule (docs/settings.md, "Stopping rule") and the trust-region control of the
 /// proximal weights. Converged at iteration k+1 when either
 ///
 /// - the step test: max_j |R_k+1,j - R_k,j| < tolerance; or

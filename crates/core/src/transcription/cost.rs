@@ -3,7 +3,8 @@
 //! regularisation alpha_1..alpha_4 of the paper and alpha_5, the change of each contact's
 //! wrench between consecutive intervals.
 //!
-//! The weights are SI (INTERFACE.md, "Solver settings"): the QP of iteration k minimises
+//! The weights are SI (docs/settings.md, "The cost and its weights"): the QP of
+//! iteration k minimises
 //! ```text
 //! sum_j<p T_j |L_lin,j|^2 + sum_j w_j (a1 |r_j - R_k,j|^2 + a2 |rdot_j - Rdot_k,j|^2
 //!     + a3 |zeta_j - Z_k,j|^2 + a4 |zeta_j|^2) + a5 sum_j T_j |zeta_j+1 - zeta_j|^2
