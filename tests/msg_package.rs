@@ -262,7 +262,10 @@ fn every_msg_file_passes_rosidl_and_matches_the_contract() {
             .iter()
             .map(|(n, t)| (n.to_string(), t.to_string()))
             .collect();
-        assert_eq!(idl_fields, contract_fields, "{message}.msg vs docs/messages.md");
+        assert_eq!(
+            idl_fields, contract_fields,
+            "{message}.msg vs docs/messages.md"
+        );
         let names: Vec<String> = idl_fields.iter().map(|(n, _)| n.clone()).collect();
         assert_eq!(names, rust_order[message], "{message}.msg vs messages.rs");
 
