@@ -48,6 +48,35 @@ fn mcap_check(args: &[&dyn AsRef<std::ffi::OsStr>]) -> serde_json::Value {
         .unwrap_or_else(|e| panic!("no summary from mcap_check.py ({e}):\n{stdout}\n{stderr}"))
 }
 
+/// The revision a recording must carry (docs/recordings.md "The `centroidal` record"),
+/// found independently of the recorder: a CENTROIDAL_GIT_REVISION given at build time,
+/// else `git rev-parse HEAD` of the checkout holding these sources, else (built outside
+/// git) the crate version.
+fn expected_revision() -> String {
+    if let Some(revision) = option_env!("CENTROIDAL_GIT_REVISION") {
+        return revision.to_string();
+    }
+    let git = |args: &[&str]| {
+        Command::new("git")
+            .args(args)
+            .current_dir(repo().join("crates/record"))
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    };
+    match (
+        git(&["ls-files", "--error-unmatch", "Cargo.toml"]),
+        git(&["rev-parse", "HEAD"]),
+    ) {
+        (Some(_), Some(head)) => {
+            assert_eq!(head.len(), 40, "git rev-parse HEAD gave {head:?}");
+            head
+        }
+        _ => env!("CARGO_PKG_VERSION").to_string(),
+    }
+}
+
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("centroidal-mcap-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
@@ -321,6 +350,7 @@ fn a_recorded_session_decodes_from_the_stored_schemas_alone() {
         "markers": session.markers,
         "parameters": session.parameters,
         "version": env!("CARGO_PKG_VERSION"),
+        "git_revision": expected_revision(),
         "topics": {
             "plan": CONTACT_PLAN_TOPIC, "state": STATE_TOPIC, "trajectory": TRAJECTORY_TOPIC,
             "path": COM_PATH_TOPIC, "markers": MARKERS_TOPIC,
@@ -675,7 +705,10 @@ fn chunks_are_closed_within_the_flush_interval_while_the_recorder_runs() {
         ours[0].metadata["centroidal_version"],
         env!("CARGO_PKG_VERSION")
     );
-    assert!(!ours[0].metadata["git_revision"].is_empty());
+    // The revision of the sources built, not a placeholder: every file of every
+    // recording says which code wrote it.
+    assert_eq!(ours[0].metadata["git_revision"], expected_revision());
+    assert_eq!(ours[1].metadata["git_revision"], expected_revision());
 }
 
 #[test]

@@ -285,7 +285,7 @@ def mode_session(path, expected_path):
     check(ours and len(ours) == 1, f"centroidal metadata records: {metadata.keys()}")
     ours = ours[0]
     check(ours["centroidal_version"] == expected["version"], f"version {ours}")
-    check(ours["git_revision"], "no git revision")
+    check(ours["git_revision"] == expected["git_revision"], f"git revision {ours}")
     for name, value in expected["parameters"].items():
         check(ours["parameter." + name] == value, f"parameter {name}: {ours.get('parameter.' + name)} != {value}")
     rosbag2 = metadata.get("rosbag2")

@@ -69,9 +69,11 @@ pub const ROSBAG2_DISTRO_KEY: &str = "ROS_DISTRO";
 /// fields it knows).
 pub const ROSBAG2_METADATA_VERSION: u32 = 8;
 
-/// The git revision the binary was built from (`build.rs`; "unknown" without `.git`).
+/// The revision this crate was built from, as every recording states it: the full git
+/// commit id, or the crate version when built outside a git checkout
+/// (crates/record/build.rs; docs/recordings.md "The `centroidal` record").
 pub fn git_revision() -> &'static str {
-    option_env!("CENTROIDAL_GIT_REVISION").unwrap_or("unknown")
+    env!("CENTROIDAL_GIT_REVISION")
 }
 
 /// Wall-clock time in ns since the Unix epoch (the time base of rosbag2 log times).
