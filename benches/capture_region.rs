@@ -12,6 +12,11 @@
 //! a point inside the inner polygon that P1 refuses, or outside the outer one that P1
 //! accepts, by more than 1e-6, is counted as a disagreement (expected 0).
 //!
+//! In the benches' smoke mode (benches/support/smoke.rs: `CENTROIDAL_BENCH_SMOKE=1`, or
+//! no `--bench` argument as under `cargo test --all-targets`) the first case only, each
+//! region once and the grid on at most SMOKE_GRID_SAMPLE points, and a disagreement
+//! fails it.
+//!
 //! The cases keep multi-contact plans whose optimum has L != 0 (capture_double_support,
 //! lateral_push_narrow, hand_on_wall; tests/independent.rs) next to the wall run.
 
@@ -22,6 +27,11 @@ use std::path::Path;
 
 const GRID_FULL: usize = 1500;
 const GRID_SAMPLE: usize = 150;
+/// Grid points P1 is asked about at most in the smoke mode.
+const SMOKE_GRID_SAMPLE: usize = 20;
+
+#[path = "support/smoke.rs"]
+mod smoke;
 
 #[path = "support/scenario.rs"]
 mod scenario;
@@ -43,10 +53,11 @@ fn region(
     settings: &PlannerSettings,
     slice: Slice,
     options: &CaptureRegionOptions,
+    repeats: usize,
 ) -> Measured {
     let mut cpus = Vec::new();
     let mut last = None;
-    for _ in 0..3 {
+    for _ in 0..repeats {
         let start = thread_cpu_seconds();
         let r = capture_region_with(plan, state, settings, slice, options).unwrap();
         cpus.push(thread_cpu_seconds() - start);
@@ -102,6 +113,7 @@ fn grid(
     settings: &PlannerSettings,
     region: &CaptureRegion,
     spacing: f64,
+    at_most: usize,
 ) -> Grid {
     let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
     for p in &region.outer {
@@ -113,11 +125,13 @@ fn grid(
     let nx = ((hi[0] - lo[0]) / spacing).ceil() as usize + 1;
     let ny = ((hi[1] - lo[1]) / spacing).ceil() as usize + 1;
     let points = nx * ny;
-    let chosen: Vec<usize> = if points <= GRID_FULL {
+    let chosen: Vec<usize> = if points <= GRID_FULL.min(at_most) {
         (0..points).collect()
     } else {
         let mut rng = Rng(0x2545_f491_4f6c_dd1d);
-        (0..GRID_SAMPLE).map(|_| rng.below(points)).collect()
+        (0..GRID_SAMPLE.min(at_most))
+            .map(|_| rng.below(points))
+            .collect()
     };
     let mut disagreements = 0;
     let start = thread_cpu_seconds();
@@ -157,6 +171,12 @@ fn main() {
         .skip(1)
         .find(|a| !a.starts_with('-'))
         .filter(|a| !a.is_empty());
+    let smoke = smoke::smoke();
+    let (repeats, grid_at_most, case_count) = if smoke {
+        (1, SMOKE_GRID_SAMPLE, 1)
+    } else {
+        (3, usize::MAX, usize::MAX)
+    };
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let cases: [(&str, &str, f64); 7] = [
         (
@@ -200,7 +220,8 @@ fn main() {
         "grid/",
         "disagr"
     );
-    for (file, slice_text, tolerance) in cases {
+    let mut disagreements = 0;
+    for (file, slice_text, tolerance) in cases.into_iter().take(case_count) {
         let name = Path::new(file).file_stem().unwrap().to_string_lossy();
         if let Some(f) = &filter {
             if !name.contains(f.as_str()) {
@@ -213,7 +234,7 @@ fn main() {
             tolerance,
             ..CaptureRegionOptions::default()
         };
-        let reused = region(&plan, &state, &settings, slice, &options);
+        let reused = region(&plan, &state, &settings, slice, &options, repeats);
         let fresh = region(
             &plan,
             &state,
@@ -223,9 +244,11 @@ fn main() {
                 reuse_solver: false,
                 ..options.clone()
             },
+            repeats,
         );
         let r = &reused.region;
-        let g = grid(&plan, &state, &settings, r, tolerance);
+        let g = grid(&plan, &state, &settings, r, tolerance, grid_at_most);
+        disagreements += g.disagreements;
         let grid_label = if g.timed == g.points {
             format!("{}", g.points)
         } else {
@@ -255,4 +278,8 @@ fn main() {
          random grid points and extrapolated. grid/: grid over region. disagr: grid points where P1 \
          contradicts the polygons."
     );
+    if smoke {
+        assert_eq!(disagreements, 0, "P1 contradicts the region's polygons");
+        smoke::done("capture_region", "1 case, no disagreement with P1");
+    }
 }

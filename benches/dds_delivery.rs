@@ -20,8 +20,9 @@
 //! previous one; the table gives the median and the maximum.
 //!
 //! Options: `--reps N`, `--sizes 10,20,...` (kB), `--label TEXT` (a heading, e.g. the
-//! RustDDS revision the binary was built with). Under `cargo test --all-targets` (no
-//! `--bench` argument) only a smoke run of two sizes is done.
+//! RustDDS revision the binary was built with). In the benches' smoke mode
+//! (benches/support/smoke.rs: `CENTROIDAL_BENCH_SMOKE=1`, or no `--bench` argument as
+//! under `cargo test --all-targets`) one publish each of two sizes.
 
 use centroidal_msgs::{cdr, messages as msg};
 use centroidal_ros::{qos, type_name};
@@ -32,6 +33,9 @@ use std::path::PathBuf;
 use std::process::{Child, ChildStdin, Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
+
+#[path = "support/smoke.rs"]
+mod smoke;
 
 fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -171,7 +175,7 @@ fn arg<T: std::str::FromStr>(name: &str) -> Option<T> {
 }
 
 fn main() {
-    let measuring = std::env::args().any(|a| a == "--bench");
+    let measuring = !smoke::smoke();
     let reps: usize = arg("--reps").unwrap_or(if measuring { 5 } else { 1 });
     let sizes_kb: Vec<usize> = arg::<String>("--sizes")
         .map(|s| s.split(',').map(|x| x.trim().parse().unwrap()).collect())
@@ -367,4 +371,10 @@ fn main() {
         let _ = std::io::stdout().flush();
     }
     println!("worst median ratio Fast DDS / Cyclone: {worst_ratio:.2}x");
+    if !measuring {
+        smoke::done(
+            "dds_delivery",
+            &format!("sizes {sizes_kb:?} kB reached Fast DDS, Cyclone DDS and RustDDS"),
+        );
+    }
 }

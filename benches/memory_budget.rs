@@ -4,6 +4,9 @@
 //! plans with many contacts. The estimate must bound every measured peak (ratio >= 1)
 //! without being far above it; the bench fails loudly otherwise, so the coefficients of
 //! the memory model are kept honest whenever the transcription or the solver changes.
+//! In the benches' smoke mode (benches/support/smoke.rs: `CENTROIDAL_BENCH_SMOKE=1`, or
+//! no `--bench` argument as under `cargo test --all-targets`) three small cases, with the
+//! same check.
 
 use centroidal_core::model::{
     CentroidalState, Contact, ContactKind, ContactPhase, ContactPlan, FinalCondition,
@@ -18,6 +21,8 @@ use std::time::Instant;
 
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;
+#[path = "support/smoke.rs"]
+mod smoke;
 use counting_alloc::{peak_since, reset_peak, CountingAllocator};
 
 #[global_allocator]
@@ -64,6 +69,7 @@ fn many_contacts(n: usize, kind: ContactKind, duration: f64) -> (ContactPlan, Ce
 
 fn main() {
     let filter: Option<String> = std::env::args().skip(1).find(|a| !a.starts_with('-'));
+    let smoke = smoke::smoke();
     let mut cases: Vec<(String, ContactPlan, CentroidalState, PlannerSettings)> = Vec::new();
     let mut scenarios: Vec<_> = std::fs::read_dir("scenarios")
         .expect("run from the repository root")
@@ -111,6 +117,15 @@ fn main() {
         PlannerSettings::default(),
     ));
 
+    if smoke {
+        const SMOKE_CASES: [&str; 3] = [
+            "capture_double_support dt=0.02",
+            "2 surface contacts 1 s",
+            "2 point contacts 1 s",
+        ];
+        cases.retain(|(name, ..)| SMOKE_CASES.contains(&name.as_str()));
+        assert_eq!(cases.len(), SMOKE_CASES.len(), "the smoke cases exist");
+    }
     println!(
         "{:<34} {:>7} {:>9} {:>11} {:>11} {:>11} {:>7} {:>8}",
         "plan", "knots", "vars", "nonzeros", "estimate MB", "peak MB", "ratio", "ms"
@@ -153,4 +168,10 @@ fn main() {
         worst_under >= 1.0,
         "the budget's estimate is below a measured peak: raise its coefficients"
     );
+    if smoke {
+        smoke::done(
+            "memory_budget",
+            &format!("3 cases, estimate / peak {worst_under:.2} to {worst_over:.2}"),
+        );
+    }
 }

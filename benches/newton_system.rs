@@ -10,8 +10,8 @@
 //!
 //! Then `method: gauss_newton` on the wall run swept over time steps (63 to 2001 knots):
 //! Newton steps, time, heap peak, and the log-log slope of time and memory in the knots.
-//! Medians of repeated runs of the thread CPU time. Without `--bench` (as `cargo test
-//! --all-targets` runs it) a smoke run of one scenario.
+//! Medians of repeated runs of the thread CPU time. In the benches' smoke mode
+//! (benches/support/smoke.rs) one scenario, once.
 
 use centroidal_core::model::{Method, PlannerSettings};
 use centroidal_core::solve::kkt::CondensedKkt;
@@ -25,6 +25,8 @@ use std::path::PathBuf;
 
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;
+#[path = "support/smoke.rs"]
+mod smoke;
 use counting_alloc::{peak_since, reset_peak, CountingAllocator};
 
 #[global_allocator]
@@ -190,13 +192,16 @@ fn slope(points: &[(f64, f64)]) -> f64 {
 
 fn main() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    if !std::env::args().any(|a| a == "--bench") {
+    if smoke::smoke() {
         let row = compare(&root.join("scenarios/jump.yaml"), 1);
-        println!(
-            "bench smoke run: {} knots, riccati {:.2} ms, qdldl {:.2} ms; use `cargo bench` to measure",
-            row.knots,
-            row.riccati_factor * 1e3,
-            row.clarabel_factor * 1e3
+        smoke::done(
+            "newton_system",
+            &format!(
+                "{} knots, riccati {:.2} ms, qdldl {:.2} ms",
+                row.knots,
+                row.riccati_factor * 1e3,
+                row.clarabel_factor * 1e3
+            ),
         );
         return;
     }

@@ -17,8 +17,8 @@
 //! file in the temporary directory), and the ratio of the two shows what recording
 //! costs on this path.
 //!
-//! Under `cargo test --all-targets` (no `--bench` argument) only a smoke run of a few
-//! states is done.
+//! In the benches' smoke mode (benches/support/smoke.rs: `CENTROIDAL_BENCH_SMOKE=1`, or
+//! no `--bench` argument as under `cargo test --all-targets`) only a few states.
 
 use centroidal_core::solve::Planner;
 use centroidal_msgs::{convert, messages as msg, Scenario};
@@ -28,6 +28,9 @@ use std::collections::HashMap;
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
+
+#[path = "support/smoke.rs"]
+mod smoke;
 
 fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -66,7 +69,7 @@ fn state(scenario: &Scenario, k: usize, base: f64) -> msg::CentroidalState {
 }
 
 fn main() {
-    let measuring = std::env::args().any(|a| a == "--bench");
+    let measuring = !smoke::smoke();
     let count = if measuring { 1000 } else { 5 };
     let period = Duration::from_millis(20); // 50 Hz
     let scenario = Scenario::load(&repo().join("scenarios/capture_double_support.yaml")).unwrap();
@@ -116,10 +119,13 @@ fn main() {
             );
         }
         assert!(bag_size > 0, "the recording node wrote nothing");
-        println!(
-            "node_latency smoke run: {} and {} (recording) of {count} states answered over DDS; use `cargo bench --bench node_latency` to measure",
-            plain.len(),
-            recorded.len()
+        smoke::done(
+            "node_latency",
+            &format!(
+                "{} and {} (recording) of {count} states answered over DDS",
+                plain.len(),
+                recorded.len()
+            ),
         );
         return;
     }

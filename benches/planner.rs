@@ -2,7 +2,8 @@
 //! the wall run swept over time steps (time and memory against knots), the share of
 //! time in matrix building vs Clarabel, and what the solver options and reuse change.
 //! Figures are medians of repeated runs, printed as tables and as ratios against the
-//! default configuration measured in the same run.
+//! default configuration measured in the same run. In the benches' smoke mode
+//! (benches/support/smoke.rs) one solve of capture_double_support.
 
 use centroidal_core::model::{CentroidalState, ContactPlan, PlannerSettings};
 use centroidal_core::solve::qp::QpOptions;
@@ -13,6 +14,8 @@ use std::time::Instant;
 
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;
+#[path = "support/smoke.rs"]
+mod smoke;
 use counting_alloc::{peak_since, reset_peak, CountingAllocator};
 
 #[global_allocator]
@@ -151,16 +154,14 @@ fn row(name: &str, s: &Summary) {
 }
 
 fn main() {
-    // `cargo bench` passes --bench; `cargo test --all-targets` runs this binary without
-    // it, and then only a smoke run is wanted, not the measurements.
-    if !std::env::args().any(|a| a == "--bench") {
+    if smoke::smoke() {
         let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
         let (plan, state, settings) = load(&repo.join("scenarios/capture_double_support.yaml"));
         let s = measure(&plan, &state, &settings, &QpOptions::default(), 1);
         assert_eq!(s.status, "CONVERGED");
-        println!(
-            "bench smoke run: {} knots, {} iterations; use `cargo bench` to measure",
-            s.knots, s.iterations
+        smoke::done(
+            "planner",
+            &format!("{} knots, {} iterations", s.knots, s.iterations),
         );
         return;
     }

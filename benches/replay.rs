@@ -9,8 +9,8 @@
 //! binary replays it, once with only the comparison table and once also writing the
 //! output MCAP (`--output`); both are timed from process start to exit.
 //!
-//! Under `cargo test --all-targets` (no `--bench` argument) only a smoke run of 3 plans
-//! is done.
+//! In the benches' smoke mode (benches/support/smoke.rs: `CENTROIDAL_BENCH_SMOKE=1`, or
+//! no `--bench` argument as under `cargo test --all-targets`) only 3 plans.
 
 use centroidal_core::solve::Planner;
 use centroidal_msgs::{convert, messages as msg, Scenario};
@@ -23,6 +23,9 @@ use centroidal_session::NodeSettings;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
+
+#[path = "support/smoke.rs"]
+mod smoke;
 
 const T0: u64 = 1_700_000_000_000_000_000;
 const MS: u64 = 1_000_000;
@@ -121,7 +124,7 @@ fn time_replay(input: &Path, plans: usize, output: Option<&Path>) -> f64 {
 }
 
 fn main() {
-    let measuring = std::env::args().any(|a| a == "--bench");
+    let measuring = !smoke::smoke();
     let plans = if measuring { 200 } else { 3 };
     let dir = std::env::temp_dir().join(format!("centroidal-replay-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -133,10 +136,7 @@ fn main() {
     let written = time_replay(&input, plans, Some(&output));
     let _ = std::fs::remove_dir_all(&dir);
     if !measuring {
-        println!(
-            "replay smoke run: {plans} plans replayed in {:.2} s; use `cargo bench --bench replay` to measure",
-            table
-        );
+        smoke::done("replay", &format!("{plans} plans replayed in {table:.2} s"));
         return;
     }
     println!(
