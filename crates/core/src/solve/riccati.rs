@@ -181,10 +181,11 @@ struct Stage {
 struct Aggregate {
     /// (offset in u, dimension) of each contact.
     blocks: Vec<(usize, usize)>,
-    /// Gamma_c (6 x dim) of each contact.
-    gamma: Vec<DMatrix<f64>>,
-    /// Cholesky factors of the contacts' blocks R_c.
-    r_chol: Vec<DMatrix<f64>>,
+    /// Gamma_c of each contact, padded to 6 x 6 with zero columns (a point contact's
+    /// three), so that every contact runs in the same fixed-size kernels.
+    gamma: Vec<M6>,
+    /// Cholesky factors of the contacts' blocks R_c, padded with the identity.
+    r_chol: Vec<M6>,
     /// R^-1 Gamma' (nu x 6).
     y: DMatrix<f64>,
     /// Per right-hand side: t = R^-1 r_u (nu) and Gamma t (6).
@@ -323,6 +324,15 @@ fn regularize_fixed(m: &mut M6) {
     }
 }
 
+/// [`regularize`] on the leading `dim` x `dim` block of a padded block.
+fn regularize_leading(m: &mut M6, dim: usize) {
+    let largest = (0..dim).map(|i| m[(i, i)].abs()).fold(0.0, f64::max);
+    let shift = (WRENCH_REGULARIZATION * largest).max(WRENCH_REGULARIZATION_FLOOR);
+    for i in 0..dim {
+        m[(i, i)] += shift;
+    }
+}
+
 /// P = (P + P') / 2 against rounding.
 fn symmetrize(p: &mut M9) {
     for r in 0..NX {
@@ -363,7 +373,7 @@ impl Aggregate {
         let mut r_chol = Vec::new();
         for (contact, col, dim) in layout.wrenches(j) {
             let skew = crate::transcription::dynamics::skew(&plan.contacts[contact].position);
-            let mut gc = DMatrix::zeros(AGGREGATE_DIM, dim);
+            let mut gc = M6::zeros();
             for k in 0..3 {
                 gc[(k, k)] = 1.0;
                 for c in 0..3 {
@@ -374,10 +384,11 @@ impl Aggregate {
                 }
             }
             let off = col - start;
-            full.view_mut((0, off), (AGGREGATE_DIM, dim)).copy_from(&gc);
+            full.view_mut((0, off), (AGGREGATE_DIM, dim))
+                .copy_from(&gc.columns(0, dim));
             blocks.push((off, dim));
             gamma.push(gc);
-            r_chol.push(DMatrix::zeros(dim, dim));
+            r_chol.push(M6::identity());
         }
         let ggt = &full * full.transpose();
         let eig = ggt.clone().symmetric_eigenvalues();
@@ -413,38 +424,42 @@ impl Aggregate {
     }
 
     /// Factorises the contacts' blocks of `r` (nu x nu) and returns R_zeta.
-    fn factor(&mut self, r: &DMatrix<f64>) -> Result<DMatrix<f64>, String> {
-        let mut lambda = DMatrix::<f64>::zeros(AGGREGATE_DIM, AGGREGATE_DIM);
+    fn factor(&mut self, r: &DMatrix<f64>) -> Result<M6, String> {
+        let mut lambda = M6::zeros();
         for (i, &(off, dim)) in self.blocks.iter().enumerate() {
-            let l = &mut self.r_chol[i];
-            l.copy_from(&r.view((off, off), (dim, dim)));
-            regularize(l);
-            cholesky_in_place(l)?;
-            let mut yc = self.gamma[i].transpose();
-            cholesky_solve(l, &mut yc);
-            gemm_small!(lambda, 1.0, self.gamma[i], yc, 1.0);
+            let mut rc = M6::identity();
+            rc.view_mut((0, 0), (dim, dim))
+                .copy_from(&r.view((off, off), (dim, dim)));
+            regularize_leading(&mut rc, dim);
+            let chol = nalgebra::Cholesky::new(rc)
+                .ok_or_else(|| "wrench block not positive definite".to_string())?;
+            // R_c^-1 Gamma_c' (the padding's rows are zero: Gamma's padded columns are).
+            let yc = chol.solve(&self.gamma[i].transpose());
+            lambda += self.gamma[i] * yc;
             self.y
                 .view_mut((off, 0), (dim, AGGREGATE_DIM))
-                .copy_from(&yc);
+                .copy_from(&yc.rows(0, dim));
+            self.r_chol[i] = chol.unpack();
         }
-        regularize(&mut lambda);
-        cholesky_in_place(&mut lambda)?;
-        let mut inverse = DMatrix::identity(AGGREGATE_DIM, AGGREGATE_DIM);
-        cholesky_solve(&lambda, &mut inverse);
-        Ok(inverse)
+        regularize_fixed(&mut lambda);
+        let chol = nalgebra::Cholesky::new(lambda)
+            .ok_or_else(|| "aggregate of the wrench blocks not positive definite".to_string())?;
+        Ok(chol.inverse())
     }
 
     /// t = R^-1 r_u and Gamma t.
     fn reduce(&mut self, r_u: &[f64]) {
-        self.t.copy_from_slice(r_u);
-        self.gt.fill(0.0);
+        let mut gt = V6::zeros();
         for (i, &(off, dim)) in self.blocks.iter().enumerate() {
-            let mut tc = self.t.rows_mut(off, dim);
+            let mut tc = V6::zeros();
+            tc.rows_mut(0, dim).copy_from_slice(&r_u[off..off + dim]);
             let l = &self.r_chol[i];
             l.solve_lower_triangular_unchecked_mut(&mut tc);
             l.tr_solve_lower_triangular_unchecked_mut(&mut tc);
-            self.gt.gemv(1.0, &self.gamma[i], &tc, 1.0);
+            self.t.rows_mut(off, dim).copy_from(&tc.rows(0, dim));
+            gt += self.gamma[i] * tc;
         }
+        self.gt.copy_from(&gt);
     }
 }
 
@@ -845,9 +860,8 @@ impl RiccatiKkt {
             let nu = st.nu;
             if let Some(agg) = st.agg.as_mut() {
                 let r = st.block.view((NX, NX), (nu, nu)).into_owned();
-                let r6 = agg.factor(&r).map_err(|e| format!("knot {j}: {e}"))?;
-                agg.r6 = M6::from_column_slice(r6.as_slice());
-                st.r_red = r6;
+                agg.r6 = agg.factor(&r).map_err(|e| format!("knot {j}: {e}"))?;
+                st.r_red.copy_from(&agg.r6);
                 // The recursion on zeta, fixed-size (S = 0).
                 st.pf = p_next * st.f;
                 st.p.copy_from(&st.block.fixed_view::<NX, NX>(0, 0));
@@ -1144,12 +1158,8 @@ impl RiccatiKkt {
         let mut dx = base.dx;
         let mut dy = base.dy;
         for (j, st) in self.stages.iter().enumerate() {
-            nalgebra::DVectorViewMut::from_slice(&mut dx[st.x_col..st.x_col + NX], NX).gemv(
-                1.0,
-                &st.resp_x,
-                &nu,
-                1.0,
-            );
+            nalgebra::DVectorViewMut::from_slice(&mut dx[st.x_col..st.x_col + NX], NX)
+                .gemv(1.0, &st.resp_x, &nu, 1.0);
             if st.nu > 0 {
                 nalgebra::DVectorViewMut::from_slice(&mut dx[st.u_col..st.u_col + st.nu], st.nu)
                     .gemv(1.0, &st.resp_u, &nu, 1.0);
@@ -1161,12 +1171,8 @@ impl RiccatiKkt {
             } else {
                 self.stages[j - 1].dyn_row
             };
-            nalgebra::DVectorViewMut::from_slice(&mut dy[row..row + NX], NX).gemv(
-                1.0,
-                &st.resp_l,
-                &nu,
-                1.0,
-            );
+            nalgebra::DVectorViewMut::from_slice(&mut dy[row..row + NX], NX)
+                .gemv(1.0, &st.resp_l, &nu, 1.0);
         }
         for (i, &r) in self.final_rows.iter().enumerate() {
             dy[r] = nu[i];
