@@ -654,7 +654,12 @@ pub fn solve_job(
     let header = job.header.clone();
     let plan_id = job.plan_id.clone();
     let publish_iterations = job.publish_iterations;
-    let max_iterations = job.settings.max_iterations;
+    let iterate_limit = job.settings.iterate_limit();
+    // One published iterate per unit of `max_iterations`: every QP of the sequence, every
+    // NEWTON_STEPS_PER_ITERATION-th Newton step of gauss_newton (counted from the first
+    // feasible one, so that a replay of the same inputs publishes the same iterates).
+    let stride = job.settings.method.steps_per_iteration();
+    let mut last_published: Option<u32> = None;
     let mut stopped = false;
     let solved = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         let mut planner = Planner::new(job.plan, job.state, job.settings)?;
@@ -665,7 +670,9 @@ pub fn solve_job(
             }
             // The converged iterate and the last allowed one are published once, as the
             // final result below, with its message.
-            if publish_iterations && !it.converged && it.iteration < max_iterations {
+            let due = last_published.is_none_or(|last| it.iteration >= last + stride);
+            if publish_iterations && !it.converged && it.iteration < iterate_limit && due {
+                last_published = Some(it.iteration);
                 publish(convert::trajectory_message(
                     &it.trajectory,
                     header.clone(),
@@ -998,6 +1005,48 @@ mod tests {
             JobOutcome::Superseded
         );
         assert!(none.is_empty());
+    }
+
+    #[test]
+    fn gauss_newton_publishes_one_iterate_per_five_newton_steps() {
+        let s = scenario();
+        let log = crate::StderrLog;
+        let mut settings = NodeSettings {
+            publish_iterations: true,
+            ..Default::default()
+        };
+        settings.planner.method = model::Method::GaussNewton;
+        let mut sched = Scheduler::new();
+        sched.on_plan(active(&s), &log);
+        sched.on_state(state_at(&s, 5.0), CLOCK, &settings);
+        let mut job = sched.next_job(0.0, &settings, &log).unwrap();
+        job.settings.method = model::Method::GaussNewton;
+        let mut published = Vec::new();
+        let outcome = solve_job(
+            job,
+            &mut WarmStart::default(),
+            &StopSignal::new(),
+            &mut |m| published.push(m),
+            &log,
+        );
+        assert_eq!(outcome, JobOutcome::Published(PlanStatus::Converged));
+        let (last, intermediate) = published.split_last().unwrap();
+        assert_eq!(last.status, msg::CentroidalTrajectory::CONVERGED);
+        assert!(!intermediate.is_empty(), "no iterate was published");
+        let steps: Vec<u32> = intermediate.iter().map(|m| m.iteration).collect();
+        for pair in steps.windows(2) {
+            assert!(pair[1] >= pair[0] + 5, "iterates at Newton steps {steps:?}");
+        }
+        // Every fifth step from the first feasible one, until the answer.
+        assert!(
+            last.iteration < steps.last().unwrap() + 5 + 5,
+            "steps {steps:?}, answer at {}",
+            last.iteration
+        );
+        for m in intermediate {
+            assert_eq!(m.status, msg::CentroidalTrajectory::ITERATION_LIMIT);
+            assert!(!m.knots.is_empty());
+        }
     }
 
     #[test]

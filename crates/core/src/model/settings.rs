@@ -75,7 +75,22 @@ impl Method {
             Method::GaussNewton => "gauss_newton",
         }
     }
+
+    /// Iterates (QPs, or Newton steps) per unit of `max_iterations`.
+    pub fn steps_per_iteration(&self) -> u32 {
+        match self {
+            Method::Sequence => 1,
+            Method::GaussNewton => NEWTON_STEPS_PER_ITERATION,
+        }
+    }
 }
+
+/// Newton steps of `method: gauss_newton` per unit of `max_iterations` (whose default,
+/// 30, bounds the QPs of the sequence): 150 Newton steps by default. Also the stride at
+/// which the node publishes its iterates with `publish_iterations`: one trajectory per
+/// five Newton steps is about one per QP of the sequence, where every step would put
+/// 20-40 trajectories of up to a few hundred kB on the wire for each plan.
+pub const NEWTON_STEPS_PER_ITERATION: u32 = 5;
 
 /// The default of `weight_wrench_rate` (alpha_5, SI: per N^2 s), chosen by measurement
 /// (README, "Settings"; `cargo bench --bench planner -- wrench_rate`): on the scenarios
@@ -496,6 +511,14 @@ impl DescribedSettings for PlannerSettings {
 }
 
 impl PlannerSettings {
+    /// The largest iterate index (`Iterate::iteration`) the method may reach:
+    /// `max_iterations` QPs, or `max_iterations` x [`NEWTON_STEPS_PER_ITERATION`]
+    /// Newton steps.
+    pub fn iterate_limit(&self) -> u32 {
+        self.max_iterations
+            .saturating_mul(self.method.steps_per_iteration())
+    }
+
     /// Every setting name, in the order of the table (and of docs/settings.md).
     pub fn names() -> impl Iterator<Item = &'static str> {
         PLANNER_SETTINGS.iter().map(|s| s.name)

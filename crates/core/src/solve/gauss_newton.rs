@@ -40,9 +40,7 @@ use crate::transcription::VariableLayout;
 use std::ops::ControlFlow;
 use std::time::Instant;
 
-/// Newton steps at most per unit of `max_iterations` (whose default, 30, bounds the QPs
-/// of the sequence): 150 Newton steps by default.
-pub const NEWTON_STEPS_PER_ITERATION: u32 = 5;
+pub use crate::model::settings::NEWTON_STEPS_PER_ITERATION;
 /// Largest equality or inequality residual (scaled units) of a feasible iterate.
 const PRIMAL_TOLERANCE: f64 = 1e-8;
 /// s'z below this fraction of (objective + floor).
@@ -204,10 +202,7 @@ impl Planner {
         // The sequence's objective floor in the interior point's units (the SI objective
         // divided by m^2): T (tolerance x speed)^2.
         let floor = duration * (self.settings.tolerance * REFERENCE_SPEED).powi(2);
-        let max_steps = self
-            .settings
-            .max_iterations
-            .saturating_mul(NEWTON_STEPS_PER_ITERATION);
+        let max_steps = self.settings.iterate_limit();
         let mut objective_scale = None;
         let mut previous_feasible: Option<Vec<f64>> = None;
         let mut previous_objective = f64::INFINITY;
