@@ -17,6 +17,10 @@
 //! file in the temporary directory), and the ratio of the two shows what recording
 //! costs on this path.
 //!
+//! `cargo bench --bench node_latency -- method=gauss_newton` runs both the node and the
+//! in-process replans with that `method` (default: the node's default), and prints the
+//! KKT factorisations per replan (`newton_steps`) of the in-process closed loop.
+//!
 //! In the benches' smoke mode (benches/support/smoke.rs: `CENTROIDAL_BENCH_SMOKE=1`, or
 //! no `--bench` argument as under `cargo test --all-targets`) only a few states.
 
@@ -73,13 +77,22 @@ fn main() {
     let count = if measuring { 1000 } else { 5 };
     let period = Duration::from_millis(20); // 50 Hz
     let scenario = Scenario::load(&repo().join("scenarios/capture_double_support.yaml")).unwrap();
-    let settings = centroidal_session::settings::planner_settings(&scenario).unwrap();
+    let mut settings = centroidal_session::settings::planner_settings(&scenario).unwrap();
+    let method = std::env::args()
+        .find_map(|a| a.strip_prefix("method=").map(str::to_string))
+        .unwrap_or_else(|| settings.method.name().to_string());
+    settings.method = match method.as_str() {
+        "sequence" => centroidal_core::model::Method::Sequence,
+        "gauss_newton" => centroidal_core::model::Method::GaussNewton,
+        other => panic!("method={other}: expected sequence or gauss_newton"),
+    };
 
     // In process, no DDS: the same replans as the node makes (the plan started 1 ms before
     // the first state, what remains of it from each state's stamp, warm-started from the
     // previous solve as the node does).
     let plan = convert::contact_plan(&scenario.plan).unwrap();
     let mut in_process = Vec::with_capacity(count);
+    let mut factorisations = Vec::with_capacity(count);
     let mut previous: Option<(f64, centroidal_core::solve::Trajectory)> = None;
     for k in 0..count {
         let s = convert::centroidal_state(&state(&scenario, k, 0.0)).unwrap();
@@ -92,6 +105,7 @@ fn main() {
         }
         let result = planner.solve(|_| std::ops::ControlFlow::Continue(()));
         in_process.push(start.elapsed().as_secs_f64());
+        factorisations.push(result.newton_steps);
         let best = result
             .best()
             .unwrap_or_else(|| panic!("{}", result.message));
@@ -100,13 +114,19 @@ fn main() {
 
     // Over DDS, without and then with recording (the same node binary, the same
     // states): what recording costs on the state -> trajectory path.
-    let (plain, plain_overhead) = over_dds(&scenario, count, period, None);
+    let (plain, plain_overhead) = over_dds(&scenario, count, period, None, &method);
     let bag = std::env::temp_dir().join(format!("centroidal-latency-{}.mcap", std::process::id()));
-    let (recorded, _) = over_dds(&scenario, count, period, Some(&bag));
+    let (recorded, _) = over_dds(&scenario, count, period, Some(&bag), &method);
     // At 10 Hz the solver is idle when each state arrives: what remains is transport and
     // serialization alone.
     let slow_count = if measuring { 100 } else { 2 };
-    let (_, idle_overhead) = over_dds(&scenario, slow_count, Duration::from_millis(100), None);
+    let (_, idle_overhead) = over_dds(
+        &scenario,
+        slow_count,
+        Duration::from_millis(100),
+        None,
+        &method,
+    );
     let bag_size = std::fs::metadata(&bag).map(|m| m.len()).unwrap_or(0);
     let _ = std::fs::remove_file(&bag);
 
@@ -133,7 +153,8 @@ fn main() {
     let (d50, d99) = (percentile(&plain, 0.5), percentile(&plain, 0.99));
     let (r50, r99) = (percentile(&recorded, 0.5), percentile(&recorded, 0.99));
     let (p50, p99) = (percentile(&in_process, 0.5), percentile(&in_process, 0.99));
-    println!("\n## State -> replanned trajectory, capture_double_support (51 knots), {count} states at 50 Hz");
+    factorisations.sort_unstable();
+    println!("\n## State -> replanned trajectory, capture_double_support (51 knots), {count} states at 50 Hz, method {method}");
     println!(
         "over DDS (node process, loopback): p50 {:.2} ms, p99 {:.2} ms ({} of {count} states answered; the rest coalesced while the solver was busy)",
         ms(d50),
@@ -163,6 +184,12 @@ fn main() {
         ms(p99)
     );
     println!(
+        "in process, KKT factorisations per warm-started replan: p50 {}, p99 {}, max {}",
+        factorisations[count / 2],
+        factorisations[(count * 99) / 100],
+        factorisations[count - 1]
+    );
+    println!(
         "ratio recording / not recording:   p50 {:.3}, p99 {:.3}",
         r50 / d50,
         r99 / d99
@@ -181,6 +208,7 @@ fn over_dds(
     count: usize,
     period: Duration,
     record: Option<&std::path::Path>,
+    method: &str,
 ) -> (Vec<f64>, Vec<f64>) {
     let nanos = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
@@ -192,7 +220,7 @@ fn over_dds(
         std::env::temp_dir().join(format!("centroidal-latency-{}.yaml", std::process::id()));
     std::fs::write(
         &params,
-        "centroidal_planner:\n  ros__parameters:\n    replan_rate: 1000.0\n",
+        format!("centroidal_planner:\n  ros__parameters:\n    replan_rate: 1000.0\n    method: {method}\n"),
     )
     .unwrap();
     let mut command = Command::new(env!("CARGO_BIN_EXE_centroidal"));
