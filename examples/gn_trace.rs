@@ -31,6 +31,18 @@ fn main() {
             if let Ok(v) = std::env::var("REFINE") {
                 planner.gauss_newton.refinement_steps = v.parse().unwrap();
             }
+            if let Ok(v) = std::env::var("TAU") {
+                planner.gauss_newton.step_to_boundary = v.parse().unwrap();
+            }
+            if let Ok(v) = std::env::var("S0") {
+                planner.gauss_newton.initial_slack = v.parse().unwrap();
+            }
+            if let Ok(v) = std::env::var("Z0") {
+                planner.gauss_newton.initial_multiplier = v.parse().unwrap();
+            }
+            if let Ok(v) = std::env::var("DAMP") {
+                planner.gauss_newton.damping = v.parse().unwrap();
+            }
             if let Ok(v) = std::env::var("CG") {
                 planner.gauss_newton.conjugate_gradient = v != "0";
             }
