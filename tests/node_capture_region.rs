@@ -62,8 +62,7 @@ fn session(
     let args: Vec<&str> = args.iter().map(|s| s.as_str()).collect();
     let node = NodeProcess::start(domain, name, &args);
 
-    let mut peer = PlannerPeer::new(domain, &format!("{name}_peer"), None);
-    peer.spin();
+    let peer = planner_client(domain, &format!("{name}_peer"), None);
     // A second participant for the polygon, as rviz2 would subscribe.
     let context = Context::with_options(ContextOptions::new().domain_id(domain)).unwrap();
     let mut viewer = context
@@ -106,7 +105,7 @@ fn session(
     let start = Instant::now();
     let mut sent = Instant::now();
     while start.elapsed() < limit && !until(&received) {
-        if let Ok(Some((_, _))) = peer.reader.take() {
+        if let Ok(Some((_, _))) = peer.trajectory_reader.take() {
             answered = true;
         }
         // States are volatile: one written while the node's reader is still matching

@@ -37,22 +37,19 @@ fn a_100_hz_state_stream_is_replanned_from_the_newest_states() {
         &["--params-file", params.to_str().unwrap()],
     );
 
-    let mut planner_peer = PlannerPeer::new(domain, "stream_test_peer", Some(20));
-    planner_peer.spin();
-    let PlannerPeer {
-        node: peer,
+    let planner_peer = planner_client(domain, "stream_test_peer", Some(20));
+    let centroidal_ros::client::PlannerClient {
         plan_writer,
         state_writer,
-        reader,
+        trajectory_reader: reader,
         ..
     } = &planner_peer;
-    let start = Instant::now();
-    while state_writer.get_subscription_count(peer) == 0 {
-        assert!(start.elapsed() < Duration::from_secs(30), "{}", node.log());
-        std::thread::sleep(Duration::from_millis(20));
+    // The node's readers matched ours and its trajectory writer our reader (by
+    // discovery events); states sent before its best-effort state reader matched our
+    // writer are lost, which a stream does not mind.
+    if let Err(e) = planner_peer.wait_for_planner(Duration::from_secs(30)) {
+        panic!("{e}:\n{}", node.log());
     }
-    // The node's reader may match our writer a little after ours matched it.
-    std::thread::sleep(Duration::from_millis(300));
 
     let scenario = Scenario::load(&repo().join("scenarios/capture_double_support.yaml")).unwrap();
     let mut plan = scenario.plan.clone();

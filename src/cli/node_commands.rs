@@ -5,14 +5,13 @@ use super::{EXIT_BAD_INPUT, EXIT_NO_PLAN, EXIT_OK};
 use centroidal_core::model;
 use centroidal_core::solve::{self, Iterate, PlanResult, PlanStatus, Trajectory};
 use centroidal_msgs::{messages as msg, Scenario};
+use centroidal_ros::client::PlannerClient;
 use centroidal_ros::node::{NodeConfig, PlannerNode, ShutdownHandle};
 use centroidal_ros::params::{self, NodeSettings};
 use centroidal_ros::visualization::active_at;
-use centroidal_ros::{self as ros, qos, type_name, TOPIC_NAMESPACE};
-use centroidal_session::topics;
-use ros2_client::{Context, ContextOptions, Name, NodeName, NodeOptions};
+use centroidal_ros::{self as ros};
 use std::path::Path;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// The scenario the demo plays when none is given.
 pub const DEMO_SCENARIO: &str = include_str!("../../scenarios/wall_run.yaml");
@@ -348,70 +347,16 @@ fn run_demo(
     })
 }
 
-/// The peer: a second participant that publishes the plan and the state and collects
+/// The peer: a [`PlannerClient`] that publishes the plan and the state and collects
 /// the trajectories of this plan until the final one.
 fn demo_peer(
     scenario: &Scenario,
     domain_id: u16,
 ) -> Result<Vec<msg::CentroidalTrajectory>, String> {
-    let dds = |e: ros2_client::CreateError| format!("demo peer: {e:?}");
-    let context = Context::with_options(ContextOptions::new().domain_id(domain_id)).map_err(dds)?;
-    let mut node = context
-        .new_node(
-            NodeName::new("/", "centroidal_demo").map_err(|e| format!("{e:?}"))?,
-            NodeOptions::new()
-                .enable_rosout(false)
-                .start_parameter_services(false),
-        )
-        .map_err(|e| format!("demo peer: {e:?}"))?;
-    let name = |base: &str| Name::new(TOPIC_NAMESPACE, base).map_err(|e| format!("{e:?}"));
-    let plan_topic = node
-        .create_topic(
-            &name(topics::CONTACT_PLAN)?,
-            type_name("ContactPlan"),
-            &qos::latched(),
-        )
-        .map_err(dds)?;
-    let state_topic = node
-        .create_topic(
-            &name(topics::STATE)?,
-            type_name("CentroidalState"),
-            &qos::state_writer(),
-        )
-        .map_err(dds)?;
-    let trajectory_topic = node
-        .create_topic(
-            &name(topics::TRAJECTORY)?,
-            type_name("CentroidalTrajectory"),
-            &qos::latched(),
-        )
-        .map_err(dds)?;
-    let plan_writer = node
-        .create_publisher::<msg::ContactPlan>(&plan_topic, None)
-        .map_err(dds)?;
-    let state_writer = node
-        .create_publisher::<msg::CentroidalState>(&state_topic, None)
-        .map_err(dds)?;
-    // Deeper than the writer's history so that iterates arriving in a burst are kept.
-    let reader_qos = qos::latched().history(ros2_client::qos::History::KeepLast { depth: 100 });
-    let trajectory_reader = node
-        .create_subscription::<msg::CentroidalTrajectory>(&trajectory_topic, Some(reader_qos))
-        .map_err(dds)?;
-
-    // The spinner keeps track of matched readers (get_subscription_count); it stops
-    // when `node` is dropped at the end of this function.
-    let spinner = node.spinner().map_err(dds)?;
-    std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
-
-    let started = Instant::now();
-    // The state topic is volatile: publish only once the node's reader has matched,
-    // or the sample is lost.
-    while state_writer.get_subscription_count(&node) == 0 {
-        if started.elapsed() > Duration::from_secs(20) {
-            return Err("the node's state subscription was not discovered within 20 s".into());
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    let client = PlannerClient::new(domain_id, "centroidal_demo").map_err(|e| e.to_string())?;
+    client
+        .wait_for_planner(Duration::from_secs(20))
+        .map_err(|e| format!("demo peer: {e}"))?;
     let now = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_secs_f64())
@@ -420,66 +365,20 @@ fn demo_peer(
     if state.header.stamp.is_zero() {
         state.header.stamp = msg::Time::from_seconds(now);
     }
-    let plan = scenario.plan.clone();
-    let mut received = Vec::new();
-    let mut last_state: Option<Instant> = None;
-    let mut plan_sent = false;
-    loop {
-        // Our writer may match the node's reader before that reader matches us, and a
-        // state sent in between is lost: repeat it until the node answers, as a state
-        // estimator would keep publishing.
-        if received.is_empty()
-            && last_state.is_none_or(|t| t.elapsed() > Duration::from_millis(200))
-        {
-            state_writer
-                .publish(state.clone())
-                .map_err(|e| format!("cannot publish the state: {e:?}"))?;
-            last_state = Some(Instant::now());
-        }
-        // The plan after the first state, so that the node can solve it at once.
-        if !plan_sent {
-            plan_writer
-                .publish(plan.clone())
-                .map_err(|e| format!("cannot publish the plan: {e:?}"))?;
-            plan_sent = true;
-            println!("published the state and the plan; waiting for trajectories");
-        }
-        if started.elapsed() > DEMO_TIMEOUT {
-            return Err(format!(
-                "no final trajectory within {} s ({} intermediate ones received)",
-                DEMO_TIMEOUT.as_secs(),
-                received.len()
-            ));
-        }
-        match trajectory_reader.take() {
-            Ok(Some((m, _))) => {
-                if m.plan_id != plan.plan_id {
-                    continue;
-                }
-                println!(
-                    "  iterate {:>3}: {:<15} cost {:.6e}  {} knots  {:.1} ms",
-                    m.iteration,
-                    status_name(m.status),
-                    m.angular_momentum_cost,
-                    m.knots.len(),
-                    m.solve_time * 1e3
-                );
-                // Prefix: a recording error is appended to every message.
-                let is_final = !m.message.starts_with(INTERMEDIATE);
-                received.push(m);
-                if is_final {
-                    break;
-                }
-            }
-            Ok(None) => std::thread::sleep(Duration::from_millis(5)),
-            Err(e) => return Err(format!("cannot read a trajectory: {e:?}")),
-        }
-    }
-    Ok(received)
+    println!("publishing the state and the plan; waiting for trajectories");
+    client
+        .plan(&scenario.plan, &state, DEMO_TIMEOUT, |m| {
+            println!(
+                "  iterate {:>3}: {:<15} cost {:.6e}  {} knots  {:.1} ms",
+                m.iteration,
+                status_name(m.status),
+                m.angular_momentum_cost,
+                m.knots.len(),
+                m.solve_time * 1e3
+            );
+        })
+        .map_err(|e| e.to_string())
 }
-
-/// The message text of intermediate iterates (see `ros::planning::solve_job`).
-const INTERMEDIATE: &str = centroidal_session::planning::INTERMEDIATE_ITERATE_MESSAGE;
 
 fn status_name(code: u8) -> &'static str {
     match code {

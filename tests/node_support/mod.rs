@@ -217,6 +217,31 @@ pub fn run_to_completion(
     (status, out.join().unwrap(), err.join().unwrap())
 }
 
+/// The ros crate's planner client (it spins itself) on `domain`, whose trajectory
+/// reader keeps `reader_depth` samples (the node's writer's depth, 1, when `None`).
+#[allow(dead_code)]
+pub fn planner_client(
+    domain: u16,
+    name: &str,
+    reader_depth: Option<usize>,
+) -> centroidal_ros::client::PlannerClient {
+    use centroidal_ros::client::{ClientOptions, PlannerClient};
+    PlannerClient::with_options(
+        domain,
+        name,
+        ClientOptions {
+            trajectory_depth: reader_depth.unwrap_or(1),
+            capture_region: false,
+        },
+    )
+    .unwrap()
+}
+
+// Tests that add entities of their own to the peer's node (a /clock writer, parameter
+// clients) keep this peer, which spins only once they are made: with the client's
+// spinner already running, creating a writer hung once in RustDDS
+// (`InnerPublisher::create_datawriter`, failing to hand the writer to the event loop,
+// drops it while holding the publisher's lock, which the writer's drop takes again).
 /// A ros2-client participant speaking the node's topics: plan and state writers and a
 /// trajectory reader with the node's QoS (the reader's history depth may be raised).
 pub struct PlannerPeer {

@@ -14,6 +14,8 @@
 //!   solve as `geometry_msgs/PolygonStamped` (the `capture_region_rate` parameter).
 //! - [`realtime_replay`]: `centroidal replay --realtime`, a recording's inputs published
 //!   again on DDS at their recorded pace.
+//! - [`client`]: [`client::PlannerClient`], the node's peer for Rust users (plans and
+//!   states out, trajectories and capture regions in, waits by discovery events).
 //! - [`clock`]: the node's ROS clock (wall, or `/clock` with `use_sim_time`).
 //! - [`wire`]: received samples as the bytes that came off the wire; input topics with
 //!   a bounded DDS cache.
@@ -21,6 +23,7 @@
 //! The planner core (`model`, `transcription`, `solve`) knows nothing of this module.
 
 pub mod capture_region;
+pub mod client;
 pub mod clock;
 pub mod node;
 pub mod params;

@@ -1,0 +1,363 @@
+//! A Rust client of the planner node (docs/topics.md): publishes contact plans and
+//! states, waits for the node by discovery, and awaits trajectories and capture
+//! regions with timeouts. The demo (`centroidal demo`), the realtime replay, the benches
+//! and the tests talk to the node through it; a Rust robot stack can do the same.
+//!
+//! ```no_run
+//! # use centroidal_ros::client::PlannerClient;
+//! # use centroidal_msgs::messages::{CentroidalState, ContactPlan};
+//! # use std::time::Duration;
+//! # fn run(plan: &ContactPlan, state: &CentroidalState) -> Result<(), Box<dyn std::error::Error>> {
+//! let client = PlannerClient::new(0, "my_robot")?;
+//! client.wait_for_planner(Duration::from_secs(10))?;
+//! let answers = client.plan(plan, state, Duration::from_secs(30), |_| {})?;
+//! println!("{}", answers.last().unwrap().status);
+//! # Ok(())
+//! # }
+//! ```
+//!
+//! Waiting is driven by the participant's discovery events (ros2-client's
+//! `Node::status_receiver`, forwarded to a channel by a thread of the client), rechecked
+//! at least every `RECHECK` in case an event was coalesced: no fixed sleeps.
+
+use super::capture_region::{PolygonStamped, CAPTURE_REGION};
+use super::{qos, type_name};
+use centroidal_msgs::messages as msg;
+use centroidal_session::planning::INTERMEDIATE_ITERATE_MESSAGE;
+use centroidal_session::topics;
+use ros2_client::{
+    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher,
+    Subscription,
+};
+use std::fmt;
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+/// The longest a wait goes without rechecking the matches, events or not.
+const RECHECK: Duration = Duration::from_millis(50);
+/// How often [`PlannerClient::plan`] repeats its state until the node answers: the
+/// node reads states best effort, so one sent before its reader matched this client's
+/// writer is lost.
+const STATE_REPEAT: Duration = Duration::from_millis(200);
+
+/// What went wrong, with the operation in words.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ClientError {
+    /// DDS refused an operation (creating an entity, writing, reading).
+    Dds(String),
+    /// Nothing within the timeout.
+    Timeout(String),
+}
+
+impl fmt::Display for ClientError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ClientError::Dds(e) => write!(f, "{e}"),
+            ClientError::Timeout(e) => write!(f, "timed out: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for ClientError {}
+
+/// How the client subscribes.
+#[derive(Debug, Clone)]
+pub struct ClientOptions {
+    /// History depth of the trajectory reader: deeper than the node's writer (1) so
+    /// that iterates arriving in a burst (`publish_iterations`) are all kept.
+    pub trajectory_depth: usize,
+    /// Subscribe to `/centroidal/capture_region` too.
+    pub capture_region: bool,
+}
+
+impl Default for ClientOptions {
+    fn default() -> Self {
+        ClientOptions {
+            trajectory_depth: 100,
+            capture_region: false,
+        }
+    }
+}
+
+/// One participant with a node of its own, a writer for plans and for states, a reader
+/// of trajectories (and of capture regions). The entities are public for callers that
+/// need more than the methods offer (their QoS are those of docs/topics.md).
+pub struct PlannerClient {
+    pub plan_writer: Publisher<msg::ContactPlan>,
+    pub state_writer: Publisher<msg::CentroidalState>,
+    pub trajectory_reader: Subscription<msg::CentroidalTrajectory>,
+    pub region_reader: Option<Subscription<PolygonStamped>>,
+    pub node: Node,
+    events: mpsc::Receiver<()>,
+    // Last, so that the node and its endpoints are dropped before the context.
+    _context: Context,
+}
+
+impl PlannerClient {
+    /// A client on ROS domain `domain_id` whose node is `/<name>`.
+    pub fn new(domain_id: u16, name: &str) -> Result<Self, ClientError> {
+        Self::with_options(domain_id, name, ClientOptions::default())
+    }
+
+    pub fn with_options(
+        domain_id: u16,
+        name: &str,
+        options: ClientOptions,
+    ) -> Result<Self, ClientError> {
+        let dds = |what: &str, e: ros2_client::CreateError| {
+            ClientError::Dds(format!("planner client: {what}: {e:?}"))
+        };
+        let context = Context::with_options(ContextOptions::new().domain_id(domain_id))
+            .map_err(|e| dds("the DDS participant", e))?;
+        let node_name = NodeName::new("/", name)
+            .map_err(|e| ClientError::Dds(format!("planner client: node name {name:?}: {e:?}")))?;
+        let mut node = context
+            .new_node(
+                node_name,
+                NodeOptions::new()
+                    .enable_rosout(false)
+                    .start_parameter_services(false),
+            )
+            .map_err(|e| ClientError::Dds(format!("planner client: the node: {e:?}")))?;
+        let topic_name = |base: &str| {
+            Name::new(topics::TOPIC_NAMESPACE, base)
+                .map_err(|e| ClientError::Dds(format!("topic {base}: {e:?}")))
+        };
+        let topic =
+            |node: &mut Node, base: &str, ty: MessageTypeName, q: ros2_client::QosProfile| {
+                node.create_topic(&topic_name(base)?, ty, &q)
+                    .map_err(|e| dds(base, e))
+            };
+        let plan_topic = topic(
+            &mut node,
+            topics::CONTACT_PLAN,
+            type_name("ContactPlan"),
+            qos::latched(),
+        )?;
+        let state_topic = topic(
+            &mut node,
+            topics::STATE,
+            type_name("CentroidalState"),
+            qos::state_writer(),
+        )?;
+        let trajectory_topic = topic(
+            &mut node,
+            topics::TRAJECTORY,
+            type_name("CentroidalTrajectory"),
+            qos::latched(),
+        )?;
+        let plan_writer = node
+            .create_publisher(&plan_topic, None)
+            .map_err(|e| dds("the plan writer", e))?;
+        let state_writer = node
+            .create_publisher(&state_topic, None)
+            .map_err(|e| dds("the state writer", e))?;
+        let depth = options.trajectory_depth.max(1);
+        let trajectory_reader = node
+            .create_subscription(
+                &trajectory_topic,
+                Some(qos::latched().history(ros2_client::qos::History::KeepLast { depth })),
+            )
+            .map_err(|e| dds("the trajectory reader", e))?;
+        let region_reader = if options.capture_region {
+            let region_topic = topic(
+                &mut node,
+                CAPTURE_REGION,
+                MessageTypeName::new("geometry_msgs", "PolygonStamped"),
+                qos::latched(),
+            )?;
+            Some(
+                node.create_subscription(&region_topic, None)
+                    .map_err(|e| dds("the capture region reader", e))?,
+            )
+        } else {
+            None
+        };
+        // The spinner keeps the matches (get_subscription_count) and the discovery
+        // events; it ends when the node is dropped.
+        let spinner = node.spinner().map_err(|e| dds("the spinner", e))?;
+        std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
+        let (tx, events) = mpsc::channel();
+        if let Some(status) = node.status_receiver() {
+            // Ends when the node drops its senders (the client is dropped) or the
+            // client's receiver is gone.
+            std::thread::spawn(move || {
+                while status.recv_blocking().is_ok() {
+                    if tx.send(()).is_err() {
+                        break;
+                    }
+                }
+            });
+        }
+        Ok(PlannerClient {
+            plan_writer,
+            state_writer,
+            trajectory_reader,
+            region_reader,
+            node,
+            events,
+            _context: context,
+        })
+    }
+
+    /// Blocks until `ready` holds, woken by discovery events, or `timeout` passes.
+    fn wait_until(
+        &self,
+        timeout: Duration,
+        what: &str,
+        ready: impl Fn(&Self) -> bool,
+    ) -> Result<(), ClientError> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if ready(self) {
+                return Ok(());
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Err(ClientError::Timeout(format!(
+                    "{what} within {:.1} s",
+                    timeout.as_secs_f64()
+                )));
+            }
+            // An event or the recheck period, whichever comes first.
+            let _ = self.events.recv_timeout(left.min(RECHECK));
+        }
+    }
+
+    /// Waits until the node's plan and state readers match this client's writers and
+    /// its trajectory writer matches the client's reader (and the capture region's,
+    /// when subscribed).
+    pub fn wait_for_planner(&self, timeout: Duration) -> Result<(), ClientError> {
+        self.wait_until(timeout, "the planner node was not discovered", |c| {
+            c.plan_writer.get_subscription_count(&c.node) > 0
+                && c.state_writer.get_subscription_count(&c.node) > 0
+                && c.trajectory_reader.get_publisher_count(&c.node) > 0
+                && c.region_reader
+                    .as_ref()
+                    .is_none_or(|r| r.get_publisher_count(&c.node) > 0)
+        })
+    }
+
+    pub fn publish_plan(&self, plan: &msg::ContactPlan) -> Result<(), ClientError> {
+        self.plan_writer
+            .publish(plan.clone())
+            .map_err(|e| ClientError::Dds(format!("cannot publish the plan: {e:?}")))
+    }
+
+    pub fn publish_state(&self, state: &msg::CentroidalState) -> Result<(), ClientError> {
+        self.state_writer
+            .publish(state.clone())
+            .map_err(|e| ClientError::Dds(format!("cannot publish the state: {e:?}")))
+    }
+
+    /// The next trajectory received, if one is waiting.
+    pub fn take_trajectory(&self) -> Result<Option<msg::CentroidalTrajectory>, ClientError> {
+        self.trajectory_reader
+            .take()
+            .map(|t| t.map(|(m, _)| m))
+            .map_err(|e| ClientError::Dds(format!("cannot read a trajectory: {e:?}")))
+    }
+
+    /// The next trajectory, waiting at most `timeout` for one.
+    pub fn next_trajectory(
+        &self,
+        timeout: Duration,
+    ) -> Result<msg::CentroidalTrajectory, ClientError> {
+        let reader = &self.trajectory_reader;
+        self.next(timeout, "no trajectory", || {
+            reader
+                .take()
+                .map(|t| t.map(|(m, _)| m))
+                .map_err(|e| ClientError::Dds(format!("cannot read a trajectory: {e:?}")))
+        })
+    }
+
+    /// The next capture region (with [`ClientOptions::capture_region`]).
+    pub fn next_region(&self, timeout: Duration) -> Result<PolygonStamped, ClientError> {
+        let reader = self
+            .region_reader
+            .as_ref()
+            .ok_or_else(|| ClientError::Dds("the client was made without capture_region".into()))?;
+        self.next(timeout, "no capture region", || {
+            reader
+                .take()
+                .map(|t| t.map(|(m, _)| m))
+                .map_err(|e| ClientError::Dds(format!("cannot read a capture region: {e:?}")))
+        })
+    }
+
+    fn next<T>(
+        &self,
+        timeout: Duration,
+        what: &str,
+        take: impl Fn() -> Result<Option<T>, ClientError>,
+    ) -> Result<T, ClientError> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(m) = take()? {
+                return Ok(m);
+            }
+            if Instant::now() >= deadline {
+                return Err(ClientError::Timeout(format!(
+                    "{what} within {:.1} s",
+                    timeout.as_secs_f64()
+                )));
+            }
+            // The readers offer no blocking take; a millisecond is below what a solve or
+            // a DDS round trip takes.
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
+    /// Publishes `state` then `plan`, and collects the trajectories of `plan.plan_id`
+    /// (each passed to `on_trajectory` as it arrives) until the node's final answer
+    /// for it, which is the last one returned. The state is repeated until the first
+    /// answer arrives, as a state estimator would keep publishing.
+    pub fn plan(
+        &self,
+        plan: &msg::ContactPlan,
+        state: &msg::CentroidalState,
+        timeout: Duration,
+        mut on_trajectory: impl FnMut(&msg::CentroidalTrajectory),
+    ) -> Result<Vec<msg::CentroidalTrajectory>, ClientError> {
+        let started = Instant::now();
+        let mut received = Vec::new();
+        let mut last_state: Option<Instant> = None;
+        let mut plan_sent = false;
+        loop {
+            if received.is_empty() && last_state.is_none_or(|t| t.elapsed() >= STATE_REPEAT) {
+                self.publish_state(state)?;
+                last_state = Some(Instant::now());
+            }
+            // The plan after the first state, so that the node can solve it at once.
+            if !plan_sent {
+                self.publish_plan(plan)?;
+                plan_sent = true;
+            }
+            let left = timeout.saturating_sub(started.elapsed());
+            if left.is_zero() {
+                return Err(ClientError::Timeout(format!(
+                    "no final trajectory for plan '{}' within {:.1} s ({} intermediate ones received)",
+                    plan.plan_id,
+                    timeout.as_secs_f64(),
+                    received.len()
+                )));
+            }
+            let m = match self.next_trajectory(left.min(STATE_REPEAT)) {
+                Ok(m) => m,
+                Err(ClientError::Timeout(_)) => continue,
+                Err(e) => return Err(e),
+            };
+            if m.plan_id != plan.plan_id {
+                continue;
+            }
+            on_trajectory(&m);
+            // A prefix: a recording error is appended to every message.
+            let is_final = !m.message.starts_with(INTERMEDIATE_ITERATE_MESSAGE);
+            received.push(m);
+            if is_final {
+                return Ok(received);
+            }
+        }
+    }
+}
