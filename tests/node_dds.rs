@@ -255,3 +255,34 @@ fn set_parameters_changes_the_next_trajectory_knot_spacing() {
     terminate_cleanly(node);
     let _ = std::fs::remove_file(params);
 }
+
+/// `centroidal demo`: the node in process and its peer, the ros crate's PlannerClient
+/// (discovery, plan and state out, iterates and the answer in): CONVERGED, with its
+/// iterates before it, and the session recorded.
+#[test]
+fn the_demo_plans_through_the_planner_client() {
+    let domain = random_domain(1);
+    let dir = std::env::temp_dir().join(format!("centroidal-demo-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bag = dir.join("demo.mcap");
+    let out = Command::new(env!("CARGO_BIN_EXE_centroidal"))
+        .args(["demo", "--record"])
+        .arg(&bag)
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stdout}\n{stderr}");
+    assert!(stdout.contains("status: CONVERGED"), "{stdout}");
+    let received: usize = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("received "))
+        .and_then(|l| l.split_whitespace().next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{stdout}"));
+    // The demo publishes its iterates: more than the answer came over DDS.
+    assert!(received >= 2, "{stdout}");
+    assert!(bag.exists() && std::fs::metadata(&bag).unwrap().len() > 0);
+    let _ = std::fs::remove_dir_all(&dir);
+}
