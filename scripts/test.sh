@@ -17,7 +17,8 @@ status=0
 # release settings (debug = 1), so it reuses the dependencies built above where their
 # versions and features agree instead of building them all again in debug.
 CARGO_PROFILE_RELEASE_DEBUG=1 cargo test --release --locked --manifest-path vendor/rustdds/Cargo.toml \
-  --target-dir target --lib -- repair:: path_mtu_ preemptive_acknack --skip repair_waits_for_control_backlog \
+  --target-dir target --lib -- repair:: path_mtu_ preemptive_acknack writer_send_buffer:: \
+  --skip repair_waits_for_control_backlog \
   2>&1 | tee "$log" || status=$?
 cargo test --release --locked --no-fail-fast --workspace --all-targets 2>&1 | tee -a "$log" || status=$?
 awk '/^test result:/ { for (i = 1; i < NF; i++) { if ($(i + 1) ~ /^passed/) p += $i; if ($(i + 1) ~ /^failed/) f += $i } }
