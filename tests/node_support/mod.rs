@@ -71,6 +71,14 @@ pub fn rss_kb(pid: u32) -> Option<u64> {
         .ok()
 }
 
+/// The `centroidal` binary the tests start: this build's, or `$CENTROIDAL_NODE_EXE` when
+/// set (to measure another build of the node against the same tests and peers).
+pub fn node_exe() -> PathBuf {
+    std::env::var_os("CENTROIDAL_NODE_EXE")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_BIN_EXE_centroidal")))
+}
+
 /// The node under test; killed (SIGKILL) if a test fails before stopping it.
 pub struct NodeProcess {
     child: Option<Child>,
@@ -82,7 +90,7 @@ impl NodeProcess {
         let log =
             std::env::temp_dir().join(format!("centroidal-{name}-{}.log", std::process::id()));
         let file = std::fs::File::create(&log).unwrap();
-        let child = Command::new(env!("CARGO_BIN_EXE_centroidal"))
+        let child = Command::new(node_exe())
             .arg("node")
             .args(extra)
             .env("ROS_DOMAIN_ID", domain.to_string())

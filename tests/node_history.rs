@@ -1,0 +1,428 @@
+//! What the node's writers keep and announce, as subscribers see it (issue 16, parts 3
+//! and 5; vendor/rustdds-0.15.1-writer-history-heartbeat.patch):
+//!
+//! - every writer keeps at most its QoS depth: after fast replanning with a best-effort
+//!   trajectory subscriber present (a viewer, which never acknowledges), a robot stack
+//!   that subscribes late (reliable, TRANSIENT_LOCAL) gets at most `depth` old
+//!   trajectories before the answer to its own plan, and the node's memory stays flat;
+//! - samples published right behind a large trajectory reach a subscriber whose
+//!   socket buffer the trajectory overflows (Linux's default, as Fast DDS keeps it)
+//!   promptly, without waiting for a later publication: the writer sends a HEARTBEAT
+//!   soon after each write while a reader has not acknowledged.
+//!
+//! The figures (backlog, answer time, memory, delays) are printed; the README's
+//! "Writer history and heartbeats" gives them before and after the patch.
+
+mod node_support;
+
+use centroidal_msgs::{messages as msg, Scenario};
+use centroidal_ros::{qos, type_name, visualization};
+use node_support::*;
+use ros2_client::qos::{Durability, History};
+use ros2_client::{Context, ContextOptions, Name, NodeName, NodeOptions, QosProfile};
+use std::time::{Duration, Instant};
+
+/// The history depth of the node's trajectory, CoM path and markers writers (all
+/// `qos::latched()`, crates/ros/src/node.rs).
+fn node_depth() -> usize {
+    match qos::latched().history {
+        History::KeepLast { depth } => depth,
+        History::KeepAll => panic!("the node's latched QoS is KEEP_LAST"),
+    }
+}
+
+fn params_file(name: &str, text: &str) -> std::path::PathBuf {
+    let path = std::env::temp_dir().join(format!("centroidal-{name}-{}.yaml", std::process::id()));
+    std::fs::write(
+        &path,
+        format!("centroidal_planner:\n  ros__parameters:\n{text}"),
+    )
+    .unwrap();
+    path
+}
+
+fn new_node(context: &Context, name: &str) -> ros2_client::Node {
+    context
+        .new_node(
+            NodeName::new("/", name).unwrap(),
+            NodeOptions::new()
+                .enable_rosout(false)
+                .start_parameter_services(false),
+        )
+        .unwrap()
+}
+
+fn wait_matched(peer: &PlannerPeer, node: &NodeProcess) {
+    let start = Instant::now();
+    while peer.state_writer.get_subscription_count(&peer.node) == 0
+        || peer.plan_writer.get_subscription_count(&peer.node) == 0
+    {
+        assert!(start.elapsed() < Duration::from_secs(30), "{}", node.log());
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // The node's readers may match our writers a little after ours matched them.
+    std::thread::sleep(Duration::from_millis(300));
+}
+
+fn state_now(scenario: &Scenario, k: u64) -> msg::CentroidalState {
+    let mut state = scenario.state.clone();
+    state.header.stamp = msg::Time::from_seconds(wall_time());
+    // A little different each time, so that each replan is a real one; standing
+    // with a small sway, so that a solve converges in a few iterations.
+    state.com.x += 0.002 * (k as f64 * 0.7).sin();
+    state.com_velocity = msg::Vector3 {
+        x: 0.01 * (k as f64 * 0.3).cos(),
+        y: 0.01 * (k as f64 * 0.5).sin(),
+        z: 0.0,
+    };
+    state
+}
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    sorted[((sorted.len() - 1) as f64 * p).round() as usize]
+}
+
+/// How long the node replans fast: 20 s, or `$CENTROIDAL_HISTORY_STREAM_S` seconds (the
+/// README's memory figures use 60).
+fn replan_stream() -> Duration {
+    Duration::from_secs_f64(
+        std::env::var("CENTROIDAL_HISTORY_STREAM_S")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(20.0),
+    )
+}
+
+#[test]
+fn late_transient_local_subscriber_gets_at_most_depth_old_trajectories_after_fast_replanning() {
+    let domain = random_domain(0);
+    // A plan that outlasts the stream, in 40 knots: a solve takes a few ms, so that the
+    // node can replan at 50 Hz.
+    let stream = replan_stream();
+    let plan_seconds = stream.as_secs_f64() + 10.0;
+    let params = params_file(
+        "history",
+        &format!(
+            "    time_step: {}\n    replan_rate: 50.0\n",
+            plan_seconds / 40.0
+        ),
+    );
+    let node = NodeProcess::start(
+        domain,
+        "history",
+        &["--params-file", params.to_str().unwrap()],
+    );
+    let depth = node_depth();
+
+    // A viewer: best-effort subscriptions to the trajectory, the CoM path and the
+    // markers, which never acknowledge anything.
+    let viewer_context = Context::with_options(ContextOptions::new().domain_id(domain)).unwrap();
+    let mut viewer = new_node(&viewer_context, "history_viewer");
+    let best_effort = QosProfile::subscription_default()
+        .reliability_best_effort()
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 1 });
+    let viewer_topic = |base: &str, ty: ros2_client::MessageTypeName| {
+        viewer
+            .create_topic(&Name::new("/centroidal", base).unwrap(), ty, &best_effort)
+            .unwrap()
+    };
+    let t = viewer_topic("trajectory", type_name("CentroidalTrajectory"));
+    let p = viewer_topic(
+        "com_path",
+        ros2_client::MessageTypeName::new("nav_msgs", "Path"),
+    );
+    let m = viewer_topic(
+        "markers",
+        ros2_client::MessageTypeName::new("visualization_msgs", "MarkerArray"),
+    );
+    let viewer_trajectory = viewer
+        .create_subscription::<msg::CentroidalTrajectory>(&t, None)
+        .unwrap();
+    let _viewer_path = viewer
+        .create_subscription::<visualization::Path>(&p, None)
+        .unwrap();
+    let _viewer_markers = viewer
+        .create_subscription::<visualization::MarkerArray>(&m, None)
+        .unwrap();
+
+    // The robot stack streaming states (reliable trajectory reader of depth 1).
+    let mut stack = PlannerPeer::new(domain, "history_stack", None);
+    stack.spin();
+    wait_matched(&stack, &node);
+    let scenario = Scenario::load(&repo().join("scenarios/capture_double_support.yaml")).unwrap();
+    let mut plan = scenario.plan.clone();
+    plan.plan_id = "fast".into();
+    plan.phases[0].duration = plan_seconds;
+    stack.plan_writer.publish(plan.clone()).unwrap();
+
+    // States at 100 Hz; the node replans at most 50 times a second.
+    let start = Instant::now();
+    let mut next_state = start;
+    let mut k = 0u64;
+    let mut published = 0usize;
+    let mut viewed = 0usize;
+    let mut rss = vec![];
+    let mut next_rss = start + Duration::from_secs(2);
+    while start.elapsed() < stream {
+        let now = Instant::now();
+        if now >= next_state {
+            k += 1;
+            stack.state_writer.publish(state_now(&scenario, k)).unwrap();
+            next_state += Duration::from_millis(10);
+        }
+        while let Ok(Some(_)) = stack.reader.take() {
+            published += 1;
+        }
+        while let Ok(Some(_)) = viewer_trajectory.take() {
+            viewed += 1;
+        }
+        if now >= next_rss {
+            rss.push(node.rss_kb());
+            next_rss += Duration::from_secs(1);
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    // The last solves end and reach the stack.
+    std::thread::sleep(Duration::from_millis(1500));
+    while let Ok(Some(_)) = stack.reader.take() {
+        published += 1;
+    }
+    eprintln!(
+        "{k} states over {stream:?}: the stack received {published} trajectories ({:.1}/s), the best-effort viewer {viewed}",
+        published as f64 / stream.as_secs_f64()
+    );
+    assert!(
+        published as f64 > 10.0 * stream.as_secs_f64(),
+        "only {published} replans:\n{}",
+        node.log()
+    );
+    eprintln!(
+        "node VmRSS each second from 2 s (MB): {:?}",
+        rss.iter()
+            .map(|&kb| (kb as f64 / 102.4).round() / 10.0)
+            .collect::<Vec<_>>()
+    );
+
+    // A second robot stack subscribes late (reliable, TRANSIENT_LOCAL; a deep reader
+    // queue, so that it keeps all it is sent) and sends a plan of its own at once.
+    let mut late = PlannerPeer::new(domain, "history_late", Some(10_000));
+    let subscribed = Instant::now();
+    late.spin();
+    while late.plan_writer.get_subscription_count(&late.node) == 0
+        || late.state_writer.get_subscription_count(&late.node) == 0
+    {
+        assert!(subscribed.elapsed() < Duration::from_secs(30));
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    std::thread::sleep(Duration::from_millis(200));
+    let mut own = plan.clone();
+    own.plan_id = "late".into();
+    late.plan_writer.publish(own).unwrap();
+    let sent = Instant::now();
+    let mut old = 0usize;
+    let mut first_old = None;
+    let mut answer = None;
+    let mut next_state = sent;
+    while answer.is_none() {
+        assert!(
+            sent.elapsed() < Duration::from_secs(60),
+            "no answer to the late stack's plan within 60 s ({old} old trajectories first):\n{}",
+            node.log()
+        );
+        if Instant::now() >= next_state {
+            k += 1;
+            late.state_writer.publish(state_now(&scenario, k)).unwrap();
+            next_state += Duration::from_millis(100);
+        }
+        while let Ok(Some((t, _))) = late.reader.take() {
+            if t.plan_id == "late" {
+                answer = Some((sent.elapsed(), t.solve_time));
+                break;
+            }
+            old += 1;
+            first_old.get_or_insert(subscribed.elapsed());
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let (answer, solve_time) = answer.unwrap();
+    eprintln!(
+        "late TRANSIENT_LOCAL subscriber: {old} old trajectories (the first {:?} after it was created), then its own answer {:.3} s after its plan (solve {:.3} s)",
+        first_old,
+        answer.as_secs_f64(),
+        solve_time
+    );
+    assert!(
+        old <= depth,
+        "the late subscriber got {old} old trajectories, the writer's depth is {depth}"
+    );
+    assert!(
+        old >= 1,
+        "the latched trajectory did not reach the late subscriber"
+    );
+
+    // Flat memory over the stream: the last samples exceed the first ones by less
+    // than 8 MB.
+    let first = *rss[..3].iter().min().unwrap() as i64;
+    let last = *rss[rss.len() - 3..].iter().max().unwrap() as i64;
+    assert!(
+        last - first < 8 * 1024,
+        "VmRSS grew by {} kB over the stream: {rss:?}",
+        last - first
+    );
+    drop(late);
+    drop(stack);
+    drop(viewer);
+    node.terminate(Duration::from_secs(15));
+    let _ = std::fs::remove_file(params);
+}
+
+/// Kernel receive buffer of the slow subscriber, as requested (the kernel doubles it):
+/// `$CENTROIDAL_HISTORY_RCVBUF` or 48000 bytes, room for one datagram of the writer's
+/// largest (64 KiB) and little more, so that the trajectory's burst overflows it
+/// however fast the subscriber drains it (a RustDDS subscriber drains a 212992-byte
+/// buffer, the one Fast DDS keeps, faster than the node fills it here).
+fn small_rcvbuf_request() -> usize {
+    std::env::var("CENTROIDAL_HISTORY_RCVBUF")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(48_000)
+}
+/// Rounds of one plan and one state (one trajectory, one CoM path, one markers).
+const ROUNDS: usize = 10;
+const PLAN_SECONDS: f64 = 6.0;
+
+#[test]
+fn samples_right_behind_a_large_trajectory_arrive_without_a_later_publication() {
+    let domain = random_domain(1);
+    // A 6 s plan at 5 ms knots: 1201 knots, a trajectory of about 300 kB, solved by
+    // gauss_newton in about 2 s.
+    let params = params_file(
+        "behind",
+        "    time_step: 0.005\n    method: gauss_newton\n    replan_rate: 1.0\n",
+    );
+    let node = NodeProcess::start(
+        domain,
+        "behind",
+        &["--params-file", params.to_str().unwrap()],
+    );
+
+    // The subscriber with the default socket buffer: reliable, as rclpy subscribes to
+    // latched topics.
+    let participant = ros2_client::dds::rustdds::DomainParticipantBuilder::new(domain)
+        .socket_receive_buffer_size(small_rcvbuf_request())
+        .build()
+        .unwrap();
+    let slow_context = Context::from_domain_participant(participant).unwrap();
+    let mut slow = new_node(&slow_context, "behind_viewer");
+    let latched = qos::latched().history(History::KeepLast { depth: 10 });
+    let slow_topic = |base: &str, ty: ros2_client::MessageTypeName| {
+        slow.create_topic(&Name::new("/centroidal", base).unwrap(), ty, &latched)
+            .unwrap()
+    };
+    let t = slow_topic("trajectory", type_name("CentroidalTrajectory"));
+    let p = slow_topic(
+        "com_path",
+        ros2_client::MessageTypeName::new("nav_msgs", "Path"),
+    );
+    let m = slow_topic(
+        "markers",
+        ros2_client::MessageTypeName::new("visualization_msgs", "MarkerArray"),
+    );
+    let trajectory = slow
+        .create_subscription::<msg::CentroidalTrajectory>(&t, None)
+        .unwrap();
+    let path = slow
+        .create_subscription::<visualization::Path>(&p, None)
+        .unwrap();
+    let markers = slow
+        .create_subscription::<visualization::MarkerArray>(&m, None)
+        .unwrap();
+
+    let mut stack = PlannerPeer::new(domain, "behind_stack", None);
+    stack.spin();
+    wait_matched(&stack, &node);
+    let scenario = Scenario::load(&repo().join("scenarios/capture_double_support.yaml")).unwrap();
+
+    let delay_of = |info: &ros2_client::MessageInfo| {
+        let source = info
+            .source_timestamp()
+            .expect("a source timestamp")
+            .to_nanos();
+        wall_time() - source as f64 * 1e-9
+    };
+    let mut delays: [Vec<f64>; 3] = Default::default();
+    let mut sizes = vec![];
+    let mut k = 0u64;
+    for round in 0..ROUNDS {
+        let mut plan = scenario.plan.clone();
+        plan.plan_id = format!("behind-{round}");
+        plan.phases[0].duration = PLAN_SECONDS;
+        while let Ok(Some(_)) = trajectory.take() {}
+        while let Ok(Some(_)) = path.take() {}
+        while let Ok(Some(_)) = markers.take() {}
+        stack.plan_writer.publish(plan).unwrap();
+        std::thread::sleep(Duration::from_millis(100));
+        k += 1;
+        stack.state_writer.publish(state_now(&scenario, k)).unwrap();
+        // One publication of each; nothing else is published until the next round.
+        let start = Instant::now();
+        let mut got = [false; 3];
+        while start.elapsed() < Duration::from_secs(30) && !got.iter().all(|g| *g) {
+            while let Ok(Some((t, info))) = trajectory.take() {
+                if t.plan_id == format!("behind-{round}") {
+                    got[0] = true;
+                    delays[0].push(delay_of(&info));
+                    sizes.push(centroidal_msgs::cdr::to_cdr(&t).len());
+                }
+            }
+            while let Ok(Some((_, info))) = path.take() {
+                if !got[1] {
+                    got[1] = true;
+                    delays[1].push(delay_of(&info));
+                }
+            }
+            while let Ok(Some((_, info))) = markers.take() {
+                if !got[2] {
+                    got[2] = true;
+                    delays[2].push(delay_of(&info));
+                }
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        assert!(
+            got.iter().all(|g| *g),
+            "round {round}: received trajectory, path, markers = {got:?} within 30 s:\n{}",
+            node.log()
+        );
+        while let Ok(Some(_)) = stack.reader.take() {}
+        // The node's next publication comes with the next round.
+        std::thread::sleep(Duration::from_millis(500));
+    }
+    let names = ["trajectory", "com_path", "markers"];
+    for (name, d) in names.iter().zip(delays.iter_mut()) {
+        d.sort_by(f64::total_cmp);
+        eprintln!(
+            "{name}: publication to delivery over {ROUNDS} rounds, ms: median {:.1}, max {:.1}, all {:?}",
+            percentile(d, 0.5) * 1e3,
+            d.last().unwrap() * 1e3,
+            d.iter().map(|s| (s * 1e4).round() / 10.0).collect::<Vec<_>>()
+        );
+    }
+    eprintln!("trajectory CDR bytes: {sizes:?}");
+    for (name, d) in names.iter().zip(&delays).skip(1) {
+        assert!(
+            percentile(d, 0.5) < 0.1,
+            "{name} behind a large trajectory: median delay {:.3} s",
+            percentile(d, 0.5)
+        );
+        assert!(
+            *d.last().unwrap() < 0.3,
+            "{name} behind a large trajectory: delays {d:?} s"
+        );
+    }
+    drop(stack);
+    drop(slow);
+    node.terminate(Duration::from_secs(15));
+    let _ = std::fs::remove_file(params);
+}
