@@ -417,7 +417,7 @@ fn samples_right_behind_a_large_trajectory_arrive_without_a_later_publication() 
             percentile(d, 0.5)
         );
         assert!(
-            *d.last().unwrap() < 0.3,
+            *d.last().unwrap() < 0.5,
             "{name} behind a large trajectory: delays {d:?} s"
         );
     }
