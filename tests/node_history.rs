@@ -426,3 +426,125 @@ fn samples_right_behind_a_large_trajectory_arrive_without_a_later_publication() 
     node.terminate(Duration::from_secs(15));
     let _ = std::fs::remove_file(params);
 }
+
+/// Peers that subscribe (reliable, TRANSIENT_LOCAL, as the late robot stack) and die
+/// without a goodbye (SIGKILL).
+const DEAD_PEERS: usize = 40;
+/// RustDDS announces a participant lease of 50 s (5 x its 10 s SPDP period); the node
+/// forgets a silent peer some seconds after that.
+const AFTER_LEASE: Duration = Duration::from_secs(62);
+
+/// The time from a plan to its trajectory at `stack`, less the solve: the median of
+/// five plans, in seconds.
+fn answer_delay(stack: &PlannerPeer, scenario: &Scenario, tag: &str, k: &mut u64) -> f64 {
+    let mut delays = vec![];
+    for i in 0..5 {
+        let mut plan = scenario.plan.clone();
+        plan.plan_id = format!("{tag}-{i}");
+        while let Ok(Some(_)) = stack.reader.take() {}
+        stack.plan_writer.publish(plan.clone()).unwrap();
+        let sent = Instant::now();
+        let mut next_state = sent;
+        let delay = loop {
+            assert!(
+                sent.elapsed() < Duration::from_secs(30),
+                "no answer to {tag}-{i}"
+            );
+            if Instant::now() >= next_state {
+                *k += 1;
+                stack.state_writer.publish(state_now(scenario, *k)).unwrap();
+                next_state += Duration::from_millis(200);
+            }
+            if let Ok(Some((t, _))) = stack.reader.take() {
+                if t.plan_id == plan.plan_id {
+                    break sent.elapsed().as_secs_f64() - t.solve_time;
+                }
+                continue;
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        };
+        delays.push(delay);
+        std::thread::sleep(Duration::from_millis(300));
+    }
+    delays.sort_by(f64::total_cmp);
+    eprintln!("{tag}: plan to trajectory less the solve, s: {delays:.3?}");
+    delays[2]
+}
+
+/// Run as a child process by `dead_peers_cost_nothing_once_their_lease_expires`: a
+/// subscriber of the node's outputs until killed. Does nothing unless
+/// `CENTROIDAL_HISTORY_PEER_DOMAIN` is set.
+#[test]
+#[ignore = "a child process of dead_peers_cost_nothing_once_their_lease_expires"]
+fn dead_peer_inner() {
+    let Some(domain) = std::env::var("CENTROIDAL_HISTORY_PEER_DOMAIN")
+        .ok()
+        .and_then(|d| d.parse().ok())
+    else {
+        return;
+    };
+    let _peer = PlannerPeer::new(domain, &format!("dead_{}", std::process::id()), Some(10));
+    println!("peer up");
+    std::thread::sleep(Duration::from_secs(600));
+}
+
+#[test]
+fn dead_peers_cost_nothing_once_their_lease_expires() {
+    let domain = random_domain(2);
+    let node = NodeProcess::start(domain, "dead-peers", &[]);
+    let mut stack = PlannerPeer::new(domain, "dead_peers_stack", None);
+    stack.spin();
+    wait_matched(&stack, &node);
+    let scenario = Scenario::load(&repo().join("scenarios/capture_double_support.yaml")).unwrap();
+    let mut k = 0u64;
+    let alone = answer_delay(&stack, &scenario, "alone", &mut k);
+
+    let mut peers: Vec<std::process::Child> = (0..DEAD_PEERS)
+        .map(|_| {
+            std::process::Command::new(std::env::current_exe().unwrap())
+                .args([
+                    "--ignored",
+                    "--exact",
+                    "dead_peer_inner",
+                    "--test-threads=1",
+                ])
+                .env("CENTROIDAL_HISTORY_PEER_DOMAIN", domain.to_string())
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::null())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    // Discovery both ways, and the latched samples delivered to each.
+    std::thread::sleep(Duration::from_secs(8));
+    let rss_alive = node.rss_kb();
+    for p in &mut peers {
+        let _ = p.kill();
+        let _ = p.wait();
+    }
+    let killed = Instant::now();
+    let dead = answer_delay(&stack, &scenario, "dead-in-lease", &mut k);
+    // Replanning goes on while the lease runs out, as a robot stack's would.
+    while killed.elapsed() < AFTER_LEASE {
+        k += 1;
+        stack.state_writer.publish(state_now(&scenario, k)).unwrap();
+        std::thread::sleep(Duration::from_millis(100));
+        while let Ok(Some(_)) = stack.reader.take() {}
+    }
+    let expired = answer_delay(&stack, &scenario, "dead-lease-expired", &mut k);
+    let rss_expired = node.rss_kb();
+    eprintln!(
+        "{DEAD_PEERS} peers killed: answer delay alone {:.1} ms, within their lease {:.1} ms, after it {:.1} ms; node VmRSS {:.1} MB with them, {:.1} MB after",
+        alone * 1e3,
+        dead * 1e3,
+        expired * 1e3,
+        rss_alive as f64 / 1024.0,
+        rss_expired as f64 / 1024.0
+    );
+    assert!(
+        expired < alone + 0.05,
+        "after the dead peers' lease: {expired:.3} s against {alone:.3} s alone"
+    );
+    drop(stack);
+    node.terminate(Duration::from_secs(15));
+}
