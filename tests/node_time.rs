@@ -319,6 +319,18 @@ fn a_robot_stack_loop_follows_the_time_rules() {
         "{replans} replans, {from_pushed} after the push:\n{}",
         lp.node.log()
     );
+    // A replan from one of the last states sent can still be on its way: the newest
+    // state the node planned from is that of the last trajectory it publishes, which
+    // the stale state below must be 0.2 s older than.
+    let settle = Instant::now();
+    while settle.elapsed() < Duration::from_millis(500) {
+        while let Ok(Some((t, _))) = peer.reader.take() {
+            if t.plan_id == p2.plan_id && t.header.stamp.seconds() > latest.header.stamp.seconds() {
+                latest = t;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
 
     // From here each plan starts 0.6 s after the newest state sent, so that the node,
     // holding nothing recent enough, waits for the good state that follows (stamped
