@@ -954,18 +954,15 @@ mod tests {
         assert!(check_knot_budget(&plan, &tighter).is_err());
     }
 
-    #[test]
-    fn a_job_publishes_iterates_then_the_converged_trajectory() {
+    /// The capture's job from a state at 5 s with `publish_iterations`, solved: its
+    /// outcome and everything published.
+    fn publishing_job(settings: &NodeSettings) -> (JobOutcome, Vec<msg::CentroidalTrajectory>) {
         let s = scenario();
         let log = crate::StderrLog;
-        let settings = NodeSettings {
-            publish_iterations: true,
-            ..Default::default()
-        };
         let mut sched = Scheduler::new();
         sched.on_plan(active(&s), &log);
-        sched.on_state(state_at(&s, 5.0), CLOCK, &settings);
-        let job = sched.next_job(0.0, &settings, &log).unwrap();
+        sched.on_state(state_at(&s, 5.0), CLOCK, settings);
+        let job = sched.next_job(0.0, settings, &log).unwrap();
         let mut published = Vec::new();
         let outcome = solve_job(
             job,
@@ -974,6 +971,18 @@ mod tests {
             &mut |m| published.push(m),
             &log,
         );
+        (outcome, published)
+    }
+
+    #[test]
+    fn a_job_publishes_iterates_then_the_converged_trajectory() {
+        let s = scenario();
+        let log = crate::StderrLog;
+        let settings = NodeSettings {
+            publish_iterations: true,
+            ..Default::default()
+        };
+        let (outcome, published) = publishing_job(&settings);
         assert_eq!(outcome, JobOutcome::Published(PlanStatus::Converged));
         let last = published.last().unwrap();
         assert_eq!(last.status, msg::CentroidalTrajectory::CONVERGED);
@@ -1009,26 +1018,12 @@ mod tests {
 
     #[test]
     fn gauss_newton_publishes_one_iterate_per_five_newton_steps() {
-        let s = scenario();
-        let log = crate::StderrLog;
         let mut settings = NodeSettings {
             publish_iterations: true,
             ..Default::default()
         };
         settings.planner.method = model::Method::GaussNewton;
-        let mut sched = Scheduler::new();
-        sched.on_plan(active(&s), &log);
-        sched.on_state(state_at(&s, 5.0), CLOCK, &settings);
-        let mut job = sched.next_job(0.0, &settings, &log).unwrap();
-        job.settings.method = model::Method::GaussNewton;
-        let mut published = Vec::new();
-        let outcome = solve_job(
-            job,
-            &mut WarmStart::default(),
-            &StopSignal::new(),
-            &mut |m| published.push(m),
-            &log,
-        );
+        let (outcome, published) = publishing_job(&settings);
         assert_eq!(outcome, JobOutcome::Published(PlanStatus::Converged));
         let (last, intermediate) = published.split_last().unwrap();
         assert_eq!(last.status, msg::CentroidalTrajectory::CONVERGED);

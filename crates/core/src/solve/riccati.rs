@@ -333,6 +333,51 @@ fn regularize_leading(m: &mut M6, dim: usize) {
     }
 }
 
+/// A stage's factors for a 6-D input (the aggregate wrench, or six wrench components).
+struct Stage6 {
+    /// Cholesky factor of R + B'PB, S + B'PF, the gain -(R + B'PB)^-1 (S + B'PF), P'B.
+    m6: M6,
+    cross6: M69,
+    gain6: M69,
+    pg6: M96,
+}
+
+/// One backward step of the recursion for a 6-D input in fixed-size kernels:
+/// p = Q + F'P'F - (S + B'P'F)' (R + B'P'B)^-1 (S + B'P'F), with P' = `p_next`; `pf`
+/// gets P'F. None when R + B'P'B (regularised) is not positive definite.
+#[allow(clippy::too_many_arguments)]
+fn stage6(
+    p: &mut M9,
+    pf: &mut M9,
+    q: &M9,
+    f: &M9,
+    p_next: &M9,
+    b: &M96,
+    r: &M6,
+    s: Option<&M69>,
+) -> Option<Stage6> {
+    *pf = p_next * f;
+    p.copy_from(q);
+    p.gemm_tr(1.0, f, pf, 1.0);
+    let pg6 = p_next * b;
+    let mut m = r + b.transpose() * pg6;
+    regularize_fixed(&mut m);
+    let mut cross6 = b.transpose() * *pf;
+    if let Some(s) = s {
+        cross6 += s;
+    }
+    let chol = nalgebra::Cholesky::new(m)?;
+    let solved = chol.solve(&cross6);
+    p.gemm_tr(-1.0, &cross6, &solved, 1.0);
+    symmetrize(p);
+    Some(Stage6 {
+        m6: chol.unpack(),
+        cross6,
+        gain6: -solved,
+        pg6,
+    })
+}
+
 /// P = (P + P') / 2 against rounding.
 fn symmetrize(p: &mut M9) {
     for r in 0..NX {
@@ -863,46 +908,37 @@ impl RiccatiKkt {
                 agg.r6 = agg.factor(&r).map_err(|e| format!("knot {j}: {e}"))?;
                 st.r_red.copy_from(&agg.r6);
                 // The recursion on zeta, fixed-size (S = 0).
-                st.pf = p_next * st.f;
-                st.p.copy_from(&st.block.fixed_view::<NX, NX>(0, 0));
-                st.p.gemm_tr(1.0, &st.f, &st.pf, 1.0);
-                agg.pg6 = p_next * agg.b;
-                let mut m = agg.r6 + agg.b.transpose() * agg.pg6;
-                regularize_fixed(&mut m);
-                agg.cross6 = agg.b.transpose() * st.pf;
-                let chol = nalgebra::Cholesky::new(m)
-                    .ok_or_else(|| format!("knot {j}: aggregate block not positive definite"))?;
-                let solved = chol.solve(&agg.cross6);
-                st.p.gemm_tr(-1.0, &agg.cross6, &solved, 1.0);
-                agg.gain6 = -solved;
-                agg.m6 = chol.unpack();
+                let q = st.block.fixed_view::<NX, NX>(0, 0).into_owned();
+                let six = stage6(
+                    &mut st.p, &mut st.pf, &q, &st.f, p_next, &agg.b, &agg.r6, None,
+                )
+                .ok_or_else(|| format!("knot {j}: aggregate block not positive definite"))?;
+                (agg.m6, agg.cross6, agg.gain6, agg.pg6) = (six.m6, six.cross6, six.gain6, six.pg6);
                 // The general passes (the final rows' responses) read the same factors.
                 st.m_chol.copy_from(&agg.m6);
                 st.gain.copy_from(&agg.gain6);
                 st.cross.copy_from(&agg.cross6);
-                symmetrize(&mut st.p);
                 continue;
             } else if let Some(d) = st.direct6.as_mut() {
                 d.r = st.block.fixed_view::<6, 6>(NX, NX).into_owned();
                 d.s = st.block.fixed_view::<6, NX>(NX, 0).into_owned();
-                st.pf = p_next * st.f;
-                st.p.copy_from(&st.block.fixed_view::<NX, NX>(0, 0));
-                st.p.gemm_tr(1.0, &st.f, &st.pf, 1.0);
-                d.pg6 = p_next * d.g;
-                let mut m = d.r + d.g.transpose() * d.pg6;
-                regularize_fixed(&mut m);
-                d.cross6 = d.s + d.g.transpose() * st.pf;
-                let chol = nalgebra::Cholesky::new(m)
-                    .ok_or_else(|| format!("knot {j}: wrench block not positive definite"))?;
-                let solved = chol.solve(&d.cross6);
-                st.p.gemm_tr(-1.0, &d.cross6, &solved, 1.0);
-                d.gain6 = -solved;
-                d.m6 = chol.unpack();
+                let q = st.block.fixed_view::<NX, NX>(0, 0).into_owned();
+                let six = stage6(
+                    &mut st.p,
+                    &mut st.pf,
+                    &q,
+                    &st.f,
+                    p_next,
+                    &d.g,
+                    &d.r,
+                    Some(&d.s),
+                )
+                .ok_or_else(|| format!("knot {j}: wrench block not positive definite"))?;
+                (d.m6, d.cross6, d.gain6, d.pg6) = (six.m6, six.cross6, six.gain6, six.pg6);
                 // The general passes (the final rows' responses) read the same factors.
                 st.m_chol.copy_from(&d.m6);
                 st.gain.copy_from(&d.gain6);
                 st.cross.copy_from(&d.cross6);
-                symmetrize(&mut st.p);
                 continue;
             } else if nu > 0 {
                 st.r_red.copy_from(&st.block.view((NX, NX), (nu, nu)));
