@@ -96,6 +96,12 @@ pub enum Command {
         /// record_max_seconds splits it).
         #[arg(long, value_name = "FILE")]
         record: Option<PathBuf>,
+        /// SROS2 enclave of the node in ROS_SECURITY_KEYSTORE (as `--ros-args --enclave`),
+        /// e.g. /centroidal_planner; used with ROS_SECURITY_ENABLE=true
+        /// (ROS_SECURITY_STRATEGY=Enforce: refuse to start without a valid one;
+        /// ROS_SECURITY_ENCLAVE_OVERRIDE wins over it).
+        #[arg(long, value_name = "ENCLAVE")]
+        enclave: Option<String>,
     },
     /// Start the node in this process, send it a scenario over DDS on this machine and
     /// print the trajectory it publishes (no ROS install needed).
@@ -109,6 +115,16 @@ pub enum Command {
         /// Record the session on the node to this MCAP file (its `record_path`).
         #[arg(long, value_name = "FILE")]
         record: Option<PathBuf>,
+        /// SROS2 enclave of the node in ROS_SECURITY_KEYSTORE (as `--ros-args --enclave`),
+        /// e.g. /centroidal_planner; used with ROS_SECURITY_ENABLE=true
+        /// (ROS_SECURITY_STRATEGY=Enforce: refuse to start without a valid one;
+        /// ROS_SECURITY_ENCLAVE_OVERRIDE wins over it).
+        #[arg(long, value_name = "ENCLAVE")]
+        enclave: Option<String>,
+        /// SROS2 enclave of the demo's peer (publishes the plan and the state, reads
+        /// the trajectory), e.g. /robot_stack of scripts/sros2-keystore.sh.
+        #[arg(long, value_name = "ENCLAVE", default_value = "/robot_stack")]
+        peer_enclave: String,
     },
     /// Rewrite an MCAP file whose writer was killed (no summary, unfinished chunk) into
     /// a valid one, keeping every message of its closed chunks.
@@ -138,6 +154,10 @@ pub enum Command {
         /// With --realtime: publish a recorded topic under another name, FROM:=TO.
         #[arg(long = "remap", value_name = "FROM:=TO", requires = "realtime")]
         remap: Vec<String>,
+        /// With --realtime: the SROS2 enclave of the publishing participant (used with
+        /// ROS_SECURITY_ENABLE=true), e.g. /robot_stack.
+        #[arg(long, value_name = "ENCLAVE", requires = "realtime")]
+        enclave: Option<String>,
     },
 }
 
@@ -193,26 +213,35 @@ pub fn main_entry() -> i32 {
             params_file,
             remap,
             record,
+            enclave,
         } => node_commands::node_with_options(
             &namespace,
             params_file.as_deref(),
             &remap,
             record.as_deref(),
+            enclave.as_deref(),
         ),
         Command::Demo {
             scenario,
             plot,
             record,
-        } => {
-            node_commands::demo_with_record(scenario.as_deref(), plot.as_deref(), record.as_deref())
-        }
+            enclave,
+            peer_enclave,
+        } => node_commands::demo_with_record(
+            scenario.as_deref(),
+            plot.as_deref(),
+            record.as_deref(),
+            enclave.as_deref(),
+            &peer_enclave,
+        ),
         Command::Recover { input, output } => record_commands::recover(&input, &output),
         Command::Replay {
             input,
             realtime: true,
             remap,
+            enclave,
             ..
-        } => record_commands::replay_realtime(&input, &remap),
+        } => record_commands::replay_realtime(&input, &remap, enclave.as_deref()),
         Command::Replay {
             input,
             output,

@@ -10,7 +10,7 @@ use centroidal_ros::params::{self, NodeSettings};
 use centroidal_ros::visualization::active_at;
 use centroidal_ros::{self as ros, qos, type_name, TOPIC_NAMESPACE};
 use centroidal_session::topics;
-use ros2_client::{Context, ContextOptions, Name, NodeName, NodeOptions};
+use ros2_client::{Context, Name, NodeName, NodeOptions};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -49,6 +49,7 @@ fn node_config(
     namespace: &str,
     params_file: Option<&Path>,
     remaps: &[String],
+    enclave: Option<&str>,
 ) -> Result<NodeConfig, String> {
     let remaps = remaps
         .iter()
@@ -77,6 +78,7 @@ fn node_config(
         domain_id: ros::domain_id_from_env()?,
         settings,
         remaps,
+        enclave: enclave.map(str::to_string),
     })
 }
 
@@ -92,8 +94,9 @@ pub fn node_with_options(
     params_file: Option<&Path>,
     remaps: &[String],
     record: Option<&Path>,
+    enclave: Option<&str>,
 ) -> i32 {
-    let mut config = match node_config(namespace, params_file, remaps) {
+    let mut config = match node_config(namespace, params_file, remaps, enclave) {
         Ok(c) => c,
         Err(e) => {
             eprintln!("error: {e}");
@@ -178,8 +181,10 @@ pub fn demo_with_record(
     scenario_path: Option<&Path>,
     plot: Option<&Path>,
     record: Option<&Path>,
+    enclave: Option<&str>,
+    peer_enclave: &str,
 ) -> i32 {
-    match run_demo(scenario_path, plot, record) {
+    match run_demo(scenario_path, plot, record, enclave, peer_enclave) {
         Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e}");
@@ -192,6 +197,8 @@ fn run_demo(
     scenario_path: Option<&Path>,
     plot: Option<&Path>,
     record: Option<&Path>,
+    enclave: Option<&str>,
+    peer_enclave: &str,
 ) -> Result<i32, String> {
     let (scenario, source) = match scenario_path {
         Some(p) => (
@@ -225,6 +232,7 @@ fn run_demo(
     let config = NodeConfig {
         domain_id,
         settings: settings.clone(),
+        enclave: enclave.map(str::to_string),
         ..Default::default()
     };
     let (handle_tx, handle_rx) = std::sync::mpsc::channel();
@@ -241,7 +249,7 @@ fn run_demo(
             .unwrap_or_default();
         return Err(format!("the node did not start: {e}"));
     };
-    let outcome = demo_peer(&scenario, domain_id);
+    let outcome = demo_peer(&scenario, domain_id, peer_enclave);
     shutdown.request();
     let node_result = node_thread
         .join()
@@ -353,9 +361,16 @@ fn run_demo(
 fn demo_peer(
     scenario: &Scenario,
     domain_id: u16,
+    enclave: &str,
 ) -> Result<Vec<msg::CentroidalTrajectory>, String> {
     let dds = |e: ros2_client::CreateError| format!("demo peer: {e:?}");
-    let context = Context::with_options(ContextOptions::new().domain_id(domain_id)).map_err(dds)?;
+    let (options, _) = ros::security::context_options_from_env(
+        domain_id,
+        Some(enclave),
+        &ros::Logger::stderr_only(),
+    )
+    .map_err(|e| format!("demo peer: {e}"))?;
+    let context = Context::with_options(options).map_err(dds)?;
     let mut node = context
         .new_node(
             NodeName::new("/", "centroidal_demo").map_err(|e| format!("{e:?}"))?,

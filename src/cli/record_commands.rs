@@ -164,7 +164,7 @@ fn short_status(code: u8) -> &'static str {
 
 /// `centroidal replay --realtime IN.mcap [--remap FROM:=TO]...`: the recorded inputs
 /// on DDS at their recorded pace, for a running node.
-pub fn replay_realtime(input: &Path, remaps: &[String]) -> i32 {
+pub fn replay_realtime(input: &Path, remaps: &[String], enclave: Option<&str>) -> i32 {
     let remaps = match remaps
         .iter()
         .map(|r| r.parse::<centroidal_ros::Remap>())
@@ -186,6 +186,7 @@ pub fn replay_realtime(input: &Path, remaps: &[String]) -> i32 {
     let options = RealtimeOptions {
         domain_id,
         remaps,
+        enclave: enclave.map(str::to_string),
         ..Default::default()
     };
     match realtime_replay::replay_realtime(input, &options, &mut |line| eprintln!("replay: {line}"))

@@ -14,6 +14,8 @@
 //!   solve as `geometry_msgs/PolygonStamped` (the `capture_region_rate` parameter).
 //! - [`realtime_replay`]: `centroidal replay --realtime`, a recording's inputs published
 //!   again on DDS at their recorded pace.
+//! - [`security`]: SROS2 (ROS_SECURITY_* and `--enclave`): the enclave found, checked and
+//!   given to a secure participant.
 //! - [`clock`]: the node's ROS clock (wall, or `/clock` with `use_sim_time`).
 //! - [`wire`]: received samples as the bytes that came off the wire; input topics with
 //!   a bounded DDS cache.
@@ -26,6 +28,7 @@ pub mod node;
 pub mod params;
 pub mod realtime_replay;
 pub mod recording;
+pub mod security;
 pub mod visualization;
 pub mod wire;
 

@@ -32,8 +32,7 @@ use centroidal_session::Throttle;
 use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token, Waker};
 use ros2_client::dds::rustdds::{self, policy};
 use ros2_client::{
-    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher,
-    Subscription,
+    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, Subscription,
 };
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -63,6 +62,9 @@ pub struct NodeConfig {
     pub settings: NodeSettings,
     /// Topic remappings (`--remap FROM:=TO`), applied to the default names.
     pub remaps: Vec<Remap>,
+    /// `--enclave` (SROS2): the enclave in `ROS_SECURITY_KEYSTORE`, used when
+    /// `ROS_SECURITY_ENABLE=true` (see [`crate::security`]).
+    pub enclave: Option<String>,
 }
 
 impl Default for NodeConfig {
@@ -72,6 +74,7 @@ impl Default for NodeConfig {
             domain_id: 0,
             settings: NodeSettings::default(),
             remaps: Vec::new(),
+            enclave: None,
         }
     }
 }
@@ -321,8 +324,21 @@ fn lock(settings: &Mutex<NodeSettings>) -> std::sync::MutexGuard<'_, NodeSetting
 
 impl PlannerNode {
     pub fn new(config: NodeConfig) -> Result<PlannerNode, String> {
-        let context = Context::with_options(ContextOptions::new().domain_id(config.domain_id))
-            .map_err(|e| format!("cannot create the DDS participant: {e:?}"))?;
+        let (options, security) = crate::security::context_options_from_env(
+            config.domain_id,
+            config.enclave.as_deref(),
+            &Logger::stderr_only(),
+        )?;
+        let context = Context::with_options(options).map_err(|e| {
+            format!(
+                "cannot create the DDS participant{}: {e:?}",
+                match &security {
+                    crate::security::Security::Secure(enclave) =>
+                        format!(" with the enclave {}", enclave.dir.display()),
+                    _ => String::new(),
+                }
+            )
+        })?;
         let settings = Arc::new(Mutex::new(config.settings.clone()));
         // The poll and its waker come first: the parameter callback wakes the main loop
         // so that a new `record_path` takes effect at once, not at the next message.

@@ -13,7 +13,7 @@ use super::{qos, remapped, split_topic_name, type_name, Remap};
 use centroidal_msgs::{cdr, messages as msg};
 use centroidal_record::scan::{self, Event};
 use centroidal_record::{schema, writer};
-use ros2_client::{Context, ContextOptions, Name, Node, NodeName, NodeOptions, Publisher};
+use ros2_client::{Context, Name, Node, NodeName, NodeOptions, Publisher};
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -30,6 +30,8 @@ pub struct RealtimeOptions {
     pub settle: Duration,
     /// Wait after the last message before leaving.
     pub linger: Duration,
+    /// `--enclave` (SROS2), used with `ROS_SECURITY_ENABLE=true` ([`crate::security`]).
+    pub enclave: Option<String>,
 }
 
 impl Default for RealtimeOptions {
@@ -40,6 +42,7 @@ impl Default for RealtimeOptions {
             match_timeout: Duration::from_secs(20),
             settle: Duration::from_millis(500),
             linger: Duration::from_millis(500),
+            enclave: None,
         }
     }
 }
@@ -184,7 +187,12 @@ pub fn replay_realtime(
     };
     let (first_log_time, last_log_time) = (first.log_time, last.log_time);
 
-    let context = Context::with_options(ContextOptions::new().domain_id(options.domain_id))
+    let (context_options, _security) = crate::security::context_options_from_env(
+        options.domain_id,
+        options.enclave.as_deref(),
+        &crate::Logger::stderr_only(),
+    )?;
+    let context = Context::with_options(context_options)
         .map_err(|e| format!("cannot create the DDS participant: {e:?}"))?;
     let mut node = context
         .new_node(
