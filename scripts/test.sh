@@ -19,6 +19,10 @@ status=0
 CARGO_PROFILE_RELEASE_DEBUG=1 cargo test --release --locked --manifest-path vendor/rustdds/Cargo.toml \
   --target-dir target --lib -- repair:: path_mtu_ preemptive_acknack --skip repair_waits_for_control_backlog \
   2>&1 | tee "$log" || status=$?
+# The DDS-Security patch (issue 17), with the crate's `security` feature.
+CARGO_PROFILE_RELEASE_DEBUG=1 cargo test --release --locked --manifest-path vendor/rustdds/Cargo.toml \
+  --target-dir target --features security --lib -- security::certificate:: \
+  2>&1 | tee -a "$log" || status=$?
 cargo test --release --locked --no-fail-fast --workspace --all-targets 2>&1 | tee -a "$log" || status=$?
 awk '/^test result:/ { for (i = 1; i < NF; i++) { if ($(i + 1) ~ /^passed/) p += $i; if ($(i + 1) ~ /^failed/) f += $i } }
      END { printf "%d passed, %d failed\n", p, f }' "$log"
