@@ -22,7 +22,8 @@
 #       one more enclave of an existing keystore. ROLE: node, robot, robot_no_plan (robot
 #       without the permission to publish the plan), robot_no_trajectory (robot without
 #       the permission to read the trajectory). --expired: a certificate whose validity
-#       ended yesterday (for tests).
+#       ended yesterday, with a grant valid now
+#       (for tests).
 #
 # The permissions list exactly the DDS topics the node creates (ROS 2 names mangled as
 # SROS2 does: topics rt/NAME, service requests rq/NAMERequest, replies rr/NAMEReply),
@@ -213,10 +214,14 @@ EOF
   rm -rf "$tmp"
   cp "$keystore/public/identity_ca.cert.pem" "$keystore/public/permissions_ca.cert.pem" "$dir/"
   cp "$keystore/enclaves/governance.p7s" "$dir/governance.p7s"
-  # The grant's validity is the certificate's (ISO 8601, UTC).
+  # The grant's validity (ISO 8601, UTC): the certificate's, but for --expired, whose
+  # grant is valid now, so that only the certificate has expired.
   local not_before not_after
   not_before=$(date -u -d "$(openssl x509 -noout -startdate -in "$dir/cert.pem" | cut -d= -f2)" +%Y-%m-%dT%H:%M:%S)
   not_after=$(date -u -d "$(openssl x509 -noout -enddate -in "$dir/cert.pem" | cut -d= -f2)" +%Y-%m-%dT%H:%M:%S)
+  if [ "$expired" = 1 ]; then
+    not_after=$(date -u -d "+$days days" +%Y-%m-%dT%H:%M:%S)
+  fi
   permissions_xml "$enclave" "$role" "$not_before" "$not_after" > "$dir/permissions.xml"
   sign "$dir/permissions.xml" "$dir/permissions.p7s"
   echo "sros2-keystore.sh: enclave $enclave ($role) in $dir" >&2

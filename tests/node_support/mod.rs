@@ -79,6 +79,16 @@ pub struct NodeProcess {
 
 impl NodeProcess {
     pub fn start(domain: u16, name: &str, extra: &[&str]) -> NodeProcess {
+        NodeProcess::start_with_env(domain, name, extra, &[])
+    }
+
+    /// With these environment variables set too (e.g. ROS_SECURITY_*).
+    pub fn start_with_env(
+        domain: u16,
+        name: &str,
+        extra: &[&str],
+        env: &[(&str, &str)],
+    ) -> NodeProcess {
         let log =
             std::env::temp_dir().join(format!("centroidal-{name}-{}.log", std::process::id()));
         let file = std::fs::File::create(&log).unwrap();
@@ -86,6 +96,7 @@ impl NodeProcess {
             .arg("node")
             .args(extra)
             .env("ROS_DOMAIN_ID", domain.to_string())
+            .envs(env.iter().copied())
             .stdin(Stdio::null())
             .stdout(file.try_clone().unwrap())
             .stderr(file)
@@ -230,10 +241,25 @@ pub struct PlannerPeer {
 
 impl PlannerPeer {
     pub fn new(domain: u16, name: &str, reader_depth: Option<usize>) -> PlannerPeer {
+        PlannerPeer::try_with_options(
+            ros2_client::ContextOptions::new().domain_id(domain),
+            name,
+            reader_depth,
+        )
+        .unwrap()
+    }
+
+    /// A participant with these options (e.g. DDS-Security); Err names the entity that
+    /// could not be created (a secure participant's permissions may forbid one).
+    pub fn try_with_options(
+        options: ros2_client::ContextOptions,
+        name: &str,
+        reader_depth: Option<usize>,
+    ) -> Result<PlannerPeer, String> {
         use centroidal_msgs::messages as msg;
         use centroidal_ros::{qos, type_name};
-        use ros2_client::{Context, ContextOptions, Name, NodeName, NodeOptions};
-        let context = Context::with_options(ContextOptions::new().domain_id(domain)).unwrap();
+        use ros2_client::{Context, Name, NodeName, NodeOptions};
+        let context = Context::with_options(options).map_err(|e| format!("participant: {e:?}"))?;
         let mut node = context
             .new_node(
                 NodeName::new("/", name).unwrap(),
@@ -241,32 +267,38 @@ impl PlannerPeer {
                     .enable_rosout(false)
                     .start_parameter_services(false),
             )
-            .unwrap();
-        let topic = |base: &str, ty: &str, q: &ros2_client::QosProfile| {
-            node.create_topic(&Name::new("/centroidal", base).unwrap(), type_name(ty), q)
-                .unwrap()
-        };
-        let plan_topic = topic("contact_plan", "ContactPlan", &qos::latched());
-        let state_topic = topic("state", "CentroidalState", &qos::state_writer());
-        let trajectory_topic = topic("trajectory", "CentroidalTrajectory", &qos::latched());
+            .map_err(|e| format!("node: {e:?}"))?;
+        let topic =
+            |node: &mut ros2_client::Node, base: &str, ty: &str, q: &ros2_client::QosProfile| {
+                node.create_topic(&Name::new("/centroidal", base).unwrap(), type_name(ty), q)
+                    .map_err(|e| format!("topic {base}: {e:?}"))
+            };
+        let plan_topic = topic(&mut node, "contact_plan", "ContactPlan", &qos::latched())?;
+        let state_topic = topic(&mut node, "state", "CentroidalState", &qos::state_writer())?;
+        let trajectory_topic = topic(
+            &mut node,
+            "trajectory",
+            "CentroidalTrajectory",
+            &qos::latched(),
+        )?;
         let plan_writer = node
             .create_publisher::<msg::ContactPlan>(&plan_topic, None)
-            .unwrap();
+            .map_err(|e| format!("plan writer: {e:?}"))?;
         let state_writer = node
             .create_publisher::<msg::CentroidalState>(&state_topic, None)
-            .unwrap();
+            .map_err(|e| format!("state writer: {e:?}"))?;
         let reader_qos = reader_depth
             .map(|depth| qos::latched().history(ros2_client::qos::History::KeepLast { depth }));
         let reader = node
             .create_subscription::<msg::CentroidalTrajectory>(&trajectory_topic, reader_qos)
-            .unwrap();
-        PlannerPeer {
+            .map_err(|e| format!("trajectory reader: {e:?}"))?;
+        Ok(PlannerPeer {
             node,
             plan_writer,
             state_writer,
             reader,
             _context: context,
-        }
+        })
     }
 
     /// Runs the participant's spinner (graph, services) on a thread of its own.
