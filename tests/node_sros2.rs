@@ -13,7 +13,8 @@
 //! - Enforce refuses bad enclaves at start, naming the file; Permissive starts
 //!   unsecured and says so.
 
-use centroidal_msgs::{messages as msg, Scenario};
+use centroidal_msgs::{cdr, messages as msg, Scenario};
+use centroidal_record::scan::{self, Event};
 use ros2_client::rcl_interfaces::{SetParametersRequest, SetParametersResponse};
 use ros2_client::{
     ContextOptions, Name, Parameter, ParameterValue, QosProfile, ServiceMapping, ServiceTypeName,
@@ -193,10 +194,16 @@ fn secure_node_serves_only_authorised_peers(protection: &str, offset: u16, set_p
     log::set_max_level(log::LevelFilter::Info);
     let keys = Keystores::new(&protection.to_lowercase(), protection);
     let domain = random_domain(offset);
+    let record = keys.root.join("session.mcap");
     let node = start_node(
         domain,
         &format!("sros2-{protection}"),
-        &["--enclave", "/centroidal_planner"],
+        &[
+            "--enclave",
+            "/centroidal_planner",
+            "--record",
+            record.to_str().unwrap(),
+        ],
         &secure_env(&keys.main, "Enforce"),
     );
     wait_for(
@@ -343,6 +350,51 @@ fn secure_node_serves_only_authorised_peers(protection: &str, offset: u16, set_p
     drop(robot);
     let log = node.terminate(Duration::from_secs(15));
     assert!(log.contains("shutting down"), "{log}");
+
+    // The recording: what the node received and sent, decrypted (the authorised plan
+    // and its trajectory), its metadata saying the session was secured, and no key or
+    // certificate in the file.
+    let mut plans = Vec::new();
+    let mut trajectories = Vec::new();
+    let mut security = Vec::new();
+    let mut pem = false;
+    scan::scan(&record, |e| {
+        let has_pem = |b: &[u8]| b.windows(10).any(|w| w == b"-----BEGIN");
+        match &e {
+            Event::Message(m) => pem |= has_pem(&m.data),
+            Event::Metadata(m) => pem |= m.metadata.values().any(|v| has_pem(v.as_bytes())),
+            _ => {}
+        }
+        match e {
+            Event::Message(m) if m.channel.topic == "/centroidal/contact_plan" => {
+                plans.push(cdr::from_cdr::<msg::ContactPlan>(&m.data).unwrap().plan_id)
+            }
+            Event::Message(m) if m.channel.topic == "/centroidal/trajectory" => trajectories.push(
+                cdr::from_cdr::<msg::CentroidalTrajectory>(&m.data)
+                    .unwrap()
+                    .plan_id,
+            ),
+            Event::Metadata(m) if m.name == "centroidal" => {
+                security.push(m.metadata.get("dds_security").cloned())
+            }
+            _ => {}
+        }
+        Ok(())
+    })
+    .unwrap();
+    assert!(plans.iter().any(|p| p == "sros2_authorised"), "{plans:?}");
+    assert!(
+        trajectories.iter().any(|p| p == "sros2_authorised"),
+        "{trajectories:?}"
+    );
+    assert!(!plans.iter().any(|p| p.contains("intruder")), "{plans:?}");
+    assert!(
+        !security.is_empty()
+            && security.iter().all(|s| s.as_deref()
+                == Some("SROS2 enclave /centroidal_planner (CN=/centroidal_planner): the messages are recorded decrypted")),
+        "{security:?}"
+    );
+    assert!(!pem, "PEM text (a key or certificate) in the recording");
 }
 
 #[test]

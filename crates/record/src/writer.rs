@@ -57,6 +57,9 @@ pub const KEY_GIT_REVISION: &str = "git_revision";
 pub const KEY_SINCE: &str = "since_log_time_ns";
 /// Prefix of the node's parameters among the keys (`parameter.time_step`, ...).
 pub const PARAMETER_PREFIX: &str = "parameter.";
+/// Whether the session ran under DDS-Security (SROS2): the enclave and the
+/// certificate's subject, never a key or a certificate; absent when security was off.
+pub const KEY_DDS_SECURITY: &str = "dds_security";
 
 /// rosbag2's Metadata record and its key.
 pub const ROSBAG2_METADATA_NAME: &str = "rosbag2";
@@ -197,6 +200,8 @@ pub struct BagOptions {
     pub ros_distro: String,
     /// Offered QoS per topic, for the channels created from then on.
     pub topic_qos: BTreeMap<String, Vec<OfferedQos>>,
+    /// [`KEY_DDS_SECURITY`] of the `centroidal` record; empty: not written.
+    pub dds_security: String,
 }
 
 impl BagOptions {
@@ -210,6 +215,7 @@ impl BagOptions {
             parameters: BTreeMap::new(),
             ros_distro: String::new(),
             topic_qos: BTreeMap::new(),
+            dds_security: String::new(),
         }
     }
 
@@ -359,6 +365,12 @@ impl BagWriter {
         ]);
         for (name, value) in &self.parameters {
             metadata.insert(format!("{PARAMETER_PREFIX}{name}"), value.clone());
+        }
+        if !self.options.dds_security.is_empty() {
+            metadata.insert(
+                KEY_DDS_SECURITY.to_string(),
+                self.options.dds_security.clone(),
+            );
         }
         Metadata {
             name: METADATA_NAME.into(),

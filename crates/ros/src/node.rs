@@ -373,15 +373,27 @@ impl PlannerNode {
             markers: full_name(MARKERS),
         };
         // Logs to stderr until the node (and its /rosout) exists.
-        let recording = Arc::new(Recording::new(
-            Logger::stderr_only(),
-            vec![
-                names.trajectory.clone(),
-                names.com_path.clone(),
-                names.markers.clone(),
-                full_name(capture_region::CAPTURE_REGION),
-            ],
-        ));
+        let recording = Arc::new(
+            Recording::new(
+                Logger::stderr_only(),
+                vec![
+                    names.trajectory.clone(),
+                    names.com_path.clone(),
+                    names.markers.clone(),
+                    full_name(capture_region::CAPTURE_REGION),
+                ],
+            )
+            .with_dds_security(match &security {
+                crate::security::Security::Secure(e) => format!(
+                    "SROS2 enclave {} ({}): the messages are recorded decrypted",
+                    e.name, e.subject
+                ),
+                crate::security::Security::Unsecured { .. } => {
+                    "off: ROS_SECURITY_ENABLE=true but Permissive without a valid enclave".into()
+                }
+                crate::security::Security::Off => String::new(),
+            }),
+        );
 
         let mut options = NodeOptions::new().enable_rosout(true);
         for (name, value) in super::params::declarations(&config.settings) {

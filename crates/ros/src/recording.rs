@@ -46,6 +46,8 @@ pub struct Recording {
     published: Vec<String>,
     /// The ROS distribution of the build (`ros_distro` of the files).
     ros_distro: String,
+    /// `dds_security` of the files (the enclave, under SROS2); empty when off.
+    dds_security: String,
 }
 
 /// How files are named for `record_path` (see [`NodeSettings::record_path`]): exactly
@@ -68,7 +70,15 @@ impl Recording {
             log: Mutex::new(log),
             published,
             ros_distro: super::ROS_DISTRO.to_string(),
+            dds_security: String::new(),
         }
+    }
+
+    /// Says in every file's metadata that the session ran under DDS-Security (the
+    /// enclave and subject; no keys or certificates).
+    pub fn with_dds_security(mut self, text: String) -> Recording {
+        self.dds_security = text;
+        self
     }
 
     /// Where the recording's messages are logged from now on.
@@ -164,6 +174,7 @@ impl Recording {
         bag.max_seconds = settings.record_max_seconds;
         bag.parameters = settings.parameter_texts();
         bag.ros_distro = self.ros_distro.clone();
+        bag.dds_security = self.dds_security.clone();
         for topic in &self.published {
             bag.topic_qos
                 .insert(topic.clone(), vec![OfferedQos::latched()]);
