@@ -12,7 +12,7 @@
 #                                            permissions.xml permissions.p7s
 #
 # Usage:
-#   scripts/sros2-keystore.sh [--protection ENCRYPT|SIGN] KEYSTORE
+#   scripts/sros2-keystore.sh [--protection ENCRYPT|SIGN] [--metadata-protection KIND] KEYSTORE
 #       a new keystore (CA and governance, unless KEYSTORE/public/ca.cert.pem exists)
 #       and the two enclaves of a deployment:
 #         /centroidal_planner  (role node:  the node, `centroidal node --enclave /centroidal_planner`)
@@ -30,16 +30,19 @@
 # for the node at the root namespace with the default topic names (no --remap). The
 # governance protects every topic with --protection (default ENCRYPT): discovery and
 # liveliness ENCRYPT, RTPS messages SIGN, topic data and metadata ENCRYPT (or SIGN),
-# read and write access control on, unauthenticated participants not allowed. Domains
+# read and write access control on, unauthenticated participants not allowed
+# (--metadata-protection ENCRYPT, SIGN or NONE: the submessages' protection apart). Domains
 # 0-232 (the ones ROS_DOMAIN_ID may name).
 set -euo pipefail
 
 protection=ENCRYPT
+metadata_protection=
 days=3650
 expired=0
 while [ $# -gt 0 ]; do
   case $1 in
     --protection) protection=$2; shift 2 ;;
+    --metadata-protection) metadata_protection=$2; shift 2 ;;
     --days) days=$2; shift 2 ;;
     --expired) expired=1; shift ;;
     -h|--help) sed -n '2,33p' "$0"; exit 0 ;;
@@ -47,6 +50,8 @@ while [ $# -gt 0 ]; do
   esac
 done
 case $protection in ENCRYPT|SIGN) ;; *) echo "sros2-keystore.sh: --protection ENCRYPT or SIGN" >&2; exit 2 ;; esac
+metadata_protection=${metadata_protection:-$protection}
+case $metadata_protection in ENCRYPT|SIGN|NONE) ;; *) echo "sros2-keystore.sh: --metadata-protection ENCRYPT, SIGN or NONE" >&2; exit 2 ;; esac
 command -v openssl >/dev/null || { echo "sros2-keystore.sh: needs openssl (apt-get install openssl)" >&2; exit 1; }
 
 # The node's DDS topics (crates/session/src/topics.rs, crates/ros/src/node.rs,
@@ -134,7 +139,7 @@ governance_xml() {
           <enable_liveliness_protection>true</enable_liveliness_protection>
           <enable_read_access_control>true</enable_read_access_control>
           <enable_write_access_control>true</enable_write_access_control>
-          <metadata_protection_kind>$protection</metadata_protection_kind>
+          <metadata_protection_kind>$metadata_protection</metadata_protection_kind>
           <data_protection_kind>$protection</data_protection_kind>
         </topic_rule>
       </topic_access_rules>

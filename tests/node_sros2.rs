@@ -35,6 +35,10 @@ struct Keystores {
 
 impl Keystores {
     fn new(tag: &str, protection: &str) -> Keystores {
+        Keystores::with_metadata(tag, protection, protection)
+    }
+
+    fn with_metadata(tag: &str, protection: &str, metadata: &str) -> Keystores {
         let root =
             std::env::temp_dir().join(format!("centroidal-sros2-{tag}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&root);
@@ -50,8 +54,14 @@ impl Keystores {
             );
         };
         let m = main.to_str().unwrap();
-        run(&["--protection", protection, m]);
-        run(&["--protection", protection, other.to_str().unwrap()]);
+        let kinds = [
+            "--protection",
+            protection,
+            "--metadata-protection",
+            metadata,
+        ];
+        run(&[&kinds[..], &[m]].concat());
+        run(&[&kinds[..], &[other.to_str().unwrap()]].concat());
         run(&["enclave", m, "/robot_no_plan", "robot_no_plan"]);
         run(&["enclave", m, "/robot_no_trajectory", "robot_no_trajectory"]);
         run(&["--expired", "enclave", m, "/expired", "robot"]);
@@ -190,9 +200,17 @@ impl log::Log for DebugLog {
 static DEBUG_LOG: DebugLog = DebugLog;
 
 fn secure_node_serves_only_authorised_peers(protection: &str, offset: u16, set_parameters: bool) {
+    secure_node_serves(protection, protection, offset, set_parameters)
+}
+
+fn secure_node_serves(protection: &str, metadata: &str, offset: u16, set_parameters: bool) {
     let _ = log::set_logger(&DEBUG_LOG);
     log::set_max_level(log::LevelFilter::Info);
-    let keys = Keystores::new(&protection.to_lowercase(), protection);
+    let keys = Keystores::with_metadata(
+        &format!("{protection}-{metadata}").to_lowercase(),
+        protection,
+        metadata,
+    );
     let domain = random_domain(offset);
     let record = keys.root.join("session.mcap");
     let node = start_node(
@@ -417,6 +435,14 @@ fn secure_node_sign_serves_only_authorised_peers() {
 #[ignore]
 fn secure_set_parameters_reply_reaches_the_client() {
     secure_node_serves_only_authorised_peers("ENCRYPT", 4, true);
+}
+
+/// The same with the submessages unprotected (metadata_protection_kind NONE) and the
+/// data still encrypted.
+#[test]
+#[ignore]
+fn secure_set_parameters_reply_without_metadata_protection() {
+    secure_node_serves("ENCRYPT", "NONE", 5, true);
 }
 
 /// `centroidal node` with this environment; (exit status or None if still running
