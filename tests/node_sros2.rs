@@ -181,6 +181,83 @@ fn set_time_step_over_security(
     assert!(reply.results[0].successful, "{}", reply.results[0].reason);
 }
 
+/// Every packet on this machine's interfaces (loopback included) while it runs, searched
+/// for a needle: a raw AF_PACKET socket (needs root or CAP_NET_RAW, as tcpdump does).
+struct Capture {
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    thread: Option<std::thread::JoinHandle<(usize, usize, usize)>>,
+}
+
+impl Capture {
+    fn start(needle: &[u8]) -> Capture {
+        use std::sync::atomic::{AtomicBool, Ordering};
+        // SAFETY: plain socket(2)/setsockopt(2)/recv(2)/close(2) on a descriptor this
+        // function owns, into a buffer of the length passed.
+        let fd = unsafe {
+            libc::socket(
+                libc::AF_PACKET,
+                libc::SOCK_RAW,
+                (libc::ETH_P_ALL as u16).to_be() as i32,
+            )
+        };
+        assert!(
+            fd >= 0,
+            "a raw packet socket for the capture needs root or CAP_NET_RAW: {}",
+            std::io::Error::last_os_error()
+        );
+        let timeout = libc::timeval {
+            tv_sec: 0,
+            tv_usec: 100_000,
+        };
+        unsafe {
+            libc::setsockopt(
+                fd,
+                libc::SOL_SOCKET,
+                libc::SO_RCVTIMEO,
+                &timeout as *const _ as *const libc::c_void,
+                std::mem::size_of::<libc::timeval>() as u32,
+            )
+        };
+        let stop = std::sync::Arc::new(AtomicBool::new(false));
+        let stopped = std::sync::Arc::clone(&stop);
+        let needle = needle.to_vec();
+        let thread = std::thread::spawn(move || {
+            let mut buffer = vec![0u8; 1 << 16];
+            let (mut packets, mut bytes, mut hits) = (0, 0, 0);
+            while !stopped.load(Ordering::SeqCst) {
+                let n = unsafe {
+                    libc::recv(
+                        fd,
+                        buffer.as_mut_ptr() as *mut libc::c_void,
+                        buffer.len(),
+                        0,
+                    )
+                };
+                if n > 0 {
+                    let packet = &buffer[..n as usize];
+                    packets += 1;
+                    bytes += packet.len();
+                    if packet.windows(needle.len()).any(|w| w == needle.as_slice()) {
+                        hits += 1;
+                    }
+                }
+            }
+            unsafe { libc::close(fd) };
+            (packets, bytes, hits)
+        });
+        Capture {
+            stop,
+            thread: Some(thread),
+        }
+    }
+
+    /// (packets, bytes, packets holding the needle)
+    fn finish(mut self) -> (usize, usize, usize) {
+        self.stop.store(true, std::sync::atomic::Ordering::SeqCst);
+        self.thread.take().unwrap().join().unwrap()
+    }
+}
+
 fn service_qos() -> QosProfile {
     QosProfile::publisher_default().history(ros2_client::qos::History::KeepLast { depth: 1 })
 }
@@ -212,6 +289,11 @@ fn secure_node_serves(protection: &str, metadata: &str, offset: u16, set_paramet
         metadata,
     );
     let domain = random_domain(offset);
+    // The plan's id travels in the plan and in every trajectory: on the wire it must
+    // not be readable where the governance encrypts the data (it is where it only
+    // signs, which shows that the capture sees the traffic).
+    let authorised_id = format!("sros2_authorised_{}", std::process::id());
+    let capture = Capture::start(authorised_id.as_bytes());
     let record = keys.root.join("session.mcap");
     let node = start_node(
         domain,
@@ -259,13 +341,8 @@ fn secure_node_serves(protection: &str, metadata: &str, offset: u16, set_paramet
         Duration::from_secs(60),
         || robot.state_writer.get_subscription_count(&robot.node) > 0,
     );
-    let t = try_plan(
-        &robot,
-        &scenario,
-        "sros2_authorised",
-        Duration::from_secs(60),
-    )
-    .unwrap_or_else(|| panic!("no trajectory for the authorised peer:\n{}", node.log()));
+    let t = try_plan(&robot, &scenario, &authorised_id, Duration::from_secs(60))
+        .unwrap_or_else(|| panic!("no trajectory for the authorised peer:\n{}", node.log()));
     assert_eq!(
         t.status,
         msg::CentroidalTrajectory::CONVERGED,
@@ -280,6 +357,19 @@ fn secure_node_serves(protection: &str, metadata: &str, offset: u16, set_paramet
         );
         assert!(dynamics_residual(&t, &scenario.plan) < 1e-6);
         assert!(cone_violation(&t, &scenario.plan) < 1e-6);
+    }
+    let (packets, bytes, hits) = capture.finish();
+    eprintln!(
+        "capture ({protection} data): {packets} packets, {bytes} bytes, {hits} with the plan id {authorised_id}"
+    );
+    assert!(packets > 0, "the capture saw nothing");
+    if protection == "ENCRYPT" {
+        assert_eq!(hits, 0, "the plan id in plaintext on the wire");
+    } else {
+        assert!(
+            hits > 0,
+            "SIGN leaves the data readable: the capture missed it"
+        );
     }
     if set_parameters {
         set_time_step_over_security(&client, &node);
@@ -400,9 +490,9 @@ fn secure_node_serves(protection: &str, metadata: &str, offset: u16, set_paramet
         Ok(())
     })
     .unwrap();
-    assert!(plans.iter().any(|p| p == "sros2_authorised"), "{plans:?}");
+    assert!(plans.iter().any(|p| *p == authorised_id), "{plans:?}");
     assert!(
-        trajectories.iter().any(|p| p == "sros2_authorised"),
+        trajectories.iter().any(|p| *p == authorised_id),
         "{trajectories:?}"
     );
     assert!(!plans.iter().any(|p| p.contains("intruder")), "{plans:?}");
