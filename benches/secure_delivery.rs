@@ -11,7 +11,15 @@
 //!
 //! Known (RustDDS 0.15.1): under DDS-Security a sample above about 64 KB is not
 //! delivered at all (60 kB arrives, 70 kB does not, in this process between two secure
-//! participants); the line then says NOT DELIVERED.
+//! participants); the line then says NOT DELIVERED. `SROS2_DEBUG=1 SKIP_NODE=1
+//! SMOKE_BYTES=70000 cargo test --release --bench secure_delivery` shows why (RustDDS's
+//! log): the writer's DATAFRAG datagrams, packed to the 65480-byte budget of
+//! vendor/rustdds's large-data patch, grow by the crypto header and footer to 65520
+//! bytes and the kernel refuses them ("Message too long"); the fragments repaired one
+//! by one arrive, but the reader refuses each of them ("DataFrag serializedData
+//! length=300 exceeds fragmentsInSubmessage=1 x fragmentSize=256": upstream's
+//! DataFrag length check runs on the still payload-encrypted fragment when the
+//! submessage itself was protected).
 //!
 //! The plain and secure runs alternate (plain, secure, plain, secure) so that a load
 //! change on the machine shows as a difference between the two runs of one kind.
@@ -313,7 +321,26 @@ fn delivery(keystore: Option<&Path>, bytes: usize, count: usize, offset: u16) ->
     (latencies, size)
 }
 
+/// `SROS2_DEBUG=1`: RustDDS's and ros2-client's warnings and errors on stderr.
+struct DebugLog;
+impl log::Log for DebugLog {
+    fn enabled(&self, m: &log::Metadata) -> bool {
+        m.level() <= log::Level::Warn
+    }
+    fn log(&self, r: &log::Record) {
+        if self.enabled(r.metadata()) {
+            eprintln!("{} {} {}", r.level(), r.target(), r.args());
+        }
+    }
+    fn flush(&self) {}
+}
+static DEBUG_LOG: DebugLog = DebugLog;
+
 fn main() {
+    if std::env::var("SROS2_DEBUG").is_ok() {
+        let _ = log::set_logger(&DEBUG_LOG);
+        log::set_max_level(log::LevelFilter::Warn);
+    }
     let measuring = std::env::args().any(|a| a == "--bench");
     let root = std::env::temp_dir().join(format!("centroidal-secure-bench-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&root);
@@ -331,15 +358,25 @@ fn main() {
     let (states, samples, bytes) = if measuring {
         (200, 30, 1_000_000)
     } else {
-        (3, 2, 50_000)
+        (
+            3,
+            2,
+            std::env::var("SMOKE_BYTES")
+                .ok()
+                .and_then(|b| b.parse().ok())
+                .unwrap_or(50_000),
+        )
     };
     let ms = |s: f64| s * 1e3;
     println!("\n## secure (SROS2, ENCRYPT) against plain DDS, loopback");
     for round in 0..2u16 {
         for (what, ks) in [("plain ", None), ("secure", Some(keystore.as_path()))] {
             let offset = round * 2 + ks.is_some() as u16;
-            let (lat, over, knots) =
-                node_latency(&scenario, ks, states, Duration::from_millis(100), offset);
+            let (lat, over, knots) = if std::env::var("SKIP_NODE").is_ok() {
+                (vec![0.0], vec![0.0], 0)
+            } else {
+                node_latency(&scenario, ks, states, Duration::from_millis(100), offset)
+            };
             assert!(!lat.is_empty(), "{what}: no state answered");
             println!(
                 "{what} state -> trajectory ({knots} knots, {} of {states} answered): p50 {:.2} ms, p99 {:.2} ms; less solve_time p50 {:.2} ms, p99 {:.2} ms",
