@@ -9,17 +9,10 @@
 //!    process (reliable, the trajectory's QoS), 30 samples, p50 and p99 of publish ->
 //!    take.
 //!
-//! Known (RustDDS 0.15.1): under DDS-Security a sample above about 64 KB is not
-//! delivered at all (60 kB arrives, 70 kB does not, in this process between two secure
-//! participants); the line then says NOT DELIVERED. `SROS2_DEBUG=1 SKIP_NODE=1
-//! SMOKE_BYTES=70000 cargo test --release --bench secure_delivery` shows why (RustDDS's
-//! log): the writer's DATAFRAG datagrams, packed to the 65480-byte budget of
-//! vendor/rustdds's large-data patch, grow by the crypto header and footer to 65520
-//! bytes and the kernel refuses them ("Message too long"); the fragments repaired one
-//! by one arrive, but the reader refuses each of them ("DataFrag serializedData
-//! length=300 exceeds fragmentsInSubmessage=1 x fragmentSize=256": upstream's
-//! DataFrag length check runs on the still payload-encrypted fragment when the
-//! submessage itself was protected).
+//! Before vendor/rustdds-0.15.1-security-fragmented-samples.patch no sample above about
+//! 64 kB arrived under security (the line then says NOT DELIVERED); `SROS2_DEBUG=1
+//! SKIP_NODE=1 SMOKE_BYTES=70000 cargo test --release --bench secure_delivery` shows
+//! RustDDS's warnings and errors for one size (vendor/README.md has what they were).
 //!
 //! The plain and secure runs alternate (plain, secure, plain, secure) so that a load
 //! change on the machine shows as a difference between the two runs of one kind.
