@@ -286,7 +286,7 @@ fn delivery(keystore: Option<&Path>, bytes: usize, count: usize, offset: u16) ->
             let _ = writer.publish(sample.clone());
             last = Instant::now();
         }
-        while let Ok(Some(_)) = reader.take() {
+        if let Ok(Some(_)) = reader.take() {
             break 'warm;
         }
         std::thread::sleep(Duration::from_millis(2));

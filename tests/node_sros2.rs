@@ -490,11 +490,8 @@ fn secure_node_serves(protection: &str, metadata: &str, offset: u16, set_paramet
         Ok(())
     })
     .unwrap();
-    assert!(plans.iter().any(|p| *p == authorised_id), "{plans:?}");
-    assert!(
-        trajectories.iter().any(|p| *p == authorised_id),
-        "{trajectories:?}"
-    );
+    assert!(plans.contains(&authorised_id), "{plans:?}");
+    assert!(trajectories.contains(&authorised_id), "{trajectories:?}");
     assert!(!plans.iter().any(|p| p.contains("intruder")), "{plans:?}");
     assert!(
         !security.is_empty()
