@@ -48,6 +48,7 @@ fn node_config(
     namespace: &str,
     params_file: Option<&Path>,
     remaps: &[String],
+    enclave: Option<&str>,
 ) -> Result<NodeConfig, String> {
     let remaps = remaps
         .iter()
@@ -76,6 +77,7 @@ fn node_config(
         domain_id: ros::domain_id_from_env()?,
         settings,
         remaps,
+        enclave: enclave.map(str::to_string),
     })
 }
 
@@ -91,8 +93,9 @@ pub fn node_with_options(
     params_file: Option<&Path>,
     remaps: &[String],
     record: Option<&Path>,
+    enclave: Option<&str>,
 ) -> i32 {
-    let mut config = match node_config(namespace, params_file, remaps) {
+    let mut config = match node_config(namespace, params_file, remaps, enclave) {
         Ok(c) => c,
         Err(e) => {
             eprintln!("error: {e}");
@@ -177,8 +180,10 @@ pub fn demo_with_record(
     scenario_path: Option<&Path>,
     plot: Option<&Path>,
     record: Option<&Path>,
+    enclave: Option<&str>,
+    peer_enclave: &str,
 ) -> i32 {
-    match run_demo(scenario_path, plot, record) {
+    match run_demo(scenario_path, plot, record, enclave, peer_enclave) {
         Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e}");
@@ -191,6 +196,8 @@ fn run_demo(
     scenario_path: Option<&Path>,
     plot: Option<&Path>,
     record: Option<&Path>,
+    enclave: Option<&str>,
+    peer_enclave: &str,
 ) -> Result<i32, String> {
     let (scenario, source) = match scenario_path {
         Some(p) => (
@@ -224,6 +231,7 @@ fn run_demo(
     let config = NodeConfig {
         domain_id,
         settings: settings.clone(),
+        enclave: enclave.map(str::to_string),
         ..Default::default()
     };
     let (handle_tx, handle_rx) = std::sync::mpsc::channel();
@@ -240,7 +248,7 @@ fn run_demo(
             .unwrap_or_default();
         return Err(format!("the node did not start: {e}"));
     };
-    let outcome = demo_peer(&scenario, domain_id);
+    let outcome = demo_peer(&scenario, domain_id, peer_enclave);
     shutdown.request();
     let node_result = node_thread
         .join()
@@ -352,8 +360,21 @@ fn run_demo(
 fn demo_peer(
     scenario: &Scenario,
     domain_id: u16,
+    enclave: &str,
 ) -> Result<Vec<msg::CentroidalTrajectory>, String> {
-    let client = PlannerClient::new(domain_id, "centroidal_demo").map_err(|e| e.to_string())?;
+    // SROS2: the peer's own enclave when security is on (docs/topics.md).
+    let (options, _) = ros::security::context_options_from_env(
+        domain_id,
+        Some(enclave),
+        &ros::Logger::stderr_only(),
+    )
+    .map_err(|e| format!("demo peer: {e}"))?;
+    let client = PlannerClient::from_context_options(
+        options,
+        "centroidal_demo",
+        centroidal_ros::client::ClientOptions::default(),
+    )
+    .map_err(|e| e.to_string())?;
     client
         .wait_for_planner(Duration::from_secs(20))
         .map_err(|e| format!("demo peer: {e}"))?;

@@ -104,11 +104,21 @@ impl PlannerClient {
         name: &str,
         options: ClientOptions,
     ) -> Result<Self, ClientError> {
+        Self::from_context_options(ContextOptions::new().domain_id(domain_id), name, options)
+    }
+
+    /// A client whose participant is made with `context` (the domain, and DDS-Security
+    /// from `security::context_options_from_env` for an SROS2 enclave).
+    pub fn from_context_options(
+        context: ContextOptions,
+        name: &str,
+        options: ClientOptions,
+    ) -> Result<Self, ClientError> {
         let dds = |what: &str, e: ros2_client::CreateError| {
             ClientError::Dds(format!("planner client: {what}: {e:?}"))
         };
-        let context = Context::with_options(ContextOptions::new().domain_id(domain_id))
-            .map_err(|e| dds("the DDS participant", e))?;
+        let context =
+            Context::with_options(context).map_err(|e| dds("the DDS participant", e))?;
         let node_name = NodeName::new("/", name)
             .map_err(|e| ClientError::Dds(format!("planner client: node name {name:?}: {e:?}")))?;
         let mut node = context

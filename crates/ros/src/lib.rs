@@ -16,6 +16,8 @@
 //!   again on DDS at their recorded pace.
 //! - [`client`]: [`client::PlannerClient`], the node's peer for Rust users (plans and
 //!   states out, trajectories and capture regions in, waits by discovery events).
+//! - [`security`]: SROS2 (ROS_SECURITY_* and `--enclave`): the enclave found, checked and
+//!   given to a secure participant.
 //! - [`clock`]: the node's ROS clock (wall, or `/clock` with `use_sim_time`).
 //! - [`wire`]: received samples as the bytes that came off the wire; input topics with
 //!   a bounded DDS cache.
@@ -29,6 +31,7 @@ pub mod node;
 pub mod params;
 pub mod realtime_replay;
 pub mod recording;
+pub mod security;
 pub mod visualization;
 pub mod wire;
 
