@@ -261,7 +261,7 @@ fn set_parameters_changes_the_next_trajectory_knot_spacing() {
 /// iterates before it, and the session recorded.
 #[test]
 fn the_demo_plans_through_the_planner_client() {
-    let domain = random_domain(1);
+    let domain = random_domain(2);
     let dir = std::env::temp_dir().join(format!("centroidal-demo-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let bag = dir.join("demo.mcap");

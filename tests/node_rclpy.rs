@@ -545,13 +545,18 @@ fn demo_delivers_to_an_rclpy_subscriber_already_up() {
     );
     let got: Vec<msg::CentroidalTrajectory> =
         typed(&load_json(&out.join("listened.json")), "the trajectories");
-    // The demo's default is the wall run; its answer (the last trajectory) reached rclpy.
-    let last = got.last().unwrap_or_else(|| {
-        panic!(
-            "the demo delivered nothing to rclpy:\n{}",
-            String::from_utf8_lossy(&demo.stdout)
-        )
-    });
+    // The demo's default is the wall run; its answer (its last trajectory) reached
+    // rclpy. Another test's node may share the random domain, so only the wall run's
+    // trajectories count.
+    let last = got
+        .iter()
+        .rfind(|t| t.plan_id == "wall_run")
+        .unwrap_or_else(|| {
+            panic!(
+                "the demo delivered nothing to rclpy:\n{}",
+                String::from_utf8_lossy(&demo.stdout)
+            )
+        });
     assert_eq!(last.plan_id, "wall_run");
     assert_eq!(
         last.status,

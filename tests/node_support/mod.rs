@@ -15,15 +15,21 @@ pub fn repo() -> PathBuf {
 /// Loopback only, discovery by unicast to 127.0.0.1 (no multicast needed).
 pub const CYCLONEDDS_URI: &str = "<CycloneDDS><Domain><General><Interfaces><NetworkInterface name=\"lo\" multicast=\"true\"/></Interfaces></General><Discovery><ParticipantIndex>auto</ParticipantIndex><Peers><Peer address=\"127.0.0.1\"/></Peers></Discovery></Domain></CycloneDDS>";
 
-/// A domain in 100..=219 from the clock and the process id, offset per test (the
-/// offsets of one test binary must differ; node_dds.rs uses 0 and 1).
+/// A domain in 100..=219: one random base per test process (the clock and the process
+/// id), plus the test's offset, so that the tests of one binary, which run in parallel,
+/// never share a domain as long as their offsets differ (node_dds.rs uses 0, 1, 2).
+/// Drawing a fresh base per call, as before, let two offsets meet (one test's base + 2
+/// was another's + 4), and one test's node answered the other's peers.
 pub fn random_domain(offset: u16) -> u16 {
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap()
-        .subsec_nanos();
-    let mix = (nanos as u64 ^ (std::process::id() as u64).wrapping_mul(2_654_435_761)) % 55;
-    100 + 2 * mix as u16 + offset
+    static BASE: std::sync::OnceLock<u16> = std::sync::OnceLock::new();
+    let base = *BASE.get_or_init(|| {
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .unwrap()
+            .subsec_nanos();
+        ((nanos as u64 ^ (std::process::id() as u64).wrapping_mul(2_654_435_761)) % 120) as u16
+    });
+    100 + (base + offset) % 120
 }
 
 pub fn python() -> PathBuf {

@@ -117,8 +117,7 @@ impl PlannerClient {
         let dds = |what: &str, e: ros2_client::CreateError| {
             ClientError::Dds(format!("planner client: {what}: {e:?}"))
         };
-        let context =
-            Context::with_options(context).map_err(|e| dds("the DDS participant", e))?;
+        let context = Context::with_options(context).map_err(|e| dds("the DDS participant", e))?;
         let node_name = NodeName::new("/", name)
             .map_err(|e| ClientError::Dds(format!("planner client: node name {name:?}: {e:?}")))?;
         let mut node = context
