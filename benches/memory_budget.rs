@@ -14,7 +14,7 @@ use centroidal_core::model::{
 };
 use centroidal_core::solve::Planner;
 use centroidal_core::transcription::budget;
-use centroidal_msgs::Scenario;
+use centroidal_session::Scenario;
 use nalgebra::{UnitQuaternion, Vector3};
 use std::ops::ControlFlow;
 use std::time::Instant;

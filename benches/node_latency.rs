@@ -25,8 +25,9 @@
 //! no `--bench` argument as under `cargo test --all-targets`) only a few states.
 
 use centroidal_core::solve::Planner;
-use centroidal_msgs::{convert, messages as msg, Scenario};
+use centroidal_msgs::messages as msg;
 use centroidal_ros::{qos, type_name};
+use centroidal_session::{convert, Scenario};
 use ros2_client::{Context, ContextOptions, Name, NodeName, NodeOptions};
 use std::collections::HashMap;
 use std::path::PathBuf;

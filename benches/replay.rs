@@ -13,13 +13,14 @@
 //! no `--bench` argument as under `cargo test --all-targets`) only 3 plans.
 
 use centroidal_core::solve::Planner;
-use centroidal_msgs::{convert, messages as msg, Scenario};
+use centroidal_msgs::messages as msg;
 use centroidal_record::writer::MessageTimes;
 use centroidal_record::{
     schema, BagOptions, FileNaming, Recorder, RecorderOptions, CONTACT_PLAN_TOPIC, STATE_TOPIC,
     TRAJECTORY_TOPIC,
 };
 use centroidal_session::NodeSettings;
+use centroidal_session::{convert, Scenario};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};

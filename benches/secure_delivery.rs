@@ -18,8 +18,9 @@
 //! change on the machine shows as a difference between the two runs of one kind.
 //! Under `cargo test --all-targets` only a smoke run is done.
 
-use centroidal_msgs::{cdr, messages as msg, Scenario};
+use centroidal_msgs::{cdr, messages as msg};
 use centroidal_ros::{qos, type_name};
+use centroidal_session::Scenario;
 use ros2_client::{Context, ContextOptions, Name, NodeName, NodeOptions};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};

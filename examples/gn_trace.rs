@@ -5,7 +5,7 @@
 //! 0.3 s into each answer from a slightly perturbed state, cold and warm-started.
 use centroidal_core::model::Method;
 use centroidal_core::solve::Planner;
-use centroidal_msgs::Scenario;
+use centroidal_session::Scenario;
 use std::ops::ControlFlow;
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();

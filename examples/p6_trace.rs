@@ -2,7 +2,7 @@
 //! `cargo run --release --example p6_trace -- scenarios/wall_run.yaml [name=value ...]`;
 //! `Q=1` prints one summary line per scenario.
 use centroidal_core::solve::Planner;
-use centroidal_msgs::Scenario;
+use centroidal_session::Scenario;
 use std::ops::ControlFlow;
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();

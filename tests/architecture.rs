@@ -63,7 +63,18 @@ fn each_layer_depends_only_on_what_it_may_know() {
             ]
             .concat(),
         ),
-        ("centroidal-msgs", [&dds[..], &files, &front_end].concat()),
+        // The messages know nothing of the planner: a user who wants only the types
+        // does not build the solver.
+        (
+            "centroidal-msgs",
+            [
+                &dds[..],
+                &files,
+                &front_end,
+                &["centroidal-core", "clarabel", "nalgebra"],
+            ]
+            .concat(),
+        ),
         (
             "centroidal-session",
             [&dds[..], &files, &front_end].concat(),

@@ -8,7 +8,7 @@ mod common;
 use common::*;
 
 use centroidal_core::solve::PlanStatus;
-use centroidal_msgs::{cdr, convert, messages as msg, Scenario};
+use centroidal_msgs::{cdr, messages as msg};
 use centroidal_record::scan::{self, Event};
 use centroidal_record::writer::MessageTimes;
 use centroidal_record::{
@@ -18,6 +18,7 @@ use centroidal_record::{
     COM_PATH_TOPIC, CONTACT_PLAN_TOPIC, MARKERS_TOPIC, STATE_TOPIC, TRAJECTORY_TOPIC,
 };
 use centroidal_session::NodeSettings;
+use centroidal_session::{convert, Scenario};
 use serde::Serialize;
 use serde_json::json;
 use std::path::{Path, PathBuf};

@@ -9,10 +9,11 @@ use node_support::*;
 
 use centroidal_core::solve::capture_region::CaptureRegionOptions;
 use centroidal_core::solve::{capture_region_with, Slice};
-use centroidal_msgs::{cdr, messages as msg, Scenario};
+use centroidal_msgs::{cdr, messages as msg};
 use centroidal_record::scan::{self, Event};
 use centroidal_ros::capture_region::{PolygonStamped, MAX_LPS, TOLERANCE};
 use centroidal_ros::qos;
+use centroidal_session::Scenario;
 use ros2_client::{Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions};
 use std::process::Command;
 use std::time::{Duration, Instant};

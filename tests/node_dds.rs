@@ -9,7 +9,8 @@
 //! Each test uses its own random ROS_DOMAIN_ID so that concurrent runs do not talk to
 //! each other, and ends the node with SIGTERM, expecting a clean exit.
 
-use centroidal_msgs::{messages as msg, Scenario};
+use centroidal_msgs::messages as msg;
+use centroidal_session::Scenario;
 use ros2_client::rcl_interfaces::{SetParametersRequest, SetParametersResponse};
 use ros2_client::{Name, Parameter, ParameterValue, QosProfile, ServiceMapping, ServiceTypeName};
 use std::io::Read;

@@ -21,8 +21,9 @@
 //!
 //! A missing tool (Fast DDS, unshare, nft) is a failure, not a skip: CI installs them.
 
-use centroidal_msgs::{cdr, messages as msg, Scenario};
+use centroidal_msgs::{cdr, messages as msg};
 use centroidal_ros::{qos, type_name};
+use centroidal_session::Scenario;
 use ros2_client::{Context, ContextOptions, Name, NodeName, NodeOptions};
 use std::collections::HashMap;
 use std::io::{BufRead, BufReader};

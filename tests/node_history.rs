@@ -15,8 +15,9 @@
 
 mod node_support;
 
-use centroidal_msgs::{messages as msg, Scenario};
+use centroidal_msgs::messages as msg;
 use centroidal_ros::{qos, type_name, visualization};
+use centroidal_session::Scenario;
 use node_support::*;
 use ros2_client::qos::{Durability, History};
 use ros2_client::{Context, ContextOptions, Name, NodeName, NodeOptions, QosProfile};

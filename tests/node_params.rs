@@ -9,8 +9,9 @@
 
 mod node_support;
 
-use centroidal_msgs::{messages as msg, Scenario};
+use centroidal_msgs::messages as msg;
 use centroidal_session::settings::NodeSettings;
+use centroidal_session::Scenario;
 use node_support::physics::{cone_violation, dynamics_residual, start_error};
 use node_support::*;
 use ros2_client::rcl_interfaces::{SetParametersRequest, SetParametersResponse};

@@ -22,8 +22,9 @@
 mod node_support;
 
 use centroidal_core::solve::Planner;
-use centroidal_msgs::{convert, messages as msg, Scenario};
+use centroidal_msgs::messages as msg;
 use centroidal_ros::visualization::{self, MarkerArray, Path as ComPath};
+use centroidal_session::{convert, Scenario};
 use node_support::*;
 use serde_json::Value;
 use std::io::{BufRead, BufReader};

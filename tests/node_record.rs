@@ -19,11 +19,12 @@ mod node_support;
 use node_support::*;
 
 use centroidal_core::solve::Planner;
-use centroidal_msgs::{cdr, convert, messages as msg, Scenario};
+use centroidal_msgs::{cdr, messages as msg};
 use centroidal_record::scan::{self, Event};
 use centroidal_record::writer::MessageTimes;
 use centroidal_record::{replay, schema, BagOptions, FileNaming, Recorder, RecorderOptions};
 use centroidal_ros::{qos, type_name};
+use centroidal_session::{convert, Scenario};
 use ros2_client::rcl_interfaces::{SetParametersRequest, SetParametersResponse};
 use ros2_client::{
     Client, Context, ContextOptions, Name, Node, NodeName, NodeOptions, Parameter, ParameterValue,

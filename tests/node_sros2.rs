@@ -13,8 +13,9 @@
 //! - Enforce refuses bad enclaves at start, naming the file; Permissive starts
 //!   unsecured and says so.
 
-use centroidal_msgs::{cdr, messages as msg, Scenario};
+use centroidal_msgs::{cdr, messages as msg};
 use centroidal_record::scan::{self, Event};
+use centroidal_session::Scenario;
 use ros2_client::rcl_interfaces::{SetParametersRequest, SetParametersResponse};
 use ros2_client::{
     ContextOptions, Name, Parameter, ParameterValue, QosProfile, ServiceMapping, ServiceTypeName,

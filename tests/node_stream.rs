@@ -6,7 +6,8 @@
 
 mod node_support;
 
-use centroidal_msgs::{messages as msg, Scenario};
+use centroidal_msgs::messages as msg;
+use centroidal_session::Scenario;
 use node_support::physics::{cone_violation, dynamics_residual, start_error};
 use node_support::*;
 use std::collections::HashMap;

@@ -18,7 +18,8 @@
 
 mod node_support;
 
-use centroidal_msgs::{messages as msg, Scenario};
+use centroidal_msgs::messages as msg;
+use centroidal_session::Scenario;
 use node_support::physics::{
     cone_violation, duration_ns, dynamics_residual, final_speed, ns, start_error,
 };

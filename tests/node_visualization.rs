@@ -11,8 +11,9 @@ mod node_support;
 
 use centroidal_core::solve::{PlanStatus, Planner};
 use centroidal_msgs::cdr::{from_cdr, to_cdr};
-use centroidal_msgs::{convert, messages as msg, Scenario};
+use centroidal_msgs::messages as msg;
 use centroidal_ros::visualization::{self, *};
+use centroidal_session::{convert, Scenario};
 use node_support::*;
 use serde::{de::DeserializeOwned, Serialize};
 use serde_json::json;

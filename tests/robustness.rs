@@ -3,7 +3,8 @@
 
 use centroidal_core::model::PlannerSettings;
 use centroidal_core::solve::{PlanStatus, Planner};
-use centroidal_msgs::{convert, messages as msg};
+use centroidal_msgs::messages as msg;
+use centroidal_session::convert;
 use std::ops::ControlFlow;
 
 struct Rng(u64);

@@ -3,7 +3,7 @@
 //! machine, unlike wall time). Include with `#[path = "support/scenario.rs"] mod`.
 
 use centroidal_core::model::{CentroidalState, ContactPlan, PlannerSettings};
-use centroidal_msgs::Scenario;
+use centroidal_session::Scenario;
 use std::path::Path;
 
 /// The plan, initial state and settings (its `solver:` keys over the defaults).

@@ -1,8 +1,9 @@
 use super::{EXIT_BAD_INPUT, EXIT_NO_PLAN, EXIT_OK};
 use centroidal_core::model::{CentroidalState, ContactPlan, PlanError, PlannerSettings};
 use centroidal_core::solve::{self, CaptureAnswer, PlanStatus};
-use centroidal_msgs::{convert, messages as msg, Scenario};
+use centroidal_msgs::messages as msg;
 use centroidal_session::NodeSettings;
+use centroidal_session::{convert, Scenario};
 use std::ops::ControlFlow;
 use std::path::Path;
 

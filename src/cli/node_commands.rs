@@ -4,12 +4,13 @@
 use super::{EXIT_BAD_INPUT, EXIT_NO_PLAN, EXIT_OK};
 use centroidal_core::model;
 use centroidal_core::solve::{self, Iterate, PlanResult, PlanStatus, Trajectory};
-use centroidal_msgs::{messages as msg, Scenario};
+use centroidal_msgs::messages as msg;
 use centroidal_ros::client::PlannerClient;
 use centroidal_ros::node::{NodeConfig, PlannerNode, ShutdownHandle};
 use centroidal_ros::params::{self, NodeSettings};
 use centroidal_ros::visualization::active_at;
 use centroidal_ros::{self as ros};
+use centroidal_session::Scenario;
 use std::path::Path;
 use std::time::Duration;
 

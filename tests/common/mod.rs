@@ -5,7 +5,7 @@ pub mod physics;
 
 use centroidal_core::model::{CentroidalState, ContactPlan, PlannerSettings};
 use centroidal_core::solve::{PlanResult, Planner};
-use centroidal_msgs::Scenario;
+use centroidal_session::Scenario;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 

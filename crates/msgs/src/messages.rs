@@ -1,4 +1,6 @@
-//! Mirrors of the ROS 2 messages of `msg/` and their standard dependencies.
+//! Mirrors of the ROS 2 messages of `msg/` and their standard dependencies, and of the
+//! standard messages the node publishes or reads besides them (capture regions, `/clock`;
+//! the visualization messages are in [`crate::visualization`]).
 //!
 //! Every struct lists its fields in `.msg` order; constants are associated consts
 //! (constants are not serialized). `#[serde(default)]` everywhere because a
@@ -6,57 +8,7 @@
 
 use serde::{Deserialize, Serialize};
 
-/// builtin_interfaces/Time
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct Time {
-    pub sec: i32,
-    pub nanosec: u32,
-}
-
-/// builtin_interfaces/Duration
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct Duration {
-    pub sec: i32,
-    pub nanosec: u32,
-}
-
-impl Time {
-    pub fn from_seconds(t: f64) -> Self {
-        let (sec, nanosec) = split_seconds(t);
-        Time { sec, nanosec }
-    }
-    pub fn seconds(&self) -> f64 {
-        self.sec as f64 + self.nanosec as f64 * 1e-9
-    }
-    pub fn is_zero(&self) -> bool {
-        self.sec == 0 && self.nanosec == 0
-    }
-}
-
-impl Duration {
-    pub fn from_seconds(t: f64) -> Self {
-        let (sec, nanosec) = split_seconds(t);
-        Duration { sec, nanosec }
-    }
-    pub fn seconds(&self) -> f64 {
-        self.sec as f64 + self.nanosec as f64 * 1e-9
-    }
-}
-
-/// Splits seconds into (sec, nanosec) with 0 <= nanosec < 1e9, as rclpy's Duration does
-/// (negative values carry a negative `sec` and a positive `nanosec`).
-fn split_seconds(t: f64) -> (i32, u32) {
-    if !t.is_finite() {
-        return (0, 0);
-    }
-    let total_ns = (t * 1e9).round();
-    let total_ns = total_ns.clamp(i32::MIN as f64 * 1e9, i32::MAX as f64 * 1e9) as i64;
-    let sec = total_ns.div_euclid(1_000_000_000);
-    let ns = total_ns.rem_euclid(1_000_000_000);
-    (sec as i32, ns as u32)
-}
+pub use crate::time::{Duration, Time};
 
 /// std_msgs/Header
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -121,33 +73,34 @@ pub struct Wrench {
     pub torque: Vector3,
 }
 
-impl From<nalgebra::Vector3<f64>> for Vector3 {
-    fn from(v: nalgebra::Vector3<f64>) -> Self {
-        Vector3 {
-            x: v.x,
-            y: v.y,
-            z: v.z,
-        }
-    }
+/// geometry_msgs/Point32
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Point32 {
+    pub x: f32,
+    pub y: f32,
+    pub z: f32,
 }
-impl From<nalgebra::Vector3<f64>> for Point {
-    fn from(v: nalgebra::Vector3<f64>) -> Self {
-        Point {
-            x: v.x,
-            y: v.y,
-            z: v.z,
-        }
-    }
+
+/// geometry_msgs/Polygon
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Polygon {
+    pub points: Vec<Point32>,
 }
-impl From<Vector3> for nalgebra::Vector3<f64> {
-    fn from(v: Vector3) -> Self {
-        nalgebra::Vector3::new(v.x, v.y, v.z)
-    }
+
+/// geometry_msgs/PolygonStamped (the capture regions)
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PolygonStamped {
+    pub header: Header,
+    pub polygon: Polygon,
 }
-impl From<Point> for nalgebra::Vector3<f64> {
-    fn from(v: Point) -> Self {
-        nalgebra::Vector3::new(v.x, v.y, v.z)
-    }
+
+/// rosgraph_msgs/Clock (`/clock`, the node's time under `use_sim_time`)
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Clock {
+    pub clock: Time,
 }
 
 /// centroidal_msgs/Contact
@@ -239,29 +192,4 @@ impl CentroidalTrajectory {
     pub const INFEASIBLE: u8 = 2;
     pub const INVALID_PLAN: u8 = 3;
     pub const SOLVER_ERROR: u8 = 4;
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn seconds_split_like_rclpy() {
-        assert_eq!(
-            Duration::from_seconds(1.25),
-            Duration {
-                sec: 1,
-                nanosec: 250_000_000
-            }
-        );
-        assert_eq!(
-            Duration::from_seconds(-0.5),
-            Duration {
-                sec: -1,
-                nanosec: 500_000_000
-            }
-        );
-        assert_eq!(Duration::from_seconds(0.02 * 3.0).nanosec, 60_000_000);
-        assert_eq!(Time::from_seconds(f64::NAN), Time::default());
-    }
 }

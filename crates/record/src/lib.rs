@@ -1,6 +1,5 @@
 //! Sessions recorded to MCAP as rosbag2 records them, and replayed offline.
 //!
-//! - [`schema`]: the `ros2msg` schema texts of the recorded types.
 //! - [`writer`]: [`BagWriter`] (synchronous, split files) and [`Recorder`] (the node's
 //!   non-blocking recorder: a bounded queue in front of an I/O thread).
 //! - [`qos`]: the QoS profiles stored per topic, in rosbag2's YAML.
@@ -15,8 +14,10 @@ pub mod qos;
 pub mod recover;
 pub mod replay;
 pub mod scan;
-pub mod schema;
 pub mod writer;
+
+/// The type names and `ros2msg` schemas of the recorded types (`centroidal_msgs::schema`).
+pub use centroidal_msgs::schema;
 
 pub use writer::{
     BagOptions, BagWriter, FileNaming, MessageTimes, RecordError, Recorder, RecorderOptions,
@@ -24,6 +25,6 @@ pub use writer::{
 };
 
 /// The node's topic names (docs/topics.md), as recorded (absolute).
-pub use centroidal_session::topics::{
+pub use centroidal_msgs::topics::{
     COM_PATH_TOPIC, CONTACT_PLAN_TOPIC, MARKERS_TOPIC, STATE_TOPIC, TRAJECTORY_TOPIC,
 };

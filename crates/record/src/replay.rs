@@ -38,7 +38,7 @@ use centroidal_core::model::settings::SettingValue;
 use centroidal_core::solve::PlanStatus;
 use centroidal_msgs::{cdr, messages as msg};
 use centroidal_session::planning::{
-    self, stamp_ns, ActivePlan, Scheduler, SolveJob, StampedState, WarmStart,
+    self, ActivePlan, Scheduler, SolveJob, StampedState, WarmStart,
 };
 use centroidal_session::{NodeSettings, SilentLog};
 use std::collections::{BTreeMap, HashMap};
@@ -592,7 +592,7 @@ fn redo(
                         let answer = planning::invalid_plan_message(
                             &plan.message,
                             &err,
-                            stamp_ns(&recorded.stamp),
+                            recorded.stamp.ns(),
                         );
                         out.trajectory(&answer, recorded.log_time)?;
                         report
@@ -695,9 +695,9 @@ fn recorded_state(
     states: &[&Recorded<msg::CentroidalState>],
     settings: &NodeSettings,
 ) -> Option<StampedState> {
-    let stamp = stamp_ns(&answer.stamp);
-    let at_start = plan.start.is_some_and(|t0| stamp_ns(&t0) == stamp);
-    let window = planning::seconds_to_ns(settings.max_state_age);
+    let stamp = answer.stamp.ns();
+    let at_start = plan.start.is_some_and(|t0| t0.ns() == stamp);
+    let window = centroidal_msgs::time::seconds_to_ns(settings.max_state_age);
     // Unstamped states got the node's receive time, a little after they were logged.
     let near = |log_time: u64| (log_time as i64 - stamp).abs() <= 1_000_000_000;
     let candidates = states.iter().filter(|s| {
@@ -706,9 +706,9 @@ fn recorded_state(
             if own.is_zero() {
                 near(s.times.log_time) || (at_start && (s.times.log_time as i64) <= stamp)
             } else if at_start {
-                (stamp - window..=stamp).contains(&stamp_ns(&own))
+                (stamp - window..=stamp).contains(&own.ns())
             } else {
-                stamp_ns(&own) == stamp
+                own.ns() == stamp
             }
         }
     });

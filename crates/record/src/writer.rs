@@ -87,15 +87,6 @@ pub fn unix_time_ns() -> u64 {
         .unwrap_or(0)
 }
 
-/// A ROS time in ns (0 for times before the epoch, which MCAP cannot represent).
-pub fn stamp_ns(stamp: &centroidal_msgs::messages::Time) -> u64 {
-    if stamp.sec < 0 {
-        0
-    } else {
-        stamp.sec as u64 * 1_000_000_000 + stamp.nanosec as u64
-    }
-}
-
 /// The two times of a recorded message, ns since the epoch.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct MessageTimes {

@@ -19,7 +19,6 @@ use centroidal_msgs::messages::Header;
 use centroidal_record::{schema, MessageTimes};
 use centroidal_session::planning::SolveJob;
 use ros2_client::Publisher;
-use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
@@ -34,29 +33,7 @@ pub const TOLERANCE: f64 = 5e-3;
 /// Support LPs per region at most, so that one region cannot hold the thread for long.
 pub const MAX_LPS: usize = 120;
 
-/// geometry_msgs/Point32
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct Point32 {
-    pub x: f32,
-    pub y: f32,
-    pub z: f32,
-}
-
-/// geometry_msgs/Polygon
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct Polygon {
-    pub points: Vec<Point32>,
-}
-
-/// geometry_msgs/PolygonStamped
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct PolygonStamped {
-    pub header: Header,
-    pub polygon: Polygon,
-}
+pub use centroidal_msgs::messages::{Point32, Polygon, PolygonStamped};
 
 /// The message of a region: its inner polygon at the CoM height of `state`.
 pub fn polygon_message(

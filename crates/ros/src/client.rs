@@ -21,7 +21,7 @@
 //! at least every `RECHECK` in case an event was coalesced: no fixed sleeps.
 
 use super::capture_region::{PolygonStamped, CAPTURE_REGION};
-use super::{qos, type_name};
+use super::{message_type, qos};
 use centroidal_msgs::messages as msg;
 use centroidal_session::planning::INTERMEDIATE_ITERATE_MESSAGE;
 use centroidal_session::topics;
@@ -140,19 +140,19 @@ impl PlannerClient {
         let plan_topic = topic(
             &mut node,
             topics::CONTACT_PLAN,
-            type_name("ContactPlan"),
+            message_type::<msg::ContactPlan>(),
             qos::latched(),
         )?;
         let state_topic = topic(
             &mut node,
             topics::STATE,
-            type_name("CentroidalState"),
+            message_type::<msg::CentroidalState>(),
             qos::state_writer(),
         )?;
         let trajectory_topic = topic(
             &mut node,
             topics::TRAJECTORY,
-            type_name("CentroidalTrajectory"),
+            message_type::<msg::CentroidalTrajectory>(),
             qos::latched(),
         )?;
         let plan_writer = node
@@ -172,7 +172,7 @@ impl PlannerClient {
             let region_topic = topic(
                 &mut node,
                 CAPTURE_REGION,
-                MessageTypeName::new("geometry_msgs", "PolygonStamped"),
+                message_type::<msg::PolygonStamped>(),
                 qos::latched(),
             )?;
             Some(

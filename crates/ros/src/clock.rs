@@ -6,20 +6,10 @@
 //! (DDS matches on the exact type name), so the node subscribes itself with the type
 //! they use.
 
-use centroidal_msgs::messages as msg;
-use centroidal_session::planning::stamp_ns;
-use serde::{Deserialize, Serialize};
+pub use centroidal_msgs::messages::Clock;
 
-/// `rosgraph_msgs/Clock`.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
-pub struct Clock {
-    pub clock: msg::Time,
-}
-
-/// The topic and its type, as simulators publish it.
+/// The topic, as simulators publish it (with the type [`Clock`]).
 pub const CLOCK_TOPIC: &str = "/clock";
-pub const CLOCK_PACKAGE: &str = "rosgraph_msgs";
-pub const CLOCK_TYPE: &str = "Clock";
 
 /// Wall-clock time in ns since the Unix epoch.
 pub fn wall_ns() -> i64 {
@@ -62,7 +52,7 @@ impl NodeClock {
     /// A /clock sample; returns true when time went backwards (a simulation restarted
     /// or a bag looped), which the node treats as a new time line.
     pub fn on_clock(&mut self, clock: &Clock) -> bool {
-        let t = stamp_ns(&clock.clock);
+        let t = clock.clock.ns();
         let back = self.sim_ns.is_some_and(|old| t < old);
         self.sim_ns = Some(t);
         back
@@ -72,6 +62,7 @@ impl NodeClock {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use centroidal_msgs::messages as msg;
 
     #[test]
     fn sim_time_follows_clock_and_notices_jumps_back() {

@@ -117,6 +117,13 @@ pub fn split_topic_name(name: &str) -> Result<(String, String), String> {
     ))
 }
 
+/// The DDS type name of a message, from its package and name
+/// ([`centroidal_msgs::RosMessage`], where every type name of the node is kept).
+pub fn message_type<M: centroidal_msgs::RosMessage>() -> MessageTypeName {
+    MessageTypeName::new(M::PACKAGE, M::NAME)
+}
+
+/// The DDS type name of a `centroidal_msgs` message by its name, e.g. `ContactPlan`.
 pub fn type_name(message: &str) -> MessageTypeName {
     MessageTypeName::new(MESSAGE_PACKAGE, message)
 }

@@ -20,7 +20,9 @@ use super::params::NodeSettings;
 use super::recording::{self, Recording};
 use super::visualization::{self, MarkerArray, Path};
 use super::wire::{self, WireBytes};
-use super::{default_topic, qos, remapped, split_topic_name, type_name, Logger, Remap, NODE_NAME};
+use super::{
+    default_topic, message_type, qos, remapped, split_topic_name, Logger, Remap, NODE_NAME,
+};
 use centroidal_core::model;
 use centroidal_core::solve::StopSignal;
 use centroidal_msgs::messages as msg;
@@ -31,9 +33,7 @@ use centroidal_session::topics::{COM_PATH, CONTACT_PLAN, MARKERS, STATE, TRAJECT
 use centroidal_session::Throttle;
 use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token, Waker};
 use ros2_client::dds::rustdds::{self, policy};
-use ros2_client::{
-    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, Subscription,
-};
+use ros2_client::{Context, Name, Node, NodeName, NodeOptions, Publisher, Subscription};
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{mpsc, Arc, Condvar, Mutex};
@@ -437,19 +437,19 @@ impl PlannerNode {
         let plan_topic = wire::bounded_topic(
             &context,
             &names.contact_plan,
-            &type_name("ContactPlan"),
+            &message_type::<msg::ContactPlan>(),
             &qos::latched(),
         )?;
         let state_topic = wire::bounded_topic(
             &context,
             &names.state,
-            &type_name("CentroidalState"),
+            &message_type::<msg::CentroidalState>(),
             &qos::state_reader(),
         )?;
         let trajectory_topic = node
             .create_topic(
                 &topic_name(TRAJECTORY)?,
-                type_name("CentroidalTrajectory"),
+                message_type::<msg::CentroidalTrajectory>(),
                 &qos::latched(),
             )
             .map_err(|e| dds("the trajectory topic", e))?;
@@ -466,14 +466,14 @@ impl PlannerNode {
         let com_path_topic = node
             .create_topic(
                 &topic_name(COM_PATH)?,
-                MessageTypeName::new("nav_msgs", "Path"),
+                message_type::<Path>(),
                 &qos::latched(),
             )
             .map_err(|e| dds("the CoM path topic", e))?;
         let markers_topic = node
             .create_topic(
                 &topic_name(MARKERS)?,
-                MessageTypeName::new("visualization_msgs", "MarkerArray"),
+                message_type::<MarkerArray>(),
                 &qos::latched(),
             )
             .map_err(|e| dds("the markers topic", e))?;
@@ -492,7 +492,7 @@ impl PlannerNode {
         let capture_region_topic = node
             .create_topic(
                 &topic_name(capture_region::CAPTURE_REGION)?,
-                ros2_client::MessageTypeName::new("geometry_msgs", "PolygonStamped"),
+                message_type::<msg::PolygonStamped>(),
                 &qos::latched(),
             )
             .map_err(|e| dds("the capture region topic", e))?;
@@ -657,7 +657,7 @@ impl PlannerNode {
         let topic = wire::bounded_topic(
             &self.context,
             clock::CLOCK_TOPIC,
-            &MessageTypeName::new(clock::CLOCK_PACKAGE, clock::CLOCK_TYPE),
+            &message_type::<clock::Clock>(),
             &qos::state_reader(),
         )?;
         self.node

@@ -9,7 +9,7 @@
 //! a volatile state sent in between is lost. After the last message it waits again,
 //! so that reliable samples are delivered before the participant leaves.
 
-use super::{qos, remapped, split_topic_name, type_name, Remap};
+use super::{message_type, qos, remapped, split_topic_name, Remap};
 use centroidal_msgs::{cdr, messages as msg};
 use centroidal_record::scan::{self, Event};
 use centroidal_record::{schema, writer};
@@ -142,7 +142,7 @@ fn create_writers(node: &mut Node, inputs: &[Input], remaps: &[Remap]) -> Result
                 let t = node
                     .create_topic(
                         &ros_name(&topic)?,
-                        type_name("ContactPlan"),
+                        message_type::<msg::ContactPlan>(),
                         &qos::latched(),
                     )
                     .map_err(dds)?;
@@ -154,7 +154,7 @@ fn create_writers(node: &mut Node, inputs: &[Input], remaps: &[Remap]) -> Result
                 let t = node
                     .create_topic(
                         &ros_name(&topic)?,
-                        type_name("CentroidalState"),
+                        message_type::<msg::CentroidalState>(),
                         &qos::state_writer(),
                     )
                     .map_err(dds)?;

@@ -2,14 +2,8 @@
 //! `nav_msgs/Path` on `/centroidal/com_path` and the contacts and wrenches as
 //! `visualization_msgs/MarkerArray` on `/centroidal/markers`.
 //!
-//! The serde mirrors below follow the upstream ROS 2 definitions field for field
-//! (ros2/common_interfaces, branch `jazzy`, the distro of ros2-client's default
-//! feature). Jazzy's `visualization_msgs/Marker` has the texture and mesh fields
-//! (`texture_resource`, `texture`, `uv_coordinates`, `mesh_file`,
-//! `mesh_use_embedded_materials`); Humble's has the same fields in the same order (only
-//! the constant ARROW_STRIP is new in Jazzy), so the bytes are the same for both.
-//! tests/node_visualization.rs checks them byte for byte against rosbags' Jazzy
-//! typestore.
+//! The messages are the mirrors of `centroidal_msgs::visualization` (re-exported here),
+//! which follow the upstream ROS 2 definitions field for field.
 //!
 //! What is drawn, per trajectory (ns / id are stable, so displays update in place):
 //! - `contacts` / contact index: a SURFACE contact's rectangle (LINE_STRIP in its pose),
@@ -27,116 +21,11 @@
 //! trajectory's start (the node parameter `marker_time`).
 
 use centroidal_core::model::{self, ContactKind};
-use centroidal_msgs::messages::{self as msg, Duration, Header, Point, Pose, Quaternion, Vector3};
+use centroidal_msgs::messages::{self as msg, Header, Point, Pose, Quaternion, Vector3};
+use centroidal_session::convert::{point_message as point, vector_of};
 use nalgebra::Vector3 as V3;
-use serde::{Deserialize, Serialize};
 
-/// std_msgs/ColorRGBA
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ColorRGBA {
-    pub r: f32,
-    pub g: f32,
-    pub b: f32,
-    pub a: f32,
-}
-
-/// geometry_msgs/PoseStamped
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct PoseStamped {
-    pub header: Header,
-    pub pose: Pose,
-}
-
-/// nav_msgs/Path
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct Path {
-    pub header: Header,
-    pub poses: Vec<PoseStamped>,
-}
-
-/// sensor_msgs/CompressedImage (the `texture` of a Marker)
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct CompressedImage {
-    pub header: Header,
-    pub format: String,
-    pub data: Vec<u8>,
-}
-
-/// visualization_msgs/UVCoordinate
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct UVCoordinate {
-    pub u: f32,
-    pub v: f32,
-}
-
-/// visualization_msgs/MeshFile
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct MeshFile {
-    pub filename: String,
-    pub data: Vec<u8>,
-}
-
-/// visualization_msgs/Marker (Jazzy)
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct Marker {
-    pub header: Header,
-    pub ns: String,
-    pub id: i32,
-    #[serde(rename = "type")]
-    pub marker_type: i32,
-    pub action: i32,
-    pub pose: Pose,
-    pub scale: Vector3,
-    pub color: ColorRGBA,
-    pub lifetime: Duration,
-    pub frame_locked: bool,
-    pub points: Vec<Point>,
-    pub colors: Vec<ColorRGBA>,
-    pub texture_resource: String,
-    pub texture: CompressedImage,
-    pub uv_coordinates: Vec<UVCoordinate>,
-    pub text: String,
-    pub mesh_resource: String,
-    pub mesh_file: MeshFile,
-    pub mesh_use_embedded_materials: bool,
-}
-
-impl Marker {
-    pub const ARROW: i32 = 0;
-    pub const CUBE: i32 = 1;
-    pub const SPHERE: i32 = 2;
-    pub const CYLINDER: i32 = 3;
-    pub const LINE_STRIP: i32 = 4;
-    pub const LINE_LIST: i32 = 5;
-    pub const CUBE_LIST: i32 = 6;
-    pub const SPHERE_LIST: i32 = 7;
-    pub const POINTS: i32 = 8;
-    pub const TEXT_VIEW_FACING: i32 = 9;
-    pub const MESH_RESOURCE: i32 = 10;
-    pub const TRIANGLE_LIST: i32 = 11;
-    pub const ARROW_STRIP: i32 = 12;
-    pub const ADD: i32 = 0;
-    pub const MODIFY: i32 = 0;
-    pub const DELETE: i32 = 2;
-    pub const DELETEALL: i32 = 3;
-}
-
-/// visualization_msgs/MarkerArray
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct MarkerArray {
-    pub markers: Vec<Marker>,
-}
-
-impl ros2_client::Message for Path {}
-impl ros2_client::Message for MarkerArray {}
+pub use centroidal_msgs::visualization::*;
 
 /// Marker namespaces (ns), one per kind of object.
 pub const NS_CONTACTS: &str = "contacts";
@@ -189,26 +78,6 @@ const COM: ColorRGBA = ColorRGBA {
     a: 1.0,
 };
 
-fn point(v: V3<f64>) -> Point {
-    Point {
-        x: v.x,
-        y: v.y,
-        z: v.z,
-    }
-}
-
-fn stamp_plus(stamp: msg::Time, seconds: f64) -> msg::Time {
-    // Exact in nanoseconds, so knots 1 ns apart keep distinct, increasing stamps.
-    let total =
-        stamp.sec as i64 * 1_000_000_000 + stamp.nanosec as i64 + (seconds * 1e9).round() as i64;
-    msg::Time {
-        sec: total
-            .div_euclid(1_000_000_000)
-            .clamp(i32::MIN as i64, i32::MAX as i64) as i32,
-        nanosec: total.rem_euclid(1_000_000_000) as u32,
-    }
-}
-
 /// The CoM path of a trajectory: one pose per knot, stamped at its time, in the
 /// trajectory's frame (orientation identity: the CoM has none).
 pub fn com_path(trajectory: &msg::CentroidalTrajectory) -> Path {
@@ -219,7 +88,10 @@ pub fn com_path(trajectory: &msg::CentroidalTrajectory) -> Path {
             .iter()
             .map(|k| PoseStamped {
                 header: Header {
-                    stamp: stamp_plus(trajectory.header.stamp, k.time_from_start.seconds()),
+                    stamp: trajectory
+                        .header
+                        .stamp
+                        .plus_seconds(k.time_from_start.seconds()),
                     frame_id: trajectory.header.frame_id.clone(),
                 },
                 pose: Pose {
@@ -398,7 +270,7 @@ pub fn markers(
             let (Some(contact), Some(w)) = (plan.contacts.get(i), k.wrenches.get(i)) else {
                 continue;
             };
-            let force: V3<f64> = w.force.into();
+            let force: V3<f64> = vector_of(&w.force);
             // A zero-length arrow renders as a stray head; leave it out.
             if !(force.norm() > 1e-9 && weight > 0.0) {
                 continue;
@@ -438,7 +310,7 @@ pub fn markers(
 mod tests {
     use super::*;
     use centroidal_core::solve::{PlanStatus, Planner};
-    use centroidal_msgs::{convert, Scenario};
+    use centroidal_session::{convert, Scenario};
 
     fn solved() -> (model::ContactPlan, msg::CentroidalTrajectory) {
         let s = Scenario::parse(include_str!(

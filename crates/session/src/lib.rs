@@ -1,17 +1,24 @@
 //! What the `centroidal_planner` node does with the plans and states it receives, free of
 //! DDS, so that the node and offline replay share one definition of it:
 //!
-//! - [`topics`]: the node's name and its topic names (docs/topics.md).
+//! - [`convert`]: messages validated into the planner's model (INVALID_PLAN names the
+//!   field), and the planner's results as messages.
+//! - [`scenario`]: [`Scenario`], the scenario files (docs/scenarios.md).
+//! - [`topics`]: the node's name and its topic names (docs/topics.md), from
+//!   `centroidal_msgs`.
 //! - [`settings`]: [`NodeSettings`], the node's parameters (the planner settings plus the
 //!   node's own), one typed, validated struct that every outer layer takes its names from.
 //! - [`planning`]: plan time and the remaining plan, when to (re)plan, warm starts, a solve
 //!   published as trajectory messages.
 //! - [`Log`]: where the session's log lines go (the node sends them to /rosout too).
 
+pub mod convert;
 pub mod planning;
+pub mod scenario;
 pub mod settings;
-pub mod topics;
 
+pub use centroidal_msgs::topics;
+pub use scenario::Scenario;
 pub use settings::NodeSettings;
 
 /// A sink for the session's log lines.

@@ -21,48 +21,15 @@
 //!   solve of the previous one stop inside its running QP (a [`StopSignal`]). Replans
 //!   of the same plan start from its last trajectory ([`WarmStart`]).
 
+use crate::convert;
 use crate::settings::NodeSettings;
 use crate::Log;
 use centroidal_core::model::{self, PlannerSettings};
 use centroidal_core::solve::{PlanResult, PlanStatus, Planner, StopSignal, Trajectory};
-use centroidal_msgs::{convert, messages as msg};
+use centroidal_msgs::messages as msg;
+use centroidal_msgs::time::{ns_to_seconds, seconds_to_ns};
 use std::ops::ControlFlow;
 use std::time::Instant;
-
-const NS_PER_S: i64 = 1_000_000_000;
-
-/// A ROS time in integer nanoseconds (negative before the epoch).
-pub fn stamp_ns(stamp: &msg::Time) -> i64 {
-    stamp.sec as i64 * NS_PER_S + stamp.nanosec as i64
-}
-
-/// Nanoseconds as a ROS time (sec saturates at the i32 range, as the message type does).
-pub fn time_from_ns(ns: i64) -> msg::Time {
-    let sec = ns.div_euclid(NS_PER_S);
-    let nanosec = ns.rem_euclid(NS_PER_S) as u32;
-    match i32::try_from(sec) {
-        Ok(sec) => msg::Time { sec, nanosec },
-        Err(_) if sec < 0 => msg::Time {
-            sec: i32::MIN,
-            nanosec: 0,
-        },
-        Err(_) => msg::Time {
-            sec: i32::MAX,
-            nanosec: 999_999_999,
-        },
-    }
-}
-
-/// Seconds as integer nanoseconds, saturating (the parameters are bounded far inside).
-pub fn seconds_to_ns(seconds: f64) -> i64 {
-    (seconds * 1e9)
-        .round()
-        .clamp(i64::MIN as f64, i64::MAX as f64) as i64
-}
-
-fn ns_to_seconds(ns: i64) -> f64 {
-    ns as f64 * 1e-9
-}
 
 /// A validated state with the time the node gives it.
 #[derive(Debug, Clone, PartialEq)]
@@ -87,7 +54,7 @@ impl StampedState {
         let stamp = message.header.stamp;
         Ok(if stamp.is_zero() {
             StampedState {
-                stamp: time_from_ns(receive_time_ns),
+                stamp: msg::Time::from_ns(receive_time_ns),
                 time_ns: receive_time_ns,
                 stamped: false,
                 state,
@@ -95,7 +62,7 @@ impl StampedState {
         } else {
             StampedState {
                 stamp,
-                time_ns: stamp_ns(&stamp),
+                time_ns: stamp.ns(),
                 stamped: true,
                 state,
             }
@@ -144,13 +111,14 @@ pub enum NotPlanned {
 
 impl ActivePlan {
     /// Validates a plan message into the plan to follow: the message's checks, then the
-    /// knot budget at the current `time_step` ([`check_knot_budget`]).
+    /// planner's admission check at the current settings (knots, memory:
+    /// [`centroidal_core::transcription::admit`], which `Planner::new` runs too).
     pub fn from_message(
         message: &msg::ContactPlan,
         settings: &PlannerSettings,
     ) -> Result<ActivePlan, model::PlanError> {
         let plan = convert::contact_plan(message)?;
-        check_knot_budget(&plan, settings)?;
+        centroidal_core::transcription::admit(&plan, settings)?;
         Ok(ActivePlan {
             plan_id: message.plan_id.clone(),
             frame_id: frame_id(message),
@@ -163,7 +131,7 @@ impl ActivePlan {
     /// a start takes the state's time as T0 (the caller stores it once it plans).
     pub fn start_at(&self, state: &StampedState, max_state_age: f64) -> PlanStart {
         let start = self.start.unwrap_or(state.stamp);
-        let plan_time_ns = state.time_ns.saturating_sub(stamp_ns(&start));
+        let plan_time_ns = state.time_ns.saturating_sub(start.ns());
         if plan_time_ns < 0 {
             let before = -ns_to_seconds(plan_time_ns);
             if before > max_state_age {
@@ -502,39 +470,6 @@ impl Scheduler {
     }
 }
 
-/// Refuses, on arrival, a plan that needs more knots than `max_knots` at the current
-/// `time_step` (field `plan.phases`, worded as the transcription's own refusal). The
-/// count comes from the phase durations, with nothing allocated per knot, so a hostile
-/// plan costs only its message; without this the node would adopt the plan and have
-/// the solver refuse it again on every state.
-pub fn check_knot_budget(
-    plan: &model::ContactPlan,
-    settings: &PlannerSettings,
-) -> Result<(), model::PlanError> {
-    use centroidal_core::transcription::{budget, check_budget, Schedule};
-    // Counted in floating point first, so that a phase of 1e300 s gives a huge count
-    // instead of wrapping one.
-    let estimate = budget::estimate(plan, settings);
-    let time_step = settings.time_step;
-    let knots = if estimate.knots < 1e15 {
-        Schedule::knot_count(plan, time_step) as f64
-    } else {
-        estimate.knots
-    };
-    if knots > settings.max_knots as f64 {
-        return Err(model::PlanError::new(
-            "plan.phases",
-            format!("{} phases over {:.3} s", plan.phases.len(), plan.duration()),
-            format!(
-                "needs {knots:.0} knots at time_step {time_step} s, more than max_knots = {}",
-                settings.max_knots
-            ),
-        ));
-    }
-    // Then what the QP of those knots would take: many contacts active at every knot.
-    check_budget(plan, settings).map(|_| ())
-}
-
 /// The frame of trajectories planned from `plan`: its header's, "world" if empty.
 pub fn frame_id(plan: &msg::ContactPlan) -> String {
     if plan.header.frame_id.is_empty() {
@@ -581,7 +516,7 @@ pub fn invalid_plan_message(
     now_ns: i64,
 ) -> msg::CentroidalTrajectory {
     let stamp = if plan.header.stamp.is_zero() {
-        time_from_ns(now_ns)
+        msg::Time::from_ns(now_ns)
     } else {
         plan.header.stamp
     };
@@ -759,7 +694,7 @@ pub fn solve_job(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use centroidal_msgs::Scenario;
+    use crate::Scenario;
 
     fn scenario() -> Scenario {
         Scenario::parse(include_str!(
@@ -786,18 +721,6 @@ mod tests {
 
     /// A clock far ahead of every stamp used here.
     const CLOCK: Option<i64> = Some(1 << 60);
-
-    #[test]
-    fn nanosecond_times_round_trip_and_saturate() {
-        for (sec, nanosec) in [(0, 0), (1_700_000_000, 999_999_999), (-3, 5)] {
-            let t = msg::Time { sec, nanosec };
-            assert_eq!(time_from_ns(stamp_ns(&t)), t);
-        }
-        assert_eq!(time_from_ns(i64::MAX).sec, i32::MAX);
-        assert_eq!(time_from_ns(i64::MIN).sec, i32::MIN);
-        assert_eq!(seconds_to_ns(f64::INFINITY), i64::MAX);
-        assert_eq!(seconds_to_ns(0.5), 500_000_000);
-    }
 
     #[test]
     fn plans_wait_for_a_state_and_replans_coalesce_at_the_rate() {
@@ -932,26 +855,14 @@ mod tests {
     fn plans_over_the_knot_budget_are_refused_on_arrival() {
         let s = scenario();
         let settings = PlannerSettings::default();
-        let mut plan = convert::contact_plan(&s.plan).unwrap();
-        assert!(check_knot_budget(&plan, &settings).is_ok());
+        assert!(ActivePlan::from_message(&s.plan, &settings).is_ok());
         for duration in [1e5, 1e300, f64::MAX] {
+            let mut plan = s.plan.clone();
             plan.phases[0].duration = duration;
-            let e = check_knot_budget(&plan, &settings).unwrap_err();
+            let e = ActivePlan::from_message(&plan, &settings).unwrap_err();
             assert_eq!(e.field, "plan.phases");
             assert!(e.reason.contains("max_knots = 5000"), "{e}");
         }
-        // Exactly at the budget is allowed: 1 s at 0.02 s is 51 knots.
-        plan.phases[0].duration = 1.0;
-        let tight = PlannerSettings {
-            max_knots: 51,
-            ..PlannerSettings::default()
-        };
-        assert!(check_knot_budget(&plan, &tight).is_ok());
-        let tighter = PlannerSettings {
-            max_knots: 50,
-            ..PlannerSettings::default()
-        };
-        assert!(check_knot_budget(&plan, &tighter).is_err());
     }
 
     /// The capture's job from a state at 5 s with `publish_iterations`, solved: its

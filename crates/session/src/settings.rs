@@ -4,9 +4,9 @@
 //! parameters written into recordings all take their names, types and checks from the
 //! two [`SettingSpec`] tables here and in the core: there is no other list.
 
+use crate::Scenario;
 use centroidal_core::model::settings::{float_in, DescribedSettings, SettingKind, SettingSpec};
 use centroidal_core::model::{PlannerSettings, SettingValue, SettingsError};
-use centroidal_msgs::Scenario;
 use std::collections::BTreeMap;
 
 /// Everything the parameters control. The planner settings apply to the next solve.

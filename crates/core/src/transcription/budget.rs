@@ -13,7 +13,7 @@
 //! largest measured ratio so that the estimate bounds the peak).
 
 use super::layout::{POINT_WRENCH_DIM, STATE_DIM, SURFACE_WRENCH_DIM};
-use super::schedule::steps_in_phase;
+use super::schedule::{steps_in_phase, Schedule};
 use crate::model::{
     contact_wrench_cone, ContactKind, ContactPlan, CostQuadrature, PlanError, PlannerSettings,
 };
@@ -146,12 +146,64 @@ pub fn estimate(plan: &ContactPlan, settings: &PlannerSettings) -> SizeEstimate 
     e
 }
 
-/// Refuses a plan whose estimated peak memory exceeds `settings.max_memory_mb`.
+/// The admission check, the one place that decides whether a plan's problem may be
+/// built: refuses (INVALID_PLAN) a plan that needs more knots than `settings.max_knots`
+/// at `settings.time_step` (field `plan.phases`), then one whose QP would take more than
+/// `settings.max_memory_mb`. It counts from the phase durations and the contacts, with
+/// nothing allocated per knot, so a hostile plan costs only its message.
+/// `TranscribedProblem::new` (hence `Planner::new`) runs it before building anything,
+/// and the node runs it on a plan's arrival, so that it never adopts a plan the solver
+/// would refuse on every state.
+pub fn admit(plan: &ContactPlan, settings: &PlannerSettings) -> Result<SizeEstimate, PlanError> {
+    let e = estimate(plan, settings);
+    // Counted in floating point first, so that a phase of 1e300 s gives a huge count
+    // instead of wrapping one.
+    let knots = if e.knots < 1e15 {
+        Schedule::knot_count(plan, settings.time_step) as f64
+    } else {
+        e.knots
+    };
+    if knots > settings.max_knots as f64 {
+        return Err(too_many_knots(
+            plan,
+            knots,
+            settings.time_step,
+            settings.max_knots,
+        ));
+    }
+    refuse_above_memory(plan, settings, e)
+}
+
+/// The refusal of a plan that needs `knots` knots, more than `max_knots`.
+pub(crate) fn too_many_knots(
+    plan: &ContactPlan,
+    knots: f64,
+    time_step: f64,
+    max_knots: usize,
+) -> PlanError {
+    PlanError::new(
+        "plan.phases",
+        format!("{} phases over {:.3} s", plan.phases.len(), plan.duration()),
+        format!(
+            "needs {knots:.0} knots at time_step {time_step} s, more than max_knots = {max_knots}"
+        ),
+    )
+}
+
+/// Refuses a plan whose estimated peak memory exceeds `settings.max_memory_mb` (the
+/// second half of [`admit`]).
 pub fn check_budget(
     plan: &ContactPlan,
     settings: &PlannerSettings,
 ) -> Result<SizeEstimate, PlanError> {
-    let e = estimate(plan, settings);
+    refuse_above_memory(plan, settings, estimate(plan, settings))
+}
+
+fn refuse_above_memory(
+    plan: &ContactPlan,
+    settings: &PlannerSettings,
+    e: SizeEstimate,
+) -> Result<SizeEstimate, PlanError> {
     let mb = e.peak_bytes / (1024.0 * 1024.0);
     // NaN (it cannot be, but) is refused too.
     if mb.is_nan() || mb > settings.max_memory_mb {
@@ -188,6 +240,36 @@ pub fn check_budget(
 mod tests {
     use super::*;
     use crate::transcription::TranscribedProblem;
+
+    #[test]
+    fn plans_over_the_knot_budget_are_refused_before_anything_is_built() {
+        let (mut plan, _) = crate::test_plans::capture_double_support();
+        let settings = PlannerSettings::default();
+        assert!(admit(&plan, &settings).is_ok());
+        for duration in [1e5, 1e300, f64::MAX] {
+            plan.phases[0].duration = duration;
+            let e = admit(&plan, &settings).unwrap_err();
+            assert_eq!(e.field, "plan.phases");
+            assert!(e.reason.contains("max_knots = 5000"), "{e}");
+        }
+        // Exactly at the budget is allowed: one phase of 1 s at 0.02 s is 51 knots.
+        plan.phases.truncate(1);
+        plan.phases[0].duration = 1.0;
+        let tight = PlannerSettings {
+            max_knots: 51,
+            ..PlannerSettings::default()
+        };
+        assert!(admit(&plan, &tight).is_ok());
+        let tighter = PlannerSettings {
+            max_knots: 50,
+            ..PlannerSettings::default()
+        };
+        let e = admit(&plan, &tighter).unwrap_err();
+        assert_eq!(
+            e.reason,
+            "needs 51 knots at time_step 0.02 s, more than max_knots = 50"
+        );
+    }
 
     /// The counts bound what the transcription really builds.
     #[test]

@@ -21,7 +21,7 @@ pub mod problem;
 pub mod schedule;
 pub mod sparse;
 
-pub use budget::{check_budget, SizeEstimate};
+pub use budget::{admit, check_budget, SizeEstimate};
 pub use constraint_set::{ConstraintGroup, ConstraintSet, GroupKind, Scaling};
 pub use cost::AngularMomentumLinearization;
 pub use layout::{VariableLayout, STATE_DIM};

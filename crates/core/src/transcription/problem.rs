@@ -33,11 +33,9 @@ impl TranscribedProblem {
         state: &CentroidalState,
         settings: &PlannerSettings,
     ) -> Result<Self, PlanError> {
-        // Before anything is allocated per knot: the knot count (Schedule::new refuses it
-        // before allocating), then the memory the QP of those knots would take.
-        if super::budget::estimate(plan, settings).knots <= settings.max_knots as f64 {
-            super::budget::check_budget(plan, settings)?;
-        }
+        // Before anything is allocated per knot: the knot count, then the memory the QP
+        // of those knots would take.
+        super::budget::admit(plan, settings)?;
         let schedule = Schedule::new(plan, settings.time_step, settings.max_knots)?;
         let layout = VariableLayout::new(plan, &schedule);
         let scaling = Scaling::new(plan);

@@ -32,16 +32,13 @@ impl Schedule {
     pub fn new(plan: &ContactPlan, time_step: f64, max_knots: usize) -> Result<Self, PlanError> {
         let knots = Self::knot_count(plan, time_step);
         if knots > max_knots {
-            return Err(PlanError::new(
-                "plan.phases",
-                format!(
-                    "{} phases over {:.3} s",
-                    plan.phases.len(),
-                    plan.duration()
-                ),
-                format!(
-                    "needs {knots} knots at time_step {time_step} s, more than max_knots = {max_knots}"
-                ),
+            // Worded as the admission check (budget::admit), which refuses such a plan
+            // before a schedule is built.
+            return Err(super::budget::too_many_knots(
+                plan,
+                knots as f64,
+                time_step,
+                max_knots,
             ));
         }
         let mut times = Vec::with_capacity(knots);

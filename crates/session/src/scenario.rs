@@ -1,9 +1,9 @@
 //! Scenario files: what the node would receive (a `plan:` and a `state:` with the
 //! message field names, as `ros2 topic pub` YAML), plus optional `solver:` settings.
 
-use super::messages::{CentroidalState, ContactPlan};
 use centroidal_core::model::settings::{SettingValue, SettingsError};
 use centroidal_core::model::PlanError;
+use centroidal_msgs::messages::{CentroidalState, ContactPlan};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -96,14 +96,14 @@ impl Scenario {
                 "must be finite",
             ));
         }
-        let plan = super::convert::contact_plan_with_gravity(&self.plan, g)?;
-        let state = super::convert::centroidal_state(&self.state)?;
+        let plan = crate::convert::contact_plan_with_gravity(&self.plan, g)?;
+        let state = crate::convert::centroidal_state(&self.state)?;
         Ok((plan, state))
     }
 
     pub fn gravity(&self) -> nalgebra::Vector3<f64> {
         self.gravity
             .map(nalgebra::Vector3::from)
-            .unwrap_or(super::convert::STANDARD_GRAVITY)
+            .unwrap_or(crate::convert::STANDARD_GRAVITY)
     }
 }

@@ -1,8 +1,15 @@
-//! The `ros2msg` schemas stored in the recordings, as rosbag2 writes them: the
-//! top-level `.msg` text, then every dependency (transitively, once each), each after a
-//! line of 80 `=` and a line `MSG: pkg/Type` (docs/recordings.md, "File layout").
-//! Readers that decode from the file alone (Foxglove, `mcap-ros2-support`, `rosbags`)
-//! need nothing else.
+//! The names of the message types the node sends or receives, and the `ros2msg` schemas
+//! stored in the recordings, in one place.
+//!
+//! [`RosMessage`] gives each message struct its package and name, from which every form
+//! of its type name follows: rosbag2's and the schemas' `pkg/msg/Type` ([`CONTACT_PLAN`]
+//! and the other constants), DDS's `pkg::msg::dds_::Type_` (what ros2-client's
+//! `MessageTypeName` makes of the package and the name).
+//!
+//! The schemas are as rosbag2 writes them: the top-level `.msg` text, then every
+//! dependency (transitively, once each), each after a line of 80 `=` and a line
+//! `MSG: pkg/Type` (docs/recordings.md, "File layout"). Readers that decode from the file
+//! alone (Foxglove, `mcap-ros2-support`, `rosbags`) need nothing else.
 //!
 //! The `centroidal_msgs` texts are the package's own files (`msg/*.msg`), so a recording
 //! always describes exactly the messages the node was built with. The standard messages
@@ -11,15 +18,50 @@
 //! the Humble-and-later layout with the texture and mesh fields, whose
 //! `UVCoordinate` has `float32` fields in Humble and Jazzy.
 
+use crate::messages as msg;
+use crate::visualization;
 use std::collections::BTreeSet;
 
+/// A message type of the ROS graph: the package and the name it has there.
+pub trait RosMessage {
+    /// The ROS package, e.g. `centroidal_msgs`.
+    const PACKAGE: &'static str;
+    /// The type's name in the package, e.g. `ContactPlan`.
+    const NAME: &'static str;
+    /// rosbag2's (and the schemas') name, `pkg/msg/Type`.
+    const TYPE_NAME: &'static str;
+    /// The DDS type name, `pkg::msg::dds_::Type_`.
+    const DDS_TYPE_NAME: &'static str;
+}
+
+macro_rules! ros_message {
+    ($($message:ty => $package:literal, $name:literal;)*) => {$(
+        impl RosMessage for $message {
+            const PACKAGE: &'static str = $package;
+            const NAME: &'static str = $name;
+            const TYPE_NAME: &'static str = concat!($package, "/msg/", $name);
+            const DDS_TYPE_NAME: &'static str = concat!($package, "::msg::dds_::", $name, "_");
+        }
+    )*};
+}
+
+ros_message! {
+    msg::ContactPlan => "centroidal_msgs", "ContactPlan";
+    msg::CentroidalState => "centroidal_msgs", "CentroidalState";
+    msg::CentroidalTrajectory => "centroidal_msgs", "CentroidalTrajectory";
+    visualization::Path => "nav_msgs", "Path";
+    visualization::MarkerArray => "visualization_msgs", "MarkerArray";
+    msg::PolygonStamped => "geometry_msgs", "PolygonStamped";
+    msg::Clock => "rosgraph_msgs", "Clock";
+}
+
 /// A message type of the recordings, by its rosbag2 name (`pkg/msg/Type`).
-pub const CONTACT_PLAN: &str = "centroidal_msgs/msg/ContactPlan";
-pub const CENTROIDAL_STATE: &str = "centroidal_msgs/msg/CentroidalState";
-pub const CENTROIDAL_TRAJECTORY: &str = "centroidal_msgs/msg/CentroidalTrajectory";
-pub const PATH: &str = "nav_msgs/msg/Path";
-pub const MARKER_ARRAY: &str = "visualization_msgs/msg/MarkerArray";
-pub const POLYGON_STAMPED: &str = "geometry_msgs/msg/PolygonStamped";
+pub const CONTACT_PLAN: &str = <msg::ContactPlan as RosMessage>::TYPE_NAME;
+pub const CENTROIDAL_STATE: &str = <msg::CentroidalState as RosMessage>::TYPE_NAME;
+pub const CENTROIDAL_TRAJECTORY: &str = <msg::CentroidalTrajectory as RosMessage>::TYPE_NAME;
+pub const PATH: &str = <visualization::Path as RosMessage>::TYPE_NAME;
+pub const MARKER_ARRAY: &str = <visualization::MarkerArray as RosMessage>::TYPE_NAME;
+pub const POLYGON_STAMPED: &str = <msg::PolygonStamped as RosMessage>::TYPE_NAME;
 
 /// Every top-level type the recorder knows how to describe.
 pub const RECORDED_TYPES: [&str; 6] = [
@@ -246,6 +288,23 @@ fn dependencies_of(short: &str) -> Vec<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_type_names_follow_from_package_and_name() {
+        assert_eq!(CONTACT_PLAN, "centroidal_msgs/msg/ContactPlan");
+        assert_eq!(
+            <msg::CentroidalTrajectory as RosMessage>::DDS_TYPE_NAME,
+            "centroidal_msgs::msg::dds_::CentroidalTrajectory_"
+        );
+        assert_eq!(
+            <msg::ContactPlan as RosMessage>::PACKAGE,
+            crate::topics::MESSAGE_PACKAGE
+        );
+        assert_eq!(
+            <msg::Clock as RosMessage>::TYPE_NAME,
+            "rosgraph_msgs/msg/Clock"
+        );
+    }
 
     #[test]
     fn every_recorded_type_has_a_complete_schema() {

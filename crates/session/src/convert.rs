@@ -1,7 +1,9 @@
-//! Messages -> validated model. Every refusal names the message field and its value.
+//! Messages -> validated model (every refusal names the message field and its value),
+//! and the planner's results -> messages: the one place where `centroidal_msgs`, which
+//! knows nothing of the planner, meets `centroidal_core`.
 
-use super::messages as msg;
 use centroidal_core::model::{self, ContactKind, FinalCondition, PlanError};
+use centroidal_msgs::messages as msg;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use std::collections::HashMap;
 
@@ -71,6 +73,34 @@ fn vector(
         at_most(&format!("{field}.y"), y, max, unit)?,
         at_most(&format!("{field}.z"), z, max, unit)?,
     ))
+}
+
+/// A point message as a vector, unchecked (for messages the node built itself).
+pub fn point_of(p: &msg::Point) -> Vector3<f64> {
+    Vector3::new(p.x, p.y, p.z)
+}
+
+/// A vector message as a vector, unchecked.
+pub fn vector_of(v: &msg::Vector3) -> Vector3<f64> {
+    Vector3::new(v.x, v.y, v.z)
+}
+
+/// A vector as a point message.
+pub fn point_message(v: Vector3<f64>) -> msg::Point {
+    msg::Point {
+        x: v.x,
+        y: v.y,
+        z: v.z,
+    }
+}
+
+/// A vector as a vector message.
+pub fn vector_message(v: Vector3<f64>) -> msg::Vector3 {
+    msg::Vector3 {
+        x: v.x,
+        y: v.y,
+        z: v.z,
+    }
 }
 
 /// A position in the world (m).
@@ -342,14 +372,14 @@ pub fn trajectory_message(
         knots: (0..trajectory.knots())
             .map(|j| msg::CentroidalKnot {
                 time_from_start: msg::Duration::from_seconds(trajectory.times[j]),
-                com: trajectory.com[j].into(),
-                com_velocity: trajectory.com_velocity[j].into(),
-                angular_momentum: trajectory.angular_momentum[j].into(),
+                com: point_message(trajectory.com[j]),
+                com_velocity: vector_message(trajectory.com_velocity[j]),
+                angular_momentum: vector_message(trajectory.angular_momentum[j]),
                 wrenches: trajectory.wrenches[j]
                     .iter()
                     .map(|w| msg::Wrench {
-                        force: w.force.into(),
-                        torque: w.torque.into(),
+                        force: vector_message(w.force),
+                        torque: vector_message(w.torque),
                     })
                     .collect(),
             })
