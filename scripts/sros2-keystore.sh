@@ -54,7 +54,7 @@ metadata_protection=${metadata_protection:-$protection}
 case $metadata_protection in ENCRYPT|SIGN|NONE) ;; *) echo "sros2-keystore.sh: --metadata-protection ENCRYPT, SIGN or NONE" >&2; exit 2 ;; esac
 command -v openssl >/dev/null || { echo "sros2-keystore.sh: needs openssl (apt-get install openssl)" >&2; exit 1; }
 
-# The node's DDS topics (crates/session/src/topics.rs, crates/ros/src/node.rs,
+# The node's DDS topics (crates/msgs/src/topics.rs, crates/ros/src/node.rs,
 # capture_region.rs, clock.rs; ros2-client's Node: rosout, parameter_events,
 # ros_discovery_info and the six parameter services of rcl_interfaces).
 node_name=centroidal_planner

@@ -1,7 +1,7 @@
 //! The workspace is the architecture: each crate's dependency tree, as `cargo tree`
 //! resolves it, holds only what its layer may know about. The planning core has no ROS,
-//! DDS, MCAP, plotting or command-line crates; the message and session layers no DDS or
-//! files; recording no DDS. And the crates each manifest declares are the ones
+//! DDS, MCAP, plotting or command-line crates; the messages nothing of the planner, no
+//! DDS or files; recording nothing of the planner and no DDS; the session no DDS. And the crates each manifest declares are the ones
 //! docs/architecture.md documents, so the documented layering is the built one.
 
 use std::collections::BTreeSet;
@@ -75,11 +75,23 @@ fn each_layer_depends_only_on_what_it_may_know() {
             ]
             .concat(),
         ),
+        // Recording is MCAP and rosbag2, nothing of the planner or the node.
         (
-            "centroidal-session",
-            [&dds[..], &files, &front_end].concat(),
+            "centroidal-record",
+            [
+                &dds[..],
+                &front_end,
+                &[
+                    "centroidal-core",
+                    "centroidal-session",
+                    "clarabel",
+                    "nalgebra",
+                ],
+            ]
+            .concat(),
         ),
-        ("centroidal-record", [&dds[..], &front_end].concat()),
+        // The session reads and writes recordings (replay) through centroidal-record.
+        ("centroidal-session", [&dds[..], &front_end].concat()),
         // ros2-client itself depends on clap, so only the plots are kept out here.
         ("centroidal-ros", vec!["plotters", "signal-hook"]),
     ] {

@@ -12,13 +12,13 @@ use centroidal_msgs::{cdr, messages as msg};
 use centroidal_record::scan::{self, Event};
 use centroidal_record::writer::MessageTimes;
 use centroidal_record::{
-    recover, replay, schema, BagOptions, BagWriter, FileNaming, Recorder, RecorderOptions,
+    recover, schema, BagOptions, BagWriter, FileNaming, Recorder, RecorderOptions,
 };
 use centroidal_record::{
     COM_PATH_TOPIC, CONTACT_PLAN_TOPIC, MARKERS_TOPIC, STATE_TOPIC, TRAJECTORY_TOPIC,
 };
 use centroidal_session::NodeSettings;
-use centroidal_session::{convert, Scenario};
+use centroidal_session::{convert, replay, Scenario};
 use serde::Serialize;
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -204,7 +204,7 @@ fn planned_session() -> Session {
         &scenario.plan.plan_id,
         first.iteration,
         PlanStatus::IterationLimit,
-        centroidal_session::planning::INTERMEDIATE_ITERATE_MESSAGE,
+        centroidal_session::job::INTERMEDIATE_ITERATE_MESSAGE,
         0.001,
     );
     let stamp_at = |t: f64| msg::Time::from_seconds(header.stamp.seconds() + t);

@@ -334,7 +334,7 @@ impl Peer {
                 if t.plan_id == plan.plan_id
                     && !t
                         .message
-                        .starts_with(centroidal_session::planning::INTERMEDIATE_ITERATE_MESSAGE)
+                        .starts_with(centroidal_session::job::INTERMEDIATE_ITERATE_MESSAGE)
                 {
                     return (t, state);
                 }

@@ -22,8 +22,9 @@ use centroidal_core::solve::Planner;
 use centroidal_msgs::{cdr, messages as msg};
 use centroidal_record::scan::{self, Event};
 use centroidal_record::writer::MessageTimes;
-use centroidal_record::{replay, schema, BagOptions, FileNaming, Recorder, RecorderOptions};
+use centroidal_record::{schema, BagOptions, FileNaming, Recorder, RecorderOptions};
 use centroidal_ros::{qos, type_name};
+use centroidal_session::replay;
 use centroidal_session::{convert, Scenario};
 use ros2_client::rcl_interfaces::{SetParametersRequest, SetParametersResponse};
 use ros2_client::{
@@ -1006,7 +1007,7 @@ fn replay_redoes_a_session_with_many_replans() {
                 if t.plan_id == "many_replans"
                     && !t
                         .message
-                        .starts_with(centroidal_session::planning::INTERMEDIATE_ITERATE_MESSAGE)
+                        .starts_with(centroidal_session::job::INTERMEDIATE_ITERATE_MESSAGE)
                 {
                     *finals += 1;
                     *latest = t;
@@ -1048,7 +1049,7 @@ fn replay_redoes_a_session_with_many_replans() {
         .iter()
         .filter(|(_, t)| {
             !t.message
-                .starts_with(centroidal_session::planning::INTERMEDIATE_ITERATE_MESSAGE)
+                .starts_with(centroidal_session::job::INTERMEDIATE_ITERATE_MESSAGE)
         })
         .count();
     assert_eq!(report.jobs.len(), recorded_finals, "every answer redone");
@@ -1058,7 +1059,7 @@ fn replay_redoes_a_session_with_many_replans() {
     let sent_plan = &scanned(&file).decoded::<msg::ContactPlan>("/centroidal/contact_plan")[0].1;
     for (_, t) in recorded.iter().filter(|(_, t)| {
         !t.message
-            .starts_with(centroidal_session::planning::INTERMEDIATE_ITERATE_MESSAGE)
+            .starts_with(centroidal_session::job::INTERMEDIATE_ITERATE_MESSAGE)
     }) {
         assert_eq!(
             t.status,

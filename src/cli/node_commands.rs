@@ -10,7 +10,7 @@ use centroidal_ros::node::{NodeConfig, PlannerNode, ShutdownHandle};
 use centroidal_ros::params::{self, NodeSettings};
 use centroidal_ros::visualization::active_at;
 use centroidal_ros::{self as ros};
-use centroidal_session::Scenario;
+use centroidal_session::{convert, Scenario};
 use std::path::Path;
 use std::time::Duration;
 
@@ -139,11 +139,18 @@ fn demo_settings(scenario: &Scenario) -> Result<NodeSettings, String> {
 
 /// Rebuilds the planner's trajectory from a received message (L2 = L + m r x rdot).
 fn trajectory_from_message(plan: &model::ContactPlan, m: &msg::CentroidalTrajectory) -> Trajectory {
-    let com: Vec<nalgebra::Vector3<f64>> = m.knots.iter().map(|k| k.com.into()).collect();
-    let com_velocity: Vec<nalgebra::Vector3<f64>> =
-        m.knots.iter().map(|k| k.com_velocity.into()).collect();
-    let angular_momentum: Vec<nalgebra::Vector3<f64>> =
-        m.knots.iter().map(|k| k.angular_momentum.into()).collect();
+    let com: Vec<nalgebra::Vector3<f64>> =
+        m.knots.iter().map(|k| convert::point_of(&k.com)).collect();
+    let com_velocity: Vec<nalgebra::Vector3<f64>> = m
+        .knots
+        .iter()
+        .map(|k| convert::vector_of(&k.com_velocity))
+        .collect();
+    let angular_momentum: Vec<nalgebra::Vector3<f64>> = m
+        .knots
+        .iter()
+        .map(|k| convert::vector_of(&k.angular_momentum))
+        .collect();
     let angular_momentum_origin = (0..m.knots.len())
         .map(|j| angular_momentum[j] + plan.mass * com[j].cross(&com_velocity[j]))
         .collect();
@@ -165,8 +172,8 @@ fn trajectory_from_message(plan: &model::ContactPlan, m: &msg::CentroidalTraject
                 k.wrenches
                     .iter()
                     .map(|w| solve::trajectory::Wrench {
-                        force: w.force.into(),
-                        torque: w.torque.into(),
+                        force: convert::vector_of(&w.force),
+                        torque: convert::vector_of(&w.torque),
                     })
                     .collect()
             })

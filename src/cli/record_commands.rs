@@ -2,8 +2,9 @@
 
 use super::{EXIT_BAD_INPUT, EXIT_NO_PLAN, EXIT_OK};
 use centroidal_core::solve::PlanStatus;
-use centroidal_record::{recover, replay};
+use centroidal_record::recover;
 use centroidal_ros::realtime_replay::{self, RealtimeOptions};
+use centroidal_session::replay;
 use std::io::Write;
 use std::path::Path;
 use std::time::{Duration, Instant};

@@ -1,18 +1,16 @@
-//! Sessions recorded to MCAP as rosbag2 records them, and replayed offline.
+//! Recordings in MCAP as rosbag2 writes them: written, scanned and recovered. Nothing of
+//! the planner or the node: offline replay is `centroidal_session::replay`.
 //!
 //! - [`writer`]: [`BagWriter`] (synchronous, split files) and [`Recorder`] (the node's
 //!   non-blocking recorder: a bounded queue in front of an I/O thread).
 //! - [`qos`]: the QoS profiles stored per topic, in rosbag2's YAML.
 //! - [`scan`]: a record-by-record reader that also walks files whose writer was killed.
 //! - [`recover`]: `centroidal recover`, a killed writer's file made valid again.
-//! - [`replay`]: `centroidal replay`, replanning a recording's plans offline (with
-//!   `--realtime` the inputs go back on DDS instead: `centroidal_ros::realtime_replay`).
 //!
 //! Nothing here depends on DDS: the node hands over CDR payloads and times.
 
 pub mod qos;
 pub mod recover;
-pub mod replay;
 pub mod scan;
 pub mod writer;
 

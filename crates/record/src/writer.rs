@@ -33,7 +33,9 @@
 
 use super::qos::{profiles_yaml, OfferedQos};
 use super::schema;
-use mcap::records::{MessageHeader, Metadata};
+use mcap::records::MessageHeader;
+/// An MCAP metadata record (a name and a string map), as [`BagWriter::write_metadata`] takes it.
+pub use mcap::records::Metadata;
 use mcap::{Compression, WriteOptions};
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;

@@ -17,7 +17,7 @@ use centroidal_core::solve::capture_region::{CaptureRegion, CaptureRegionOptions
 use centroidal_core::solve::capture_region_until;
 use centroidal_msgs::messages::Header;
 use centroidal_record::{schema, MessageTimes};
-use centroidal_session::planning::SolveJob;
+use centroidal_session::job::SolveJob;
 use ros2_client::Publisher;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex};

@@ -23,7 +23,7 @@
 use super::capture_region::{PolygonStamped, CAPTURE_REGION};
 use super::{message_type, qos};
 use centroidal_msgs::messages as msg;
-use centroidal_session::planning::INTERMEDIATE_ITERATE_MESSAGE;
+use centroidal_session::job::INTERMEDIATE_ITERATE_MESSAGE;
 use centroidal_session::topics;
 use ros2_client::{
     Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher,

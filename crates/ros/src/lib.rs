@@ -5,7 +5,8 @@
 //! - [`params`]: the node's ROS parameters (the solver settings plus node settings),
 //!   validated by [`PlannerSettings::set`](centroidal_core::model::PlannerSettings::set), and the
 //!   ROS-style parameters YAML (`--params-file`).
-//! - `centroidal_session::planning`: what to solve when, without DDS (shared with replay).
+//! - `centroidal_session` (`time`, `scheduler`, `job`): what to solve when, without DDS
+//!   (shared with replay).
 //! - [`visualization`]: `nav_msgs/Path` and `visualization_msgs/MarkerArray` of every
 //!   trajectory, for rviz2 and Foxglove.
 //! - [`recording`]: the `record_path` parameter: what the node receives and publishes,

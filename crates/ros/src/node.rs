@@ -1,7 +1,7 @@
 //! The DDS side of the node: one ros2-client participant with the topics of
 //! docs/topics.md, the parameter services (through the spinner), and a main loop that
 //! hands work to the solver thread so that DDS keeps being serviced during a solve.
-//! What is solved when is `centroidal_session::planning`, shared with replay.
+//! What is solved when is `centroidal_session` (time, scheduler, job), shared with replay.
 //!
 //! Threads: the main loop (this module, `mio` polling the subscriptions and a waker),
 //! the spinner (parameter services, graph bookkeeping), the solver (which owns the
@@ -28,7 +28,9 @@ use centroidal_core::solve::StopSignal;
 use centroidal_msgs::messages as msg;
 use centroidal_record::qos::{self as record_qos, OfferedQos};
 use centroidal_record::{schema, MessageTimes};
-use centroidal_session::planning::{self, ActivePlan, Scheduler, SolveJob, StampedState};
+use centroidal_session::job::{self, SolveJob};
+use centroidal_session::scheduler::{Scheduler, StateVerdict};
+use centroidal_session::time::{ActivePlan, StampedState};
 use centroidal_session::topics::{COM_PATH, CONTACT_PLAN, MARKERS, STATE, TRAJECTORY};
 use centroidal_session::Throttle;
 use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token, Waker};
@@ -772,8 +774,8 @@ impl PlannerNode {
                     let verdict = self.scheduler.on_state(state, now, settings);
                     if let Some(reason) = verdict.reason(settings) {
                         let kind = match verdict {
-                            planning::StateVerdict::Older { .. } => "state_older",
-                            planning::StateVerdict::Future { .. } => "state_future",
+                            StateVerdict::Older { .. } => "state_older",
+                            StateVerdict::Future { .. } => "state_future",
                             _ => "state_no_clock",
                         };
                         self.warn_throttled(kind, &reason);
@@ -831,7 +833,7 @@ impl PlannerNode {
                 self.scheduler.on_invalid_plan();
                 let now = self.clock.now_ns().unwrap_or(0);
                 self.mailbox
-                    .post_answer(planning::invalid_plan_message(&message, &e, now));
+                    .post_answer(job::invalid_plan_message(&message, &e, now));
             }
         }
         // A solve of the previous plan stops at its next iterate.
@@ -878,7 +880,7 @@ fn solver_loop(
     log: &Logger,
     on_done: impl Fn(),
 ) {
-    let mut warm = planning::WarmStart::default();
+    let mut warm = job::WarmStart::default();
     let mut replaced = Throttle::default();
     let started = Instant::now();
     while let Some(request) = mailbox.next() {
@@ -909,7 +911,7 @@ fn solver_loop(
                     let mut publish = |m: msg::CentroidalTrajectory| {
                         outputs.publish(m, Some(&plan), marker_time, log)
                     };
-                    planning::solve_job(*job, &mut warm, &superseded, &mut publish, log);
+                    job::solve_job(*job, &mut warm, &superseded, &mut publish, log);
                 }
                 on_done();
             }

@@ -8,14 +8,22 @@
 //!   `centroidal_msgs`.
 //! - [`settings`]: [`NodeSettings`], the node's parameters (the planner settings plus the
 //!   node's own), one typed, validated struct that every outer layer takes its names from.
-//! - [`planning`]: plan time and the remaining plan, when to (re)plan, warm starts, a solve
-//!   published as trajectory messages.
+//! - [`time`]: the Time rules, plan time and the remaining plan ([`time::ActivePlan`]).
+//! - [`scheduler`]: when to (re)plan, from which state ([`scheduler::Scheduler`]).
+//! - [`job`]: one solve, warm starts, its results published as trajectory messages.
+//! - [`replay`]: `centroidal replay`, a recording's plans solved again offline with the
+//!   same code.
 //! - [`Log`]: where the session's log lines go (the node sends them to /rosout too).
 
 pub mod convert;
-pub mod planning;
+#[cfg(test)]
+mod fixtures;
+pub mod job;
+pub mod replay;
 pub mod scenario;
+pub mod scheduler;
 pub mod settings;
+pub mod time;
 
 pub use centroidal_msgs::topics;
 pub use scenario::Scenario;

@@ -1,5 +1,6 @@
 //! `centroidal replay`: redoes a recorded session offline with the node's own code
-//! (`centroidal_session`: plan start, remaining plan, warm starts, result messages).
+//! (this crate: plan start, remaining plan, scheduling, warm starts, result messages),
+//! reading and writing recordings with `centroidal_record`.
 //!
 //! Input: an MCAP file with ContactPlan and CentroidalState messages, ours or one that
 //! `ros2 bag record` made of the same topics. Messages are recognised by their schema
@@ -28,25 +29,24 @@
 //! The output holds the inputs as recorded and the new trajectories on
 //! `/centroidal/trajectory`, in the recorder's format.
 
-use super::scan::{self, Event, ScanReport};
-use super::schema;
-use super::writer::{
-    self, BagOptions, BagWriter, FileNaming, MessageTimes, KEY_SINCE, METADATA_NAME,
-    PARAMETER_PREFIX,
-};
+use crate::job::{self, SolveJob, WarmStart};
+use crate::scheduler::Scheduler;
+use crate::time::{ActivePlan, StampedState};
+use crate::{NodeSettings, SilentLog};
 use centroidal_core::model::settings::SettingValue;
 use centroidal_core::solve::PlanStatus;
-use centroidal_msgs::{cdr, messages as msg};
-use centroidal_session::planning::{
-    self, ActivePlan, Scheduler, SolveJob, StampedState, WarmStart,
+use centroidal_msgs::{cdr, messages as msg, schema};
+use centroidal_record::scan::{self, Event, ScanReport};
+use centroidal_record::writer::{
+    self, BagOptions, BagWriter, FileNaming, MessageTimes, Metadata, KEY_SINCE, METADATA_NAME,
+    PARAMETER_PREFIX,
 };
-use centroidal_session::{NodeSettings, SilentLog};
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Where the replanned trajectories are written.
-pub use centroidal_session::topics::TRAJECTORY_TOPIC;
+pub use crate::topics::TRAJECTORY_TOPIC;
 
 /// What a trajectory message says, for the comparison table.
 #[derive(Debug, Clone, PartialEq)]
@@ -169,9 +169,7 @@ impl RecordedTrajectory {
         RecordedTrajectory {
             log_time,
             // A prefix: the node appends recording errors.
-            intermediate: t
-                .message
-                .starts_with(planning::INTERMEDIATE_ITERATE_MESSAGE),
+            intermediate: t.message.starts_with(job::INTERMEDIATE_ITERATE_MESSAGE),
             summary: TrajectorySummary::of(&t),
             times: t
                 .knots
@@ -449,7 +447,7 @@ pub fn replay(
         None => None,
     };
     if let Some(bag) = bag.as_mut() {
-        let replay_record = mcap::records::Metadata {
+        let replay_record = Metadata {
             name: "centroidal_replay".into(),
             metadata: BTreeMap::from([
                 ("source".to_string(), input.display().to_string()),
@@ -589,11 +587,8 @@ fn redo(
                     Ok(a) => e.insert(a),
                     Err(err) => {
                         // Refused on arrival: the answer the node published at once.
-                        let answer = planning::invalid_plan_message(
-                            &plan.message,
-                            &err,
-                            recorded.stamp.ns(),
-                        );
+                        let answer =
+                            job::invalid_plan_message(&plan.message, &err, recorded.stamp.ns());
                         out.trajectory(&answer, recorded.log_time)?;
                         report
                             .jobs
@@ -618,7 +613,7 @@ fn redo(
         match SolveJob::plan(a, &state, generation, &settings) {
             Ok(job) => {
                 plan_time = job.plan_time;
-                planning::solve_job(
+                job::solve_job(
                     job,
                     &mut warm,
                     &centroidal_core::solve::StopSignal::new(),
@@ -771,7 +766,7 @@ fn simulate(
         let plan_time = job.plan_time;
         let started = Instant::now();
         let mut published = Vec::new();
-        planning::solve_job(
+        job::solve_job(
             job,
             &mut warm,
             &centroidal_core::solve::StopSignal::new(),
@@ -839,7 +834,7 @@ fn simulate(
                     Ok(plan) => scheduler.on_plan(plan, &log),
                     Err(e) => {
                         scheduler.on_invalid_plan();
-                        let answer = planning::invalid_plan_message(&p.message, &e, now as i64);
+                        let answer = job::invalid_plan_message(&p.message, &e, now as i64);
                         out.trajectory(&answer, now)?;
                         report.jobs.push(JobReplay {
                             plan_id: answer.plan_id.clone(),
