@@ -12,7 +12,11 @@ fn main() {
     let trace = std::env::var("TRACE").is_ok();
     for path in args.iter().filter(|a| !a.contains('=')) {
         let s = Scenario::load(std::path::Path::new(path)).unwrap();
-        let sets: Vec<String> = args.iter().filter(|a| a.contains('=')).cloned().collect();
+        let sets: Vec<centroidal_session::SettingOverride> = args
+            .iter()
+            .filter(|a| a.contains('='))
+            .map(|a| a.parse().unwrap())
+            .collect();
         let settings = centroidal_session::NodeSettings::from_scenario(&s, &sets)
             .unwrap()
             .planner;

@@ -701,7 +701,7 @@ fn replay_of_every_bag_reproduces_its_trajectories() {
         let finer = replay::replay(
             bag,
             &replay::ReplayOptions {
-                overrides: vec!["time_step=0.01".into()],
+                overrides: vec!["time_step=0.01".parse().unwrap()],
                 ..Default::default()
             },
             &mut progress,

@@ -17,7 +17,7 @@ pub struct CaptureRegionArgs<'a> {
     pub max_lps: usize,
     pub output: Option<&'a Path>,
     pub plot: Option<&'a Path>,
-    pub overrides: &'a [String],
+    pub overrides: &'a [centroidal_session::SettingOverride],
 }
 
 /// Exit codes: 0 the region to the tolerance (or empty), 1 the tolerance was not reached

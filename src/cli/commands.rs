@@ -2,8 +2,8 @@ use super::{EXIT_BAD_INPUT, EXIT_NO_PLAN, EXIT_OK};
 use centroidal_core::model::{CentroidalState, ContactPlan, PlanError, PlannerSettings};
 use centroidal_core::solve::{self, CaptureAnswer, PlanStatus};
 use centroidal_msgs::messages as msg;
-use centroidal_session::NodeSettings;
 use centroidal_session::{convert, Scenario};
+use centroidal_session::{NodeSettings, SettingOverride};
 use std::ops::ControlFlow;
 use std::path::Path;
 
@@ -14,7 +14,7 @@ pub struct LoadedScenario {
     pub model: Result<(ContactPlan, CentroidalState), PlanError>,
 }
 
-pub fn load(path: &Path, overrides: &[String]) -> Result<LoadedScenario, String> {
+pub fn load(path: &Path, overrides: &[SettingOverride]) -> Result<LoadedScenario, String> {
     let scenario = Scenario::load(path).map_err(|e| e.to_string())?;
     let settings = NodeSettings::from_scenario(&scenario, overrides)?.planner;
     for (name, _) in scenario.solver_values() {
@@ -36,7 +36,7 @@ pub fn plan(
     path: &Path,
     output: Option<&Path>,
     plot: Option<&Path>,
-    overrides: &[String],
+    overrides: &[SettingOverride],
     all_iterates: bool,
 ) -> i32 {
     let loaded = match load(path, overrides) {
@@ -210,7 +210,7 @@ fn write_json(path: &Path, value: &serde_json::Value) {
 /// the exit code after saying why not (an unreadable file, a bad `--set`, INVALID_PLAN).
 pub fn load_valid(
     path: &Path,
-    overrides: &[String],
+    overrides: &[SettingOverride],
 ) -> Result<(PlannerSettings, ContactPlan, CentroidalState), i32> {
     let loaded = load(path, overrides).map_err(|e| {
         eprintln!("error: {e}");
@@ -223,7 +223,7 @@ pub fn load_valid(
     Ok((loaded.settings, plan, state))
 }
 
-pub fn capturable(path: &Path, overrides: &[String]) -> i32 {
+pub fn capturable(path: &Path, overrides: &[SettingOverride]) -> i32 {
     let (settings, plan, state) = match load_valid(path, overrides) {
         Ok(m) => m,
         Err(code) => return code,

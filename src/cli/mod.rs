@@ -41,7 +41,7 @@ pub enum Command {
         plot: Option<PathBuf>,
         /// Override a solver setting, e.g. --set time_step=0.01 (repeatable).
         #[arg(long = "set", value_name = "NAME=VALUE")]
-        set: Vec<String>,
+        set: Vec<centroidal_session::SettingOverride>,
         /// Also write every iterate's trajectory to the JSON (as `iterates`).
         #[arg(long)]
         all_iterates: bool,
@@ -50,7 +50,7 @@ pub enum Command {
     Capturable {
         scenario: PathBuf,
         #[arg(long = "set", value_name = "NAME=VALUE")]
-        set: Vec<String>,
+        set: Vec<centroidal_session::SettingOverride>,
     },
     /// The capture region (the paper's Fig. 1): the initial states of a 2-D slice from
     /// which P1 can bring the robot to rest over the plan, as an inner and an outer polygon
@@ -78,7 +78,7 @@ pub enum Command {
         #[arg(long)]
         plot: Option<PathBuf>,
         #[arg(long = "set", value_name = "NAME=VALUE")]
-        set: Vec<String>,
+        set: Vec<centroidal_session::SettingOverride>,
     },
     /// Run the ROS 2 node `centroidal_planner` (topics /centroidal/*) until SIGINT or
     /// SIGTERM. ROS_DOMAIN_ID selects the domain.
@@ -90,7 +90,7 @@ pub enum Command {
         #[arg(long)]
         params_file: Option<PathBuf>,
         #[arg(long = "remap", value_name = "FROM:=TO", help = node_commands::REMAP_HELP)]
-        remap: Vec<String>,
+        remap: Vec<centroidal_ros::Remap>,
         /// Record the session to this MCAP file (sets the `record_path` parameter;
         /// numbered FILE_0.mcap, FILE_1.mcap, ... when record_max_bytes or
         /// record_max_seconds splits it).
@@ -142,7 +142,7 @@ pub enum Command {
         output: Option<PathBuf>,
         /// Override a recorded solver setting, e.g. --set time_step=0.01 (repeatable).
         #[arg(long = "set", value_name = "NAME=VALUE", conflicts_with = "realtime")]
-        set: Vec<String>,
+        set: Vec<centroidal_session::SettingOverride>,
         /// Simulate the node's scheduling from the log times even when the recording
         /// holds the node's trajectories (which are then compared where they match).
         #[arg(long, conflicts_with = "realtime")]
@@ -153,7 +153,7 @@ pub enum Command {
         realtime: bool,
         /// With --realtime: publish a recorded topic under another name, FROM:=TO.
         #[arg(long = "remap", value_name = "FROM:=TO", requires = "realtime")]
-        remap: Vec<String>,
+        remap: Vec<centroidal_ros::Remap>,
         /// With --realtime: the SROS2 enclave of the publishing participant (used with
         /// ROS_SECURITY_ENABLE=true), e.g. /robot_stack.
         #[arg(long, value_name = "ENCLAVE", requires = "realtime")]

@@ -48,13 +48,9 @@ fn stop_on_signals(handle: ShutdownHandle) -> Result<(), String> {
 fn node_config(
     namespace: &str,
     params_file: Option<&Path>,
-    remaps: &[String],
+    remaps: &[ros::Remap],
     enclave: Option<&str>,
 ) -> Result<NodeConfig, String> {
-    let remaps = remaps
-        .iter()
-        .map(|r| r.parse::<ros::Remap>())
-        .collect::<Result<Vec<_>, _>>()?;
     let namespace = if namespace.is_empty() { "/" } else { namespace };
     if !namespace.starts_with('/') {
         return Err(format!("--namespace {namespace:?}: must start with '/'"));
@@ -77,7 +73,7 @@ fn node_config(
         },
         domain_id: ros::domain_id_from_env()?,
         settings,
-        remaps,
+        remaps: remaps.to_vec(),
         enclave: enclave.map(str::to_string),
     })
 }
@@ -92,7 +88,7 @@ Topics: /centroidal/contact_plan, /centroidal/state, /centroidal/trajectory, \
 pub fn node_with_options(
     namespace: &str,
     params_file: Option<&Path>,
-    remaps: &[String],
+    remaps: &[ros::Remap],
     record: Option<&Path>,
     enclave: Option<&str>,
 ) -> i32 {

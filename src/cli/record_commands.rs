@@ -51,7 +51,12 @@ fn status_name(code: u8) -> &'static str {
     .map_or("?", |s| s.name())
 }
 
-pub fn replay(input: &Path, output: Option<&Path>, overrides: &[String], simulate: bool) -> i32 {
+pub fn replay(
+    input: &Path,
+    output: Option<&Path>,
+    overrides: &[centroidal_session::SettingOverride],
+    simulate: bool,
+) -> i32 {
     let options = replay::ReplayOptions {
         overrides: overrides.to_vec(),
         output: output.map(Path::to_path_buf),
@@ -165,18 +170,11 @@ fn short_status(code: u8) -> &'static str {
 
 /// `centroidal replay --realtime IN.mcap [--remap FROM:=TO]...`: the recorded inputs
 /// on DDS at their recorded pace, for a running node.
-pub fn replay_realtime(input: &Path, remaps: &[String], enclave: Option<&str>) -> i32 {
-    let remaps = match remaps
-        .iter()
-        .map(|r| r.parse::<centroidal_ros::Remap>())
-        .collect::<Result<Vec<_>, _>>()
-    {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return EXIT_BAD_INPUT;
-        }
-    };
+pub fn replay_realtime(
+    input: &Path,
+    remaps: &[centroidal_ros::Remap],
+    enclave: Option<&str>,
+) -> i32 {
     let domain_id = match centroidal_ros::domain_id_from_env() {
         Ok(d) => d,
         Err(e) => {
@@ -186,7 +184,7 @@ pub fn replay_realtime(input: &Path, remaps: &[String], enclave: Option<&str>) -
     };
     let options = RealtimeOptions {
         domain_id,
-        remaps,
+        remaps: remaps.to_vec(),
         enclave: enclave.map(str::to_string),
         ..Default::default()
     };

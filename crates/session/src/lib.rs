@@ -27,7 +27,7 @@ pub mod time;
 
 pub use centroidal_msgs::topics;
 pub use scenario::Scenario;
-pub use settings::NodeSettings;
+pub use settings::{NodeSettings, SettingOverride};
 
 /// A sink for the session's log lines.
 pub trait Log {

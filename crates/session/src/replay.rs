@@ -32,7 +32,7 @@
 use crate::job::{self, SolveJob, WarmStart};
 use crate::scheduler::Scheduler;
 use crate::time::{ActivePlan, StampedState};
-use crate::{NodeSettings, SilentLog};
+use crate::{NodeSettings, SettingOverride, SilentLog};
 use centroidal_core::model::settings::SettingValue;
 use centroidal_core::solve::PlanStatus;
 use centroidal_msgs::{cdr, messages as msg, schema};
@@ -123,8 +123,8 @@ pub struct ReplayReport {
 
 #[derive(Debug, Clone, Default)]
 pub struct ReplayOptions {
-    /// `name=value` settings applied over the recorded ones.
-    pub overrides: Vec<String>,
+    /// `--set NAME=VALUE` settings applied over the recorded ones.
+    pub overrides: Vec<SettingOverride>,
     pub output: Option<PathBuf>,
     pub mode: ReplayMode,
 }
@@ -217,20 +217,10 @@ fn message_state(s: &msg::CentroidalState) -> [f64; 9] {
     ]
 }
 
-fn parse_overrides(overrides: &[String]) -> Result<Vec<(String, SettingValue)>, String> {
-    let mut parsed = Vec::new();
-    let mut check = NodeSettings::default();
-    for o in overrides {
-        let Some((name, value)) = o.split_once('=') else {
-            return Err(format!("--set {o}: expected NAME=VALUE"));
-        };
-        let value = SettingValue::parse(value);
-        check
-            .set(name.trim(), &value)
-            .map_err(|e| format!("--set: {e}"))?;
-        parsed.push((name.trim().to_string(), value));
-    }
-    Ok(parsed)
+/// Refuses overrides that name no setting or give it a value it does not accept, before
+/// anything is replayed.
+fn check_overrides(overrides: &[SettingOverride]) -> Result<(), String> {
+    NodeSettings::default().apply_overrides(overrides)
 }
 
 /// The recorded text of a parameter as a setting value (texts may carry YAML quotes).
@@ -421,7 +411,8 @@ pub fn replay(
     options: &ReplayOptions,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<ReplayReport, String> {
-    let overrides = parse_overrides(&options.overrides)?;
+    check_overrides(&options.overrides)?;
+    let overrides = &options.overrides;
     let session = read_session(input)?;
     let finals = session
         .trajectories
@@ -451,7 +442,15 @@ pub fn replay(
             name: "centroidal_replay".into(),
             metadata: BTreeMap::from([
                 ("source".to_string(), input.display().to_string()),
-                ("overrides".to_string(), options.overrides.join(" ")),
+                (
+                    "overrides".to_string(),
+                    options
+                        .overrides
+                        .iter()
+                        .map(ToString::to_string)
+                        .collect::<Vec<_>>()
+                        .join(" "),
+                ),
                 (
                     "mode".to_string(),
                     match mode {
@@ -896,7 +895,7 @@ fn simulate(
 fn settings_at(
     records: &[(u64, BTreeMap<String, String>)],
     log_time: u64,
-    overrides: &[(String, SettingValue)],
+    overrides: &[SettingOverride],
     notes: &mut Vec<String>,
 ) -> NodeSettings {
     let mut settings = NodeSettings::default();
@@ -907,11 +906,9 @@ fn settings_at(
             }
         }
     }
-    for (name, value) in overrides {
-        settings
-            .set(name, value)
-            .expect("overrides were validated in parse_overrides");
-    }
+    settings
+        .apply_overrides(overrides)
+        .expect("overrides were checked in check_overrides");
     settings
 }
 

@@ -295,9 +295,12 @@ impl NodeSettings {
     }
 
     /// The defaults overridden by a scenario's `solver:` mapping, then by `--set NAME=VALUE`
-    /// texts. Node parameters are accepted (they do not change a plan); unknown names and
+    /// values. Node parameters are accepted (they do not change a plan); unknown names and
     /// invalid values are errors naming them.
-    pub fn from_scenario(scenario: &Scenario, overrides: &[String]) -> Result<Self, String> {
+    pub fn from_scenario(
+        scenario: &Scenario,
+        overrides: &[SettingOverride],
+    ) -> Result<Self, String> {
         let mut settings = NodeSettings::default();
         for (name, value) in scenario.solver_values() {
             settings
@@ -308,16 +311,45 @@ impl NodeSettings {
         Ok(settings)
     }
 
-    /// Applies `NAME=VALUE` texts (`--set`).
-    pub fn apply_overrides(&mut self, overrides: &[String]) -> Result<(), String> {
+    /// Applies `--set NAME=VALUE` values, in order.
+    pub fn apply_overrides(&mut self, overrides: &[SettingOverride]) -> Result<(), String> {
         for o in overrides {
-            let Some((name, value)) = o.split_once('=') else {
-                return Err(format!("--set {o}: expected NAME=VALUE"));
-            };
-            self.set(name.trim(), &SettingValue::parse(value))
+            self.set(&o.name, &o.value)
                 .map_err(|e| format!("--set: {e}"))?;
         }
         Ok(())
+    }
+}
+
+/// One `--set NAME=VALUE` of the command line, parsed once, where it is read (the
+/// command line's parser calls [`FromStr`](std::str::FromStr)): the name and the value
+/// as a [`SettingValue`]. Whether the name exists and the value is accepted is
+/// [`NodeSettings::set`]'s, when the override is applied.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SettingOverride {
+    pub name: String,
+    pub value: SettingValue,
+    /// As written, for the records that say which overrides were applied.
+    text: String,
+}
+
+impl std::str::FromStr for SettingOverride {
+    type Err = String;
+    fn from_str(text: &str) -> Result<Self, String> {
+        let Some((name, value)) = text.split_once('=') else {
+            return Err(format!("--set {text}: expected NAME=VALUE"));
+        };
+        Ok(SettingOverride {
+            name: name.trim().to_string(),
+            value: SettingValue::parse(value),
+            text: text.to_string(),
+        })
+    }
+}
+
+impl std::fmt::Display for SettingOverride {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.text)
     }
 }
 
@@ -384,7 +416,8 @@ mod tests {
         };
         let s =
             Scenario::parse(&yaml("time_step: 0.05, replan_rate: 5, use_sim_time: true")).unwrap();
-        let settings = NodeSettings::from_scenario(&s, &["max_iterations=7".into()]).unwrap();
+        let settings =
+            NodeSettings::from_scenario(&s, &["max_iterations=7".parse().unwrap()]).unwrap();
         assert_eq!(settings.planner.time_step, 0.05);
         assert_eq!(settings.planner.max_iterations, 7);
         assert_eq!(settings.replan_rate, 5.0);
