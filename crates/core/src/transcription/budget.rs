@@ -13,7 +13,7 @@
 //! largest measured ratio so that the estimate bounds the peak).
 
 use super::layout::{POINT_WRENCH_DIM, STATE_DIM, SURFACE_WRENCH_DIM};
-use super::schedule::{steps_in_phase, Schedule};
+use super::schedule::{steps_in_phase, too_many_knots, Schedule};
 use crate::model::{
     contact_wrench_cone, ContactKind, ContactPlan, CostQuadrature, PlanError, PlannerSettings,
 };
@@ -172,22 +172,6 @@ pub fn admit(plan: &ContactPlan, settings: &PlannerSettings) -> Result<SizeEstim
         ));
     }
     refuse_above_memory(plan, settings, e)
-}
-
-/// The refusal of a plan that needs `knots` knots, more than `max_knots`.
-pub(crate) fn too_many_knots(
-    plan: &ContactPlan,
-    knots: f64,
-    time_step: f64,
-    max_knots: usize,
-) -> PlanError {
-    PlanError::new(
-        "plan.phases",
-        format!("{} phases over {:.3} s", plan.phases.len(), plan.duration()),
-        format!(
-            "needs {knots:.0} knots at time_step {time_step} s, more than max_knots = {max_knots}"
-        ),
-    )
 }
 
 /// Refuses a plan whose estimated peak memory exceeds `settings.max_memory_mb` (the

@@ -19,6 +19,22 @@ pub(crate) fn steps_in_phase(duration: f64, time_step: f64) -> usize {
     ((duration / time_step) - STEP_SLACK).ceil().max(1.0) as usize
 }
 
+/// The refusal of a plan that needs `knots` knots, more than `max_knots`.
+pub(crate) fn too_many_knots(
+    plan: &ContactPlan,
+    knots: f64,
+    time_step: f64,
+    max_knots: usize,
+) -> PlanError {
+    PlanError::new(
+        "plan.phases",
+        format!("{} phases over {:.3} s", plan.phases.len(), plan.duration()),
+        format!(
+            "needs {knots:.0} knots at time_step {time_step} s, more than max_knots = {max_knots}"
+        ),
+    )
+}
+
 impl Schedule {
     /// Number of knots (p + 1) the plan needs, computed without allocating.
     pub fn knot_count(plan: &ContactPlan, time_step: f64) -> usize {
@@ -32,14 +48,9 @@ impl Schedule {
     pub fn new(plan: &ContactPlan, time_step: f64, max_knots: usize) -> Result<Self, PlanError> {
         let knots = Self::knot_count(plan, time_step);
         if knots > max_knots {
-            // Worded as the admission check (budget::admit), which refuses such a plan
+            // The admission check (budget::admit) refuses such a plan in these words
             // before a schedule is built.
-            return Err(super::budget::too_many_knots(
-                plan,
-                knots as f64,
-                time_step,
-                max_knots,
-            ));
+            return Err(too_many_knots(plan, knots as f64, time_step, max_knots));
         }
         let mut times = Vec::with_capacity(knots);
         let mut interval_phase = Vec::with_capacity(knots - 1);
