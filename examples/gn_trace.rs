@@ -2,7 +2,8 @@
 //! QPs, cost, solve time, and the cost difference:
 //! `cargo run --release --example gn_trace -- scenarios/*.yaml [name=value ...]`;
 //! `TRACE=1` prints the interior point's line per Newton step; `WARM=0.3` also replans
-//! 0.3 s into each answer from a slightly perturbed state, cold and warm-started.
+//! 0.3 s into each answer from a slightly perturbed state, cold and warm-started;
+//! `COUPLING=0` refines with the full product (`RiccatiKkt::coupling_residual`).
 use centroidal_core::model::Method;
 use centroidal_core::solve::Planner;
 use centroidal_msgs::Scenario;
@@ -42,6 +43,9 @@ fn main() {
             }
             if let Ok(v) = std::env::var("DAMP") {
                 planner.gauss_newton.damping = v.parse().unwrap();
+            }
+            if let Ok(v) = std::env::var("COUPLING") {
+                planner.gauss_newton.coupling_residual = v != "0";
             }
             if let Ok(v) = std::env::var("CG") {
                 planner.gauss_newton.conjugate_gradient = v != "0";

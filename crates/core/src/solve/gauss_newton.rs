@@ -90,6 +90,9 @@ pub struct GaussNewtonOptions {
     /// cones' boundary (`examples/gn_trace.rs`, `CG=1`).
     pub refinement_steps: usize,
     pub conjugate_gradient: bool,
+    /// Stationary refinement's residuals from the cross-knot pairs alone
+    /// (`RiccatiKkt::coupling_residual`).
+    pub coupling_residual: bool,
 }
 
 /// How the Newton system is factorised.
@@ -114,6 +117,7 @@ impl Default for GaussNewtonOptions {
             linear_solver: LinearSolver::Riccati,
             refinement_steps: 4,
             conjugate_gradient: false,
+            coupling_residual: true,
         }
     }
 }
@@ -170,6 +174,7 @@ impl Planner {
             LinearSolver::Riccati => RiccatiKkt::new(problem, &self.plan, cost.p()).map(|mut k| {
                 k.max_refinement_steps = options.refinement_steps;
                 k.conjugate_gradient = options.conjugate_gradient;
+                k.coupling_residual = options.coupling_residual;
                 Box::new(k) as Box<dyn NewtonSystem>
             }),
             LinearSolver::SparseLdl => {

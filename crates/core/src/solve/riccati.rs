@@ -47,6 +47,8 @@ type M6 = SMatrix<f64, 6, 6>;
 type V6 = SVector<f64, 6>;
 /// 9 rows, one column per multiplier of the final rows.
 type M9n = nalgebra::OMatrix<f64, nalgebra::U9, nalgebra::Dyn>;
+/// 6 rows (a 6-D input), one column per multiplier of the final rows.
+type M6n = nalgebra::OMatrix<f64, nalgebra::U6, nalgebra::Dyn>;
 #[cfg(test)]
 use std::ops::AddAssign;
 
@@ -169,6 +171,12 @@ struct Stage {
     resp_l: M9n,
     p_nu: M9n,
     k_nu: DMatrix<f64>,
+    /// A 6-D input's (aggregate or `Direct6`) k_nu, and its response: zeta's for
+    /// `Direct6`, R_zeta zeta's for an aggregate, whose wrenches' response
+    /// R^-1 Gamma' R_zeta zeta is applied in the solve (`Aggregate::y`) rather than
+    /// stored (nu x nf per knot).
+    k6_nu: M6n,
+    resp6: M6n,
 }
 
 /// A knot whose wrenches enter the dynamics only through their aggregate
@@ -260,6 +268,18 @@ pub struct RiccatiKkt {
     /// Refine by preconditioned conjugate gradients (`solve_refined`) instead of
     /// stationary refinement.
     pub conjugate_gradient: bool,
+    /// Stationary refinement's residuals after the first from the cross-knot pairs
+    /// alone. The first residual b - K x_0 is the full product's; after it, a
+    /// correction d = M^-1 r leaves the residual r - K d = (M - K) d, and M - K is the
+    /// pairs and their majorising diagonal (a few entries per knot), so a further step
+    /// costs one sweep and no product with the stage blocks. What that leaves out is
+    /// the wrench blocks' regularisation and the recursion's rounding acting on the
+    /// corrections (not on the solution, which the first residual corrects): their
+    /// product, about 1e-10 of a correction. Measured (`examples/gn_trace.rs`,
+    /// `COUPLING=0` for the full product at every step): the same Newton steps on the
+    /// shipped scenarios but for fewer on the double wall run and the capture, costs
+    /// within 0.003 %, about a fifth less CPU per Newton step.
+    pub coupling_residual: bool,
 }
 
 /// Wrench blocks whose cone rows are all inactive have almost no curvature (their
@@ -562,6 +582,8 @@ impl RiccatiKkt {
                 resp_l: M9n::zeros(0),
                 p_nu: M9n::zeros(0),
                 k_nu: DMatrix::zeros(0, 0),
+                k6_nu: M6n::zeros(0),
+                resp6: M6n::zeros(0),
             });
         }
         let h_targets: Vec<Target> = (0..h.n)
@@ -739,6 +761,18 @@ impl RiccatiKkt {
             st.pg = DMatrix::zeros(NX, nr);
             st.k_vec = DVector::zeros(nr);
         }
+        // The final rows' responses, allocated once.
+        for st in stages.iter_mut() {
+            let six = st.agg.is_some() || st.direct6.is_some();
+            st.resp_x = M9n::zeros(nf);
+            st.resp_l = M9n::zeros(nf);
+            st.p_nu = M9n::zeros(nf);
+            let general = if six { 0 } else { st.nr };
+            st.k_nu = DMatrix::zeros(general, nf);
+            st.resp_u = DMatrix::zeros(if six { 0 } else { st.nu }, nf);
+            st.k6_nu = M6n::zeros(if six { nf } else { 0 });
+            st.resp6 = M6n::zeros(if six { nf } else { 0 });
+        }
         let mut cone_blocks: Vec<ConeBlock> = Vec::new();
         let mut loose_rows = Vec::new();
         for (i, row) in ineq.iter().enumerate() {
@@ -810,6 +844,7 @@ impl RiccatiKkt {
             exact_coupling: true,
             max_refinement_steps: REFINEMENT_STEPS,
             conjugate_gradient: false,
+            coupling_residual: true,
         })
     }
 
@@ -970,56 +1005,77 @@ impl RiccatiKkt {
         {
             let (c, d) = (&self.c, &self.d);
             let st = &mut self.stages[last];
-            st.k_nu = -d.transpose();
+            st.k_nu.copy_from(&d.transpose());
+            st.k_nu.neg_mut();
             cholesky_solve(&st.m_chol, &mut st.k_nu);
-            st.p_nu = M9n::from_column_slice((-c.transpose()).as_slice());
+            st.p_nu.copy_from(&c.transpose());
+            st.p_nu.neg_mut();
             gemm_tr_small!(st.p_nu, -1.0, st.cross, st.k_nu, 1.0);
         }
         for j in (0..last).rev() {
             let (head, tail) = self.stages.split_at_mut(j + 1);
             let st = &mut head[j];
             let e = &tail[0].p_nu;
-            st.p_nu = M9n::zeros(e.ncols());
+            // A 6-D input's factors in fixed-size kernels, a column at a time.
+            let six = match (&st.agg, &st.direct6) {
+                (Some(a), _) => Some((a.b, a.m6, a.cross6)),
+                (None, Some(d)) => Some((d.g, d.m6, d.cross6)),
+                _ => None,
+            };
+            if let Some((b, m6, cross6)) = six {
+                for col in 0..nf {
+                    let ec: V9 = e.fixed_view::<NX, 1>(0, col).into_owned();
+                    let mut k: V6 = -(b.tr_mul(&ec));
+                    m6.solve_lower_triangular_unchecked_mut(&mut k);
+                    m6.tr_solve_lower_triangular_unchecked_mut(&mut k);
+                    let pc = -(st.f.tr_mul(&ec)) - cross6.tr_mul(&k);
+                    st.k6_nu.set_column(col, &k);
+                    st.p_nu.set_column(col, &pc);
+                }
+                continue;
+            }
             gemm_tr_small!(st.p_nu, -1.0, st.f, *e, 0.0);
             if st.nu > 0 {
-                st.k_nu = DMatrix::zeros(st.g.ncols(), e.ncols());
                 gemm_tr_small!(st.k_nu, -1.0, st.g, *e, 0.0);
                 cholesky_solve(&st.m_chol, &mut st.k_nu);
                 gemm_tr_small!(st.p_nu, -1.0, st.cross, st.k_nu, 1.0);
             }
         }
-        let mut x = M9n::zeros(nf);
+        self.stages[0].resp_x.fill(0.0);
         for j in 0..=last {
-            let st = &mut self.stages[j];
-            st.resp_x = x.clone();
-            st.resp_l = st.p_nu.clone();
-            gemm_small!(st.resp_l, -1.0, st.p, x, 1.0);
+            let (head, tail) = self.stages.split_at_mut(j + 1);
+            let st = &mut head[j];
+            st.resp_l.copy_from(&st.p_nu);
+            gemm_small!(st.resp_l, -1.0, st.p, st.resp_x, 1.0);
             if j == last {
-                st.resp_u = st.k_nu.clone();
-                gemm_small!(st.resp_u, -1.0, st.gain, x, 1.0);
+                st.resp_u.copy_from(&st.k_nu);
+                gemm_small!(st.resp_u, -1.0, st.gain, st.resp_x, 1.0);
                 break;
             }
-            let mut next = M9n::zeros(nf);
-            gemm_small!(next, -1.0, st.f, x, 0.0);
-            if st.nu > 0 {
-                let mut zeta = st.k_nu.clone();
-                gemm_small!(zeta, 1.0, st.gain, x, 1.0);
-                gemm_small!(next, -1.0, st.g, zeta, 1.0);
-                st.resp_u = match &st.agg {
-                    // u = R^-1 Gamma' R_zeta zeta (the right-hand side is zero).
-                    Some(agg) => {
-                        let mut eta = DMatrix::zeros(AGGREGATE_DIM, nf);
-                        gemm_small!(eta, 1.0, st.r_red, zeta, 0.0);
-                        let mut u = DMatrix::zeros(st.nu, nf);
-                        gemm_small!(u, 1.0, agg.y, eta, 0.0);
-                        u
-                    }
-                    None => zeta,
-                };
-            } else {
-                st.resp_u = DMatrix::zeros(0, nf);
+            let next = &mut tail[0].resp_x;
+            let six = match (&st.agg, &st.direct6) {
+                (Some(a), _) => Some((a.b, a.gain6, Some(a.r6))),
+                (None, Some(d)) => Some((d.g, d.gain6, None)),
+                _ => None,
+            };
+            if let Some((b, gain6, r6)) = six {
+                for col in 0..nf {
+                    let x: V9 = st.resp_x.fixed_view::<NX, 1>(0, col).into_owned();
+                    let k: V6 = st.k6_nu.fixed_view::<6, 1>(0, col).into_owned();
+                    let zeta = k + gain6 * x;
+                    next.set_column(col, &(-(st.f * x) - b * zeta));
+                    // u = R^-1 Gamma' R_zeta zeta for an aggregate (the right-hand side
+                    // is zero): R_zeta zeta is kept.
+                    st.resp6.set_column(col, &r6.map_or(zeta, |r6| r6 * zeta));
+                }
+                continue;
             }
-            x = next;
+            gemm_small!(*next, -1.0, st.f, st.resp_x, 0.0);
+            if st.nu > 0 {
+                st.resp_u.copy_from(&st.k_nu);
+                gemm_small!(st.resp_u, 1.0, st.gain, st.resp_x, 1.0);
+                gemm_small!(*next, -1.0, st.g, st.resp_u, 1.0);
+            }
         }
         let st = &self.stages[last];
         let mut phi = DMatrix::zeros(nf, nf);
@@ -1136,9 +1192,9 @@ impl RiccatiKkt {
                 // u = t + R^-1 Gamma' R_zeta (zeta - Gamma t)
                 let gt = V6::from_column_slice(agg.gt.as_slice());
                 let eta = agg.r6 * (zeta - gt);
-                let mut w = agg.t.clone();
-                w.gemv(1.0, &agg.y, &eta, 1.0);
-                u.copy_from_slice(w.as_slice());
+                u.copy_from_slice(agg.t.as_slice());
+                let n = u.len();
+                nalgebra::DVectorViewMut::from_slice(u, n).gemv(1.0, &agg.y, &eta, 1.0);
             } else if let Some(d) = &st.direct6 {
                 let uv = d.k6 + d.gain6 * x;
                 next.gemv(-1.0, &d.g, &uv, 1.0);
@@ -1197,8 +1253,18 @@ impl RiccatiKkt {
             nalgebra::DVectorViewMut::from_slice(&mut dx[st.x_col..st.x_col + NX], NX)
                 .gemv(1.0, &st.resp_x, &nu, 1.0);
             if st.nu > 0 {
-                nalgebra::DVectorViewMut::from_slice(&mut dx[st.u_col..st.u_col + st.nu], st.nu)
-                    .gemv(1.0, &st.resp_u, &nu, 1.0);
+                let mut u = nalgebra::DVectorViewMut::from_slice(
+                    &mut dx[st.u_col..st.u_col + st.nu],
+                    st.nu,
+                );
+                match (&st.agg, &st.direct6) {
+                    (Some(agg), _) => {
+                        let eta: V6 = &st.resp6 * &nu;
+                        u.gemv(1.0, &agg.y, &eta, 1.0);
+                    }
+                    (None, Some(_)) => u.gemv(1.0, &st.resp6, &nu, 1.0),
+                    _ => u.gemv(1.0, &st.resp_u, &nu, 1.0),
+                }
             }
             // The multiplier of the row defining x_j: the initial rows for j = 0, else
             // the dynamics of interval j - 1.
@@ -1299,6 +1365,17 @@ impl RiccatiKkt {
         out
     }
 
+    /// r = (M - K) d: the difference of the factorised and the true matrix is the
+    /// cross-knot pairs and their majorising diagonal only.
+    fn coupling_product(&self, d: &[f64], r: &mut [f64]) {
+        r.iter_mut().for_each(|v| *v = 0.0);
+        for &(k, row, col) in &self.cross_terms {
+            let a = self.h_scale * self.h_values[k];
+            r[row] += a.abs() * d[row] - a * d[col];
+            r[col] += a.abs() * d[col] - a * d[row];
+        }
+    }
+
     /// Solves K [dx; dy] = rhs in place, refined against the unregularised matrix.
     pub fn solve(&mut self, rhs: &mut [f64]) {
         self.solve_refined(rhs, REFINEMENT_STEPS)
@@ -1336,9 +1413,13 @@ impl RiccatiKkt {
                         *s += di;
                     }
                     self.stats.refinement_steps += 1;
-                    let k = self.multiply(&sol);
-                    for ((ri, bi), ki) in r.iter_mut().zip(&b).zip(&k) {
-                        *ri = bi - ki;
+                    if self.coupling_residual {
+                        self.coupling_product(&d, &mut r);
+                    } else {
+                        let k = self.multiply(&sol);
+                        for ((ri, bi), ki) in r.iter_mut().zip(&b).zip(&k) {
+                            *ri = bi - ki;
+                        }
                     }
                 }
             }
@@ -1539,6 +1620,19 @@ mod tests {
             ..PlannerSettings::default()
         };
         assert!(check(settings, 1e-6) > 0);
+    }
+
+    #[test]
+    fn refinement_by_the_full_product_reaches_the_same_solution() {
+        let settings = PlannerSettings {
+            time_step: 0.05,
+            weight_wrench_rate: 1e-4,
+            ..PlannerSettings::default()
+        };
+        let (plan, state) = crate::test_plans::capture_double_support();
+        check_with((plan, state), settings, 1e-6, |k| {
+            k.coupling_residual = false;
+        });
     }
 
     #[test]
