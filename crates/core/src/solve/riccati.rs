@@ -77,6 +77,8 @@ macro_rules! gemm_tr_small {
 }
 
 const NX: usize = STATE_DIM;
+const NO_MIRROR: u32 = u32::MAX;
+const CROSS: u32 = u32::MAX;
 /// Refinement steps at most per solve (against the full matrix, cross-knot terms
 /// included), and the relative residual at which it stops.
 const REFINEMENT_STEPS: usize = 4;
@@ -239,6 +241,10 @@ pub struct RiccatiKkt {
     n_eq: usize,
     stages: Vec<Stage>,
     h_targets: Vec<Target>,
+    /// Per entry of H within one knot: the knot and the entry's positions in its block's
+    /// column-major storage, (r, c) and (c, r) (`NO_MIRROR` on the diagonal); cross-knot
+    /// entries have `CROSS` as their knot (`cross_terms` has them).
+    h_slots: Vec<(u32, u32, u32)>,
     h_values: Vec<f64>,
     h_scale: f64,
     /// The cross-knot entries of H: (index in its values, row, column).
@@ -488,13 +494,14 @@ impl Aggregate {
         ))
     }
 
-    /// Factorises the contacts' blocks of `r` (nu x nu) and returns R_zeta.
-    fn factor(&mut self, r: &DMatrix<f64>) -> Result<M6, String> {
+    /// Factorises the contacts' blocks of the wrench block of `block` (the knot's
+    /// block, the wrenches from row and column `first`) and returns R_zeta.
+    fn factor(&mut self, block: &DMatrix<f64>, first: usize) -> Result<M6, String> {
         let mut lambda = M6::zeros();
         for (i, &(off, dim)) in self.blocks.iter().enumerate() {
             let mut rc = M6::identity();
             rc.view_mut((0, 0), (dim, dim))
-                .copy_from(&r.view((off, off), (dim, dim)));
+                .copy_from(&block.view((first + off, first + off), (dim, dim)));
             regularize_leading(&mut rc, dim);
             let chol = nalgebra::Cholesky::new(rc)
                 .ok_or_else(|| "wrench block not positive definite".to_string())?;
@@ -823,6 +830,21 @@ impl RiccatiKkt {
             .filter(|&(k, _)| matches!(h_targets[k], Target::Cross { .. }))
             .map(|(k, col)| (k, h.rowval[k], col))
             .collect();
+        let h_slots: Vec<(u32, u32, u32)> = h_targets
+            .iter()
+            .map(|t| match *t {
+                Target::Stage { stage, row, col } => {
+                    let ld = NX + stages[stage].nu;
+                    let mirror = if row == col {
+                        NO_MIRROR
+                    } else {
+                        (row * ld + col) as u32
+                    };
+                    (stage as u32, (col * ld + row) as u32, mirror)
+                }
+                Target::Cross { .. } => (CROSS, 0, 0),
+            })
+            .collect();
         Ok(RiccatiKkt {
             n,
             n_eq,
@@ -830,6 +852,7 @@ impl RiccatiKkt {
             stages,
             cone_blocks,
             loose_rows,
+            h_slots,
             h_targets,
             h_values: vec![0.0; h.nzval.len()],
             h_scale: 1.0,
@@ -857,37 +880,41 @@ impl RiccatiKkt {
         self.stages.iter().filter(|s| s.agg.is_some()).count()
     }
 
-    /// Assembles the stage blocks from H (values in its pattern's order, times
-    /// `h_scale`) and the barrier weights, and runs the backward recursion.
-    pub fn factor(&mut self, h_values: &[f64], h_scale: f64, w: &[f64]) -> Result<(), String> {
+    /// The stage blocks from H (values in its pattern's order, times `h_scale`) and
+    /// the barrier weights.
+    #[inline(never)]
+    fn assemble(&mut self, h_values: &[f64], h_scale: f64, w: &[f64]) {
         self.h_values.copy_from_slice(h_values);
         self.h_scale = h_scale;
         self.w.copy_from_slice(w);
         for st in self.stages.iter_mut() {
-            st.block.fill(0.0);
+            st.block.as_mut_slice().fill(0.0);
         }
-        for (t, &v) in self.h_targets.iter().zip(h_values) {
-            match *t {
-                Target::Stage { stage, row, col } => {
-                    let b = &mut self.stages[stage].block;
-                    b[(row, col)] += h_scale * v;
-                    if row != col {
-                        b[(col, row)] += h_scale * v;
-                    }
-                }
-                Target::Cross {
-                    row_stage,
-                    row,
-                    col_stage,
-                    col,
-                } => {
-                    // [a b; b c] <= [a + |b| 0; 0 c + |b|]: the cross-knot term is
-                    // majorised by its diagonal.
-                    let m = (h_scale * v).abs();
-                    self.stages[row_stage].block[(row, row)] += m;
-                    self.stages[col_stage].block[(col, col)] += m;
-                }
+        for (&(stage, at, mirror), &v) in self.h_slots.iter().zip(h_values) {
+            if stage == CROSS {
+                continue;
             }
+            let b = self.stages[stage as usize].block.as_mut_slice();
+            b[at as usize] += h_scale * v;
+            if mirror != NO_MIRROR {
+                b[mirror as usize] += h_scale * v;
+            }
+        }
+        // [a b; b c] <= [a + |b| 0; 0 c + |b|]: a cross-knot term is majorised by its
+        // diagonal.
+        for &(k, row, col) in &self.cross_terms {
+            let m = (h_scale * h_values[k]).abs();
+            let Target::Cross {
+                row_stage,
+                row: r,
+                col_stage,
+                col: c,
+            } = self.h_targets[k]
+            else {
+                unreachable!("cross_terms holds the cross-knot entries (row {row}, col {col})")
+            };
+            self.stages[row_stage].block[(r, r)] += m;
+            self.stages[col_stage].block[(c, c)] += m;
         }
         for cb in &self.cone_blocks {
             let b = &mut self.stages[cb.stage].block;
@@ -918,6 +945,20 @@ impl RiccatiKkt {
                 }
             }
         }
+    }
+
+    /// Assembles the stage blocks from H (values in its pattern's order, times
+    /// `h_scale`) and the barrier weights, and runs the backward recursion.
+    pub fn factor(&mut self, h_values: &[f64], h_scale: f64, w: &[f64]) -> Result<(), String> {
+        self.assemble(h_values, h_scale, w);
+        self.backward()?;
+        self.stats.factorizations += 1;
+        self.final_row_responses()
+    }
+
+    /// The backward recursion over the assembled stage blocks.
+    #[inline(never)]
+    fn backward(&mut self) -> Result<(), String> {
         let last = self.stages.len() - 1;
         // Last knot: P_p = Q - S' R^-1 S.
         {
@@ -939,8 +980,9 @@ impl RiccatiKkt {
             let p_next = &tail[0].p;
             let nu = st.nu;
             if let Some(agg) = st.agg.as_mut() {
-                let r = st.block.view((NX, NX), (nu, nu)).into_owned();
-                agg.r6 = agg.factor(&r).map_err(|e| format!("knot {j}: {e}"))?;
+                agg.r6 = agg
+                    .factor(&st.block, NX)
+                    .map_err(|e| format!("knot {j}: {e}"))?;
                 st.r_red.copy_from(&agg.r6);
                 // The recursion on zeta, fixed-size (S = 0).
                 let q = st.block.fixed_view::<NX, NX>(0, 0).into_owned();
@@ -998,7 +1040,13 @@ impl RiccatiKkt {
             }
             symmetrize(&mut st.p);
         }
-        self.stats.factorizations += 1;
+        Ok(())
+    }
+
+    /// The responses to the final rows' multipliers and their Schur complement.
+    #[inline(never)]
+    fn final_row_responses(&mut self) -> Result<(), String> {
+        let last = self.stages.len() - 1;
         // Responses to the final rows' multipliers (one backward and forward pass with a
         // column per multiplier) and their Schur complement.
         let nf = self.final_rows.len();
