@@ -488,7 +488,7 @@ pub fn replay(
         last_parameters: None,
     };
     let settings_at = |log_time: u64, notes: &mut Vec<String>| {
-        settings_at(&session.parameter_records, log_time, &overrides, notes)
+        settings_at(&session.parameter_records, log_time, overrides, notes)
     };
     match mode {
         ReplayMode::Redo => redo(&session, &settings_at, &mut out, &mut report, progress)?,
