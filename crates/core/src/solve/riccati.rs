@@ -236,6 +236,28 @@ struct Sweep {
     dy: Vec<f64>,
 }
 
+/// Final rows C_l x_p + D_l u_p = b_l whose D_l has full row rank (the static balance
+/// of eq. 29: the last knot's wrenches can meet it for any x_p) are met inside the last
+/// knot's step: for given x_p, u_p and their multipliers nu_l solve the knot's
+/// equality-constrained QP, nu_l = n0 + N x_p, u_p = u0 - (R^-1 S + Y N) x_p with
+/// Y = R^-1 D_l', N = (D_l Y)^-1 (C_l - D_l R^-1 S), and the cost-to-go gains
+/// (C_l - D_l R^-1 S)' N. Only the rows on the state alone (rest, fixed CoM) are left
+/// to the Schur complement, which halves the final rows' responses.
+#[derive(Debug, Clone)]
+struct LocalRows {
+    rows: Vec<usize>,
+    c: DMatrix<f64>,
+    d: DMatrix<f64>,
+    /// Y (nu x nl), the Cholesky factor of D_l Y, N (nl x 9).
+    y: DMatrix<f64>,
+    phi: DMatrix<f64>,
+    n: DMatrix<f64>,
+    /// Per right-hand side: n0; per factorisation: nu_l's response to the Schur rows'
+    /// multipliers (nl x nf).
+    n0: DVector<f64>,
+    resp: DMatrix<f64>,
+}
+
 pub struct RiccatiKkt {
     n: usize,
     n_eq: usize,
@@ -260,6 +282,9 @@ pub struct RiccatiKkt {
     final_rows: Vec<usize>,
     c: DMatrix<f64>,
     d: DMatrix<f64>,
+    /// Final rows eliminated at the last knot instead (`LocalRows`): the static
+    /// balance, whose wrench part has full row rank.
+    local: Option<LocalRows>,
     /// The Schur complement's LU (the final rows' responses are in the stages).
     schur: Option<nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>>,
     pub stats: KktStats,
@@ -697,6 +722,44 @@ impl RiccatiKkt {
                 }
             }
         }
+        // The rows with a wrench part go to the last knot's step when that part has full
+        // row rank; the state's rows (D = 0 there) stay with the Schur complement.
+        let with_wrench: Vec<usize> = (0..nf)
+            .filter(|&i| (0..d.ncols()).any(|k| d[(i, k)] != 0.0))
+            .collect();
+        let full_rank = !with_wrench.is_empty() && {
+            let dl = d.select_rows(with_wrench.iter());
+            let ddt = &dl * dl.transpose();
+            let eig = ddt.symmetric_eigenvalues();
+            let (lo, hi) = eig
+                .iter()
+                .fold((f64::INFINITY, 0.0f64), |(a, b), &v| (a.min(v), b.max(v)));
+            lo > 1e-10 * hi
+        };
+        let (final_rows, c, d, local) = if full_rank {
+            let schur: Vec<usize> = (0..nf).filter(|i| !with_wrench.contains(i)).collect();
+            let nu_p = stages[last].nu;
+            let nl = with_wrench.len();
+            let local = LocalRows {
+                rows: with_wrench.iter().map(|&i| final_rows[i]).collect(),
+                c: c.select_rows(with_wrench.iter()),
+                d: d.select_rows(with_wrench.iter()),
+                y: DMatrix::zeros(nu_p, nl),
+                phi: DMatrix::zeros(nl, nl),
+                n: DMatrix::zeros(nl, NX),
+                n0: DVector::zeros(nl),
+                resp: DMatrix::zeros(nl, schur.len()),
+            };
+            (
+                schur.iter().map(|&i| final_rows[i]).collect::<Vec<_>>(),
+                c.select_rows(schur.iter()),
+                d.select_rows(schur.iter()),
+                Some(local),
+            )
+        } else {
+            (final_rows, c, d, None)
+        };
+        let nf = final_rows.len();
         let mut ineq = Vec::with_capacity(a.m - n_eq);
         for (r, row) in rows.iter().enumerate().skip(n_eq) {
             let stage = row.first().map_or(0, |&(col, _)| col_stage[col].0);
@@ -860,6 +923,7 @@ impl RiccatiKkt {
             w: vec![0.0; a.m - n_eq],
             init_row,
             final_rows,
+            local,
             c,
             d,
             schur: None,
@@ -973,6 +1037,22 @@ impl RiccatiKkt {
             cholesky_solve(&st.m_chol, &mut st.gain);
             st.p.copy_from(&st.block.view((0, 0), (NX, NX)));
             gemm_tr_small!(st.p, -1.0, st.cross, st.gain, 1.0);
+            if let Some(l) = self.local.as_mut() {
+                // Y = R^-1 D_l', D_l Y, E = C_l - D_l R^-1 S, N = (D_l Y)^-1 E.
+                l.y.copy_from(&l.d.transpose());
+                cholesky_solve(&st.m_chol, &mut l.y);
+                l.phi.fill(0.0);
+                gemm_small!(l.phi, 1.0, l.d, l.y, 0.0);
+                cholesky_in_place(&mut l.phi)
+                    .map_err(|e| format!("final knot's static balance: {e}"))?;
+                let mut e = l.c.clone();
+                gemm_small!(e, -1.0, l.d, st.gain, 1.0);
+                l.n.copy_from(&e);
+                cholesky_solve(&l.phi, &mut l.n);
+                gemm_tr_small!(st.p, 1.0, e, l.n, 1.0);
+                // The last knot's gain becomes R^-1 S + Y N (u_p = u0 - gain x_p).
+                gemm_small!(st.gain, 1.0, l.y, l.n, 1.0);
+            }
         }
         for j in (0..last).rev() {
             let (head, tail) = self.stages.split_at_mut(j + 1);
@@ -1098,6 +1178,11 @@ impl RiccatiKkt {
             if j == last {
                 st.resp_u.copy_from(&st.k_nu);
                 gemm_small!(st.resp_u, -1.0, st.gain, st.resp_x, 1.0);
+                if let Some(l) = self.local.as_mut() {
+                    // nu_l = N x_p (n0 has no part in the Schur rows' multipliers: their
+                    // D is zero).
+                    gemm_small!(l.resp, 1.0, l.n, st.resp_x, 0.0);
+                }
                 break;
             }
             let next = &mut tail[0].resp_x;
@@ -1162,6 +1247,16 @@ impl RiccatiKkt {
             cholesky_solve_vec(&st.m_chol, &mut st.k_vec);
             st.p_vec.copy_from_slice(&rx[st.x_col..st.x_col + NX]);
             st.p_vec.gemv_tr(-1.0, c, nu, 1.0);
+            if let Some(l) = self.local.as_mut() {
+                // n0 = (D_l Y)^-1 (D_l k - b_l), u0 = k - Y n0; p gets -C_l' n0.
+                for (i, &r) in l.rows.iter().enumerate() {
+                    l.n0[i] = -ry[r];
+                }
+                l.n0.gemv(1.0, &l.d, &st.k_vec, 1.0);
+                cholesky_solve_vec(&l.phi, &mut l.n0);
+                st.k_vec.gemv(-1.0, &l.y, &l.n0, 1.0);
+                st.p_vec.gemv_tr(-1.0, &l.c, &l.n0, 1.0);
+            }
             st.p_vec.gemv_tr(-1.0, &st.cross, &st.k_vec, 1.0);
         }
         for j in (0..last).rev() {
@@ -1272,6 +1367,16 @@ impl RiccatiKkt {
         for (i, &r) in self.final_rows.iter().enumerate() {
             dy[r] = nu[i];
         }
+        if let Some(l) = &self.local {
+            // nu_l = n0 + N x_p.
+            let st = &self.stages[last];
+            let xp = V9::from_column_slice(&dx[st.x_col..st.x_col + NX]);
+            let mut nl = l.n0.clone();
+            nl.gemv(1.0, &l.n, &xp, 1.0);
+            for (i, &r) in l.rows.iter().enumerate() {
+                dy[r] = nl[i];
+            }
+        }
         Sweep { dx, dy }
     }
 
@@ -1326,6 +1431,12 @@ impl RiccatiKkt {
         }
         for (i, &r) in self.final_rows.iter().enumerate() {
             dy[r] = nu[i];
+        }
+        if let Some(l) = &self.local {
+            let add = &l.resp * &nu;
+            for (i, &r) in l.rows.iter().enumerate() {
+                dy[r] += add[i];
+            }
         }
         out.extend(dx);
         out.extend(dy);
@@ -1387,19 +1498,27 @@ impl RiccatiKkt {
         for k in 0..NX {
             oy[self.init_row + k] = vx[k + self.stages[0].x_col];
         }
-        // Final rows: C x_p + D u_p, and their transposes.
+        // Final rows: C x_p + D u_p, and their transposes (those of the Schur
+        // complement and those met at the last knot alike).
         let st = &self.stages[last];
-        for (i, &r) in self.final_rows.iter().enumerate() {
-            let mut acc = 0.0;
-            for k in 0..NX {
-                acc += self.c[(i, k)] * vx[st.x_col + k];
-                ox[st.x_col + k] += self.c[(i, k)] * vy[r];
+        let (xs, us) = (st.x_col..st.x_col + NX, st.u_col..st.u_col + st.nu);
+        let mut groups = vec![(&self.final_rows, &self.c, &self.d)];
+        if let Some(l) = &self.local {
+            groups.push((&l.rows, &l.c, &l.d));
+        }
+        for (rows, c, d) in groups {
+            for (i, &r) in rows.iter().enumerate() {
+                let mut acc = 0.0;
+                for (k, col) in xs.clone().enumerate() {
+                    acc += c[(i, k)] * vx[col];
+                    ox[col] += c[(i, k)] * vy[r];
+                }
+                for (k, col) in us.clone().enumerate() {
+                    acc += d[(i, k)] * vx[col];
+                    ox[col] += d[(i, k)] * vy[r];
+                }
+                oy[r] = acc;
             }
-            for k in 0..st.nu {
-                acc += self.d[(i, k)] * vx[st.u_col + k];
-                ox[st.u_col + k] += self.d[(i, k)] * vy[r];
-            }
-            oy[r] = acc;
         }
         // The cross-knot terms: majorised by their diagonal in the blocks, which the
         // true matrix replaces by the pair itself.
@@ -1592,7 +1711,7 @@ mod tests {
         (plan, state): (ContactPlan, crate::model::CentroidalState),
         settings: PlannerSettings,
         tolerance: f64,
-        configure: impl Fn(&mut RiccatiKkt),
+        mut configure: impl FnMut(&mut RiccatiKkt),
     ) -> (usize, usize) {
         let problem = TranscribedProblem::new(&plan, &state, &settings).unwrap();
         let mut cost = AngularMomentumLinearization::new(
@@ -1699,6 +1818,42 @@ mod tests {
                 k.max_refinement_steps = 12;
             },
         );
+    }
+
+    #[test]
+    fn the_static_balance_is_met_inside_the_last_knots_step() {
+        for fixed in [false, true] {
+            for quadrature in [CostQuadrature::Knots, CostQuadrature::Simpson] {
+                let settings = PlannerSettings {
+                    time_step: 0.05,
+                    weight_wrench_rate: 0.0,
+                    weight_wrench: 1e-4,
+                    cost_quadrature: quadrature,
+                    ..PlannerSettings::default()
+                };
+                let (mut plan, state) = crate::test_plans::capture_double_support();
+                if fixed {
+                    plan.final_condition = crate::model::FinalCondition::Fixed {
+                        com: state.com + nalgebra::Vector3::new(0.05, -0.02, 0.0),
+                    };
+                }
+                // One refinement step (the regularisation's residual on the fixed CoM
+                // plan is 1e-3 without it, with or without the elimination): an error
+                // in the elimination would leave an O(1) error that one step does not
+                // remove.
+                let mut rows = (0, 0);
+                check_with((plan, state), settings, 1e-8, |k| {
+                    k.max_refinement_steps = 1;
+                    rows = (
+                        k.final_rows.len(),
+                        k.local.as_ref().map_or(0, |l| l.rows.len()),
+                    );
+                });
+                // rdot_p = 0 and L2_p = 0 (and r_p = r_f) through the Schur complement,
+                // the force and moment balance at the last knot.
+                assert_eq!(rows, (if fixed { 9 } else { 6 }, 6), "{quadrature:?}");
+            }
+        }
     }
 
     #[test]
