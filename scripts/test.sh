@@ -20,9 +20,9 @@ CARGO_PROFILE_RELEASE_DEBUG=1 cargo test --release --locked --manifest-path vend
   --target-dir target --lib -- repair:: path_mtu_ preemptive_acknack writer_send_buffer:: \
   --skip repair_waits_for_control_backlog \
   2>&1 | tee "$log" || status=$?
-# The DDS-Security patch (issue 17), with the crate's `security` feature.
+# The DDS-Security patches (issue 17), with the crate's `security` feature.
 CARGO_PROFILE_RELEASE_DEBUG=1 cargo test --release --locked --manifest-path vendor/rustdds/Cargo.toml \
-  --target-dir target --features security --lib -- security::certificate:: \
+  --target-dir target --features security --lib -- security::certificate:: crypto_transform:: \
   2>&1 | tee -a "$log" || status=$?
 # Every bench (benches/*.rs) runs in its smoke mode (benches/support/smoke.rs): a small
 # run that checks it works, not the measurement.

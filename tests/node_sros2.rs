@@ -512,22 +512,20 @@ fn secure_node_sign_serves_only_authorised_peers() {
     secure_node_serves_only_authorised_peers("SIGN", 1, false);
 }
 
-/// Known failure (RustDDS 0.15.1 to RustDDS, ENCRYPT and SIGN alike): the node receives
-/// the SetParameters request over DDS-Security and applies it (its log says so), but
-/// the reply never reaches the client within 30 s of retries; the client's participant
-/// logs thousands of `decode_serialized_payload` failures ("The ring crypto library
-/// gives 'Unspecified' error") meanwhile. Out of the suite until understood:
-/// `cargo test --release --test node_sros2 -- --ignored`.
+/// SetParameters over DDS-Security: the request reaches the node and is applied, and
+/// the reply (a 17-byte CDR payload, not a multiple of 4) reaches the client. It did
+/// not before the RustDDS patch rustdds-0.15.1-security-payload-padding.patch: the
+/// client's participant took the DATA submessage's alignment padding for the end of
+/// the CryptoFooter and refused every reply ("The ring crypto library gives
+/// 'Unspecified' error"), ENCRYPT and SIGN alike.
 #[test]
-#[ignore]
 fn secure_set_parameters_reply_reaches_the_client() {
     secure_node_serves_only_authorised_peers("ENCRYPT", 4, true);
 }
 
 /// The same with the submessages unprotected (metadata_protection_kind NONE) and the
-/// data still encrypted.
+/// data still encrypted: the payload's own protection alone.
 #[test]
-#[ignore]
 fn secure_set_parameters_reply_without_metadata_protection() {
     secure_node_serves("ENCRYPT", "NONE", 5, true);
 }
