@@ -3,6 +3,9 @@
 # peer of the tests and benches (tests/fastdds/: types generated from msg/ by rosidl and
 # fastddsgen, as rmw_fastrtps names them). Idempotent: packages are installed only when
 # missing, and the build is incremental. Prints the peer's path on its last line.
+# Debian's libfastrtps2.9 is built with DDS-Security (its builtin PKI-DH,
+# Access-Permissions and AES-GCM-GMAC plugins, over libssl3): tests/node_sros2.rs runs
+# the peer with an SROS2 enclave (CENTROIDAL_FASTDDS_ENCLAVE), no other package needed.
 #
 # Runs as root (CI: a fresh Debian 12 machine) or through sudo when available.
 set -euo pipefail

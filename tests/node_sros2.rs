@@ -1,7 +1,8 @@
 //! The node under SROS2 (DDS-Security), end to end on loopback, as a child process
 //! (`centroidal node --enclave /centroidal_planner` with ROS_SECURITY_ENABLE=true,
 //! ROS_SECURITY_STRATEGY=Enforce, ROS_SECURITY_KEYSTORE), against ros2-client peers
-//! (RustDDS to RustDDS), keystores made by scripts/sros2-keystore.sh (openssl):
+//! (RustDDS to RustDDS) and Fast DDS 2.9 peers (tests/fastdds/peer.cpp with Fast DDS's
+//! builtin security plugins), keystores made by scripts/sros2-keystore.sh (openssl):
 //!
 //! - a peer with the robot stack's enclave plans through the node (plan and state in,
 //!   trajectory out, checked) and sets a parameter through the parameter services;
@@ -9,7 +10,11 @@
 //!   an expired certificate get no trajectory, and their plans are not answered (the
 //!   authorised peer sees no trajectory for their plan ids, the node logs none);
 //! - a peer whose permissions do not allow publishing the plan, or reading the
-//!   trajectory, cannot create that writer or reader;
+//!   trajectory, cannot create that writer or reader (a Fast DDS one keeps the rest:
+//!   its states and parameters are its to send, the plan of the one without the
+//!   trajectory's permission is planned);
+//! - on the wire (a capture of every interface), the authorised plan's id is never in
+//!   plaintext under ENCRYPT, and is under SIGN (the capture's control);
 //! - Enforce refuses bad enclaves at start, naming the file; Permissive starts
 //!   unsecured and says so.
 
@@ -24,7 +29,9 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 mod node_support;
-use node_support::{random_domain, repo, run_to_completion, NodeProcess, PlannerPeer};
+use node_support::{
+    installed_path, random_domain, repo, run_to_completion, NodeProcess, PlannerPeer,
+};
 
 /// Two keystores (the second has another CA) with the enclaves the tests use.
 struct Keystores {
@@ -284,7 +291,8 @@ fn secure_node_serves(protection: &str, metadata: &str, offset: u16, set_paramet
     let _ = log::set_logger(&DEBUG_LOG);
     log::set_max_level(log::LevelFilter::Info);
     let keys = Keystores::with_metadata(
-        &format!("{protection}-{metadata}").to_lowercase(),
+        // Its own per test: the tests of this process run at once.
+        &format!("{protection}-{metadata}-{offset}").to_lowercase(),
         protection,
         metadata,
     );
@@ -292,7 +300,14 @@ fn secure_node_serves(protection: &str, metadata: &str, offset: u16, set_paramet
     // The plan's id travels in the plan and in every trajectory: on the wire it must
     // not be readable where the governance encrypts the data (it is where it only
     // signs, which shows that the capture sees the traffic).
-    let authorised_id = format!("sros2_authorised_{}", std::process::id());
+    // Its own per test: the tests of this process run at once, and the capture sees
+    // all of them (another test's SIGN traffic holds its own id in plaintext).
+    let authorised_id = format!(
+        "sros2_authorised_{}_{}_{offset}_{}",
+        protection.to_lowercase(),
+        metadata.to_lowercase(),
+        std::process::id()
+    );
     let capture = Capture::start(authorised_id.as_bytes());
     let record = keys.root.join("session.mcap");
     let node = start_node(
@@ -528,6 +543,183 @@ fn secure_set_parameters_reply_reaches_the_client() {
 #[test]
 fn secure_set_parameters_reply_without_metadata_protection() {
     secure_node_serves("ENCRYPT", "NONE", 5, true);
+}
+
+/// The Fast DDS peer (tests/fastdds/peer.cpp, Debian's Fast DDS 2.9 with its builtin
+/// security plugins): $CENTROIDAL_FASTDDS_PEER (scripts/test.sh sets it), else built now.
+fn fastdds_peer() -> PathBuf {
+    installed_path("CENTROIDAL_FASTDDS_PEER", "scripts/fastdds-peer.sh")
+}
+
+/// The secure node against Fast DDS peers, each a process of its own: the authorised
+/// robot stack runs the peer's whole session (plan and state in, trajectory checked,
+/// replan, invalid plan, SetParameters refused and accepted, a plan at the new
+/// spacing) while the wire is captured; then, all at once, peers that must not get
+/// through probe the node for a few seconds (their plan under their own id, states,
+/// SetParameters time_step with a value of their own).
+fn secure_node_serves_fast_dds_peers(protection: &str, offset: u16) {
+    let keys = Keystores::new(
+        &format!("fastdds-{}", protection.to_lowercase()),
+        protection,
+    );
+    let domain = random_domain(offset);
+    let scenario = Scenario::load(&repo().join("scenarios/capture_double_support.yaml")).unwrap();
+    let (plan, state_file) = (keys.root.join("plan.cdr"), keys.root.join("state.cdr"));
+    std::fs::write(&plan, cdr::to_cdr(&scenario.plan)).unwrap();
+    std::fs::write(&state_file, cdr::to_cdr(&state(&scenario))).unwrap();
+    let peer = fastdds_peer();
+    let node = start_node(
+        domain,
+        &format!("sros2-fastdds-{protection}"),
+        &["--enclave", "/centroidal_planner"],
+        &secure_env(&keys.main, "Enforce"),
+    );
+    wait_for(
+        &node,
+        "the node's security line",
+        Duration::from_secs(30),
+        || {
+            node.log()
+                .contains("DDS-Security on (SROS2): enclave /centroidal_planner")
+        },
+    );
+
+    // The authorised robot stack.
+    // Its own per test (the capture sees the other tests of this process too).
+    let suffix = format!(
+        "_sros2_{}_{}",
+        protection.to_lowercase(),
+        std::process::id()
+    );
+    let needle = format!("fastdds_peer_good_1{suffix}");
+    let capture = Capture::start(needle.as_bytes());
+    let mut session = Command::new(&peer);
+    session
+        .arg("session")
+        .args([&plan, &state_file])
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .env("CENTROIDAL_FASTDDS_PLAN_SUFFIX", &suffix)
+        .env(
+            "CENTROIDAL_FASTDDS_ENCLAVE",
+            Keystores::enclave(&keys.main, "/robot_stack"),
+        );
+    let limit = Duration::from_secs(120);
+    let (status, out, err) = run_to_completion(session, limit);
+    let (packets, bytes, hits) = capture.finish();
+    assert!(
+        status.is_some_and(|s| s.success()) && out.contains("\nPASS"),
+        "the authorised Fast DDS peer failed ({status:?}):\n{out}\n{err}\nnode log:\n{}",
+        node.log()
+    );
+    eprintln!("{protection}, Fast DDS /robot_stack:\n{out}");
+    eprintln!(
+        "capture ({protection} data): {packets} packets, {bytes} bytes, {hits} with the plan id {needle}"
+    );
+    assert!(packets > 0, "the capture saw nothing");
+    if protection == "ENCRYPT" {
+        assert_eq!(hits, 0, "the plan id in plaintext on the wire");
+    } else {
+        assert!(
+            hits > 0,
+            "SIGN leaves the data readable: the capture missed it"
+        );
+    }
+
+    // The others, at once. (name, enclave, what it may do: plan answered, trajectory
+    // received, parameter set)
+    let probes: Vec<(&str, Option<PathBuf>, (bool, bool, bool))> = vec![
+        ("unsecured", None, (false, false, false)),
+        (
+            "other_ca",
+            Some(Keystores::enclave(&keys.other, "/robot_stack")),
+            (false, false, false),
+        ),
+        (
+            "expired",
+            Some(Keystores::enclave(&keys.main, "/expired")),
+            (false, false, false),
+        ),
+        // Authenticated, and allowed everything but publishing the plan (its states and
+        // parameters are its to send).
+        (
+            "no_plan",
+            Some(Keystores::enclave(&keys.main, "/robot_no_plan")),
+            (false, false, true),
+        ),
+        // Allowed everything but reading the trajectory: its plan is planned, it cannot
+        // see the answer.
+        (
+            "no_trajectory",
+            Some(Keystores::enclave(&keys.main, "/robot_no_trajectory")),
+            (true, false, true),
+        ),
+    ];
+    let seconds = 10;
+    let children: Vec<_> = probes
+        .iter()
+        .enumerate()
+        .map(|(i, (name, enclave, _))| {
+            let mut c = Command::new(&peer);
+            c.arg("probe")
+                .args([&plan, &state_file])
+                .arg(format!("fastdds_probe_{name}{suffix}"))
+                .arg(seconds.to_string())
+                .arg(format!("{}", 0.041 + 0.001 * i as f64))
+                .env("ROS_DOMAIN_ID", domain.to_string());
+            if let Some(e) = enclave {
+                c.env("CENTROIDAL_FASTDDS_ENCLAVE", e);
+            }
+            std::thread::spawn(move || run_to_completion(c, Duration::from_secs(60)))
+        })
+        .collect();
+    let outputs: Vec<_> = children.into_iter().map(|c| c.join().unwrap()).collect();
+    let log = node.terminate(Duration::from_secs(15));
+    let mut report = vec![format!(
+        "{protection} /robot_stack (Fast DDS): plan answered true, trajectory received true, parameter set true"
+    )];
+    let mut wrong = Vec::new();
+    for (i, ((name, _, expected), (status, out, err))) in probes.iter().zip(&outputs).enumerate() {
+        let line = out
+            .lines()
+            .find(|l| l.starts_with("PROBE"))
+            .unwrap_or_else(|| panic!("{name}: no PROBE line ({status:?}):\n{out}\n{err}"));
+        let plan_id = format!("fastdds_probe_{name}{suffix}");
+        let answered = log.contains(&plan_id);
+        let trajectory = line.contains("trajectory=1");
+        let value = format!("Double({})", 0.041 + 0.001 * i as f64);
+        let set = log.contains(&format!("parameter time_step = {value}"));
+        let refused: Vec<&str> = out.lines().filter(|l| l.starts_with("ENDPOINT")).collect();
+        report.push(format!(
+            "{protection} {name} (Fast DDS): plan answered {answered}, trajectory received {trajectory}, parameter set {set} [{line}; {}]",
+            refused.join(", ")
+        ));
+        if (answered, trajectory, set) != *expected {
+            wrong.push(format!("{name}: expected {expected:?}"));
+        }
+        if *name == "no_plan" && !out.contains("ENDPOINT plan_writer refused") {
+            wrong.push(format!("{name}: the plan writer was created"));
+        }
+        if *name == "no_trajectory" && !out.contains("ENDPOINT trajectory_reader refused") {
+            wrong.push(format!("{name}: the trajectory reader was created"));
+        }
+    }
+    eprintln!("{}", report.join("\n"));
+    assert!(
+        wrong.is_empty(),
+        "{}\n{}\nnode log:\n{log}",
+        wrong.join("\n"),
+        report.join("\n")
+    );
+}
+
+#[test]
+fn secure_node_encrypt_serves_only_authorised_fast_dds_peers() {
+    secure_node_serves_fast_dds_peers("ENCRYPT", 6);
+}
+
+#[test]
+fn secure_node_sign_serves_only_authorised_fast_dds_peers() {
+    secure_node_serves_fast_dds_peers("SIGN", 7);
 }
 
 /// `centroidal node` with this environment; (exit status or None if still running

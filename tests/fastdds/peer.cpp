@@ -10,9 +10,10 @@
 //       (best effort), trajectory checked against the exact dynamics, replan from a
 //       later state, an invalid plan (INVALID_PLAN naming the field), SetParameters
 //       `time_step` (refused when negative, accepted at 0.05), and a new plan whose
-//       knots are 0.05 s apart. PLAN.cdr / STATE.cdr: a ContactPlan and a
-//       CentroidalState as ROS 2 CDR payloads (encapsulation header + body), decoded
-//       here with the generated types. Prints "ok: ..." lines, then PASS (exit 0) or
+//       knots are 0.05 s apart (plan ids fastdds_peer_good_1, fastdds_peer_invalid,
+//       fastdds_peer_good_2, each followed by $CENTROIDAL_FASTDDS_PLAN_SUFFIX).
+//       PLAN.cdr / STATE.cdr: a ContactPlan and a CentroidalState as ROS 2 CDR
+//       payloads (encapsulation header + body), decoded here with the generated types. Prints "ok: ..." lines, then PASS (exit 0) or
 //       "FAIL: ..." (exit 1).
 //   peer listen
 //       Subscribes to /centroidal/trajectory with the node's QoS and prints, for every
@@ -21,6 +22,23 @@
 //       the number of matched writers changes. Ends when its standard input closes.
 //       With CENTROIDAL_LISTEN_DUMP=DIR, each sample is also written, serialized again
 //       from the decoded value, to DIR/<plan_id>.cdr before its RECV line.
+//
+//   peer probe PLAN.cdr STATE.cdr PLAN_ID SECONDS TIME_STEP
+//       For the security tests: creates the session's endpoints, reporting each one
+//       that the participant refuses ("ENDPOINT <name> refused"), publishes the plan
+//       as PLAN_ID and the state every 0.2 s, and tries SetParameters time_step =
+//       TIME_STEP once a second until answered, for SECONDS; then prints "PROBE matched=<endpoints matched>
+//       trajectory=<0|1> parameter=<none|set|refused>" (trajectory: one for PLAN_ID
+//       came) and exits 0. A participant refused at its creation prints
+//       "PROBE participant refused" and exits 0.
+//
+// DDS-Security (SROS2): with CENTROIDAL_FASTDDS_ENCLAVE=DIR, an SROS2 enclave directory
+// (identity_ca.cert.pem, cert.pem, key.pem, permissions_ca.cert.pem, governance.p7s,
+// permissions.p7s), the participant runs Fast DDS's builtin plugins with the properties
+// rmw_fastrtps sets for an enclave (rmw_dds_common security.cpp, Fast DDS's XML
+// profile `<propertiesPolicy>`): dds.sec.auth.plugin builtin.PKI-DH,
+// dds.sec.access.plugin builtin.Access-Permissions, dds.sec.crypto.plugin
+// builtin.AES-GCM-GMAC and their files.
 //
 // The domain is ROS_DOMAIN_ID (default 0). For diagnosis only,
 // CENTROIDAL_FASTDDS_RCVBUF=BYTES replaces the default transports by shared memory plus
@@ -85,6 +103,10 @@ using Clock = std::chrono::steady_clock;
 
 struct CheckFailed : std::runtime_error {
   using std::runtime_error::runtime_error;
+};
+
+struct ParticipantRefused : std::runtime_error {
+  ParticipantRefused() : std::runtime_error("cannot create the DDS participant") {}
 };
 
 static void check(bool condition, const std::string& what) {
@@ -246,8 +268,22 @@ struct Participant {
           std::make_shared<eprosima::fastdds::rtps::SharedMemTransportDescriptor>());
       qos.transport().user_transports.push_back(udp);
     }
+    if (const char* enclave = std::getenv("CENTROIDAL_FASTDDS_ENCLAVE")) {
+      const std::string dir = std::string("file://") + enclave + "/";  // as rmw_fastrtps: file:// + the path
+      auto& props = qos.properties().properties();
+      props.emplace_back("dds.sec.auth.plugin", "builtin.PKI-DH");
+      props.emplace_back("dds.sec.auth.builtin.PKI-DH.identity_ca", dir + "identity_ca.cert.pem");
+      props.emplace_back("dds.sec.auth.builtin.PKI-DH.identity_certificate", dir + "cert.pem");
+      props.emplace_back("dds.sec.auth.builtin.PKI-DH.private_key", dir + "key.pem");
+      props.emplace_back("dds.sec.access.plugin", "builtin.Access-Permissions");
+      props.emplace_back("dds.sec.access.builtin.Access-Permissions.permissions_ca",
+                         dir + "permissions_ca.cert.pem");
+      props.emplace_back("dds.sec.access.builtin.Access-Permissions.governance", dir + "governance.p7s");
+      props.emplace_back("dds.sec.access.builtin.Access-Permissions.permissions", dir + "permissions.p7s");
+      props.emplace_back("dds.sec.crypto.plugin", "builtin.AES-GCM-GMAC");
+    }
     dp = DomainParticipantFactory::get_instance()->create_participant(domain_from_env(), qos);
-    if (!dp) throw CheckFailed("cannot create the DDS participant");
+    if (!dp) throw ParticipantRefused();
     pub = dp->create_publisher(PUBLISHER_QOS_DEFAULT);
     sub = dp->create_subscriber(SUBSCRIBER_QOS_DEFAULT);
   }
@@ -273,6 +309,13 @@ static int64_t unix_ns() {
 }
 
 // --- session -------------------------------------------------------------------------
+// CENTROIDAL_FASTDDS_PLAN_SUFFIX: appended to the session's plan ids (a test's needle
+// for a capture of the wire).
+static std::string plan_suffix() {
+  const char* s = std::getenv("CENTROIDAL_FASTDDS_PLAN_SUFFIX");
+  return s ? s : "";
+}
+
 static int session(const std::string& plan_path, const std::string& state_path) {
   const auto scenario_plan = load_cdr<cm::ContactPlan_PubSubType, cm::ContactPlan_>(plan_path);
   const auto scenario_state = load_cdr<cm::CentroidalState_PubSubType, cm::CentroidalState_>(state_path);
@@ -390,7 +433,7 @@ static int session(const std::string& plan_path, const std::string& state_path) 
 
   // 1. A plan, then a state (best effort): solved from the state.
   cm::ContactPlan_ good = scenario_plan;
-  good.plan_id("fastdds_peer_good_1");
+  good.plan_id("fastdds_peer_good_1" + plan_suffix());
   plan_writer->write(&good);
   cm::CentroidalState_ state = state_at(t0);
   auto traj = wait_for([&](const auto& t) { return t.plan_id() == good.plan_id(); }, "for the first plan", &state);
@@ -409,7 +452,7 @@ static int session(const std::string& plan_path, const std::string& state_path) 
 
   // 3. An invalid plan: INVALID_PLAN naming the field.
   cm::ContactPlan_ bad = scenario_plan;
-  bad.plan_id("fastdds_peer_invalid");
+  bad.plan_id("fastdds_peer_invalid" + plan_suffix());
   bad.contacts().at(1).friction_coefficient(0.0);
   plan_writer->write(&bad);
   auto answer = wait_for([&](const auto& t) { return t.plan_id() == bad.plan_id(); }, "for the invalid plan", nullptr);
@@ -429,7 +472,7 @@ static int session(const std::string& plan_path, const std::string& state_path) 
 
   // 5. A good plan again, solved from the latest state, at the new knot spacing.
   cm::ContactPlan_ good2 = scenario_plan;
-  good2.plan_id("fastdds_peer_good_2");
+  good2.plan_id("fastdds_peer_good_2" + plan_suffix());
   plan_writer->write(&good2);
   auto traj2 = wait_for([&](const auto& t) { return t.plan_id() == good2.plan_id(); }, "for the second good plan", nullptr);
   check_trajectory(traj2, good2, later, duration);
@@ -437,6 +480,111 @@ static int session(const std::string& plan_path, const std::string& state_path) 
   const double spacing = seconds(k[1].time_from_start()) - seconds(k[0].time_from_start());
   check(std::fabs(spacing - 0.05) < 1e-9, "knots 0.05 s apart after SetParameters (got " + fmt("%.4f", spacing) + ")");
   std::cout << "PASS" << std::endl;
+  return 0;
+}
+
+// --- probe (security tests) ------------------------------------------------------------
+static int probe(const std::string& plan_path, const std::string& state_path, const std::string& plan_id,
+                 double seconds_limit, double time_step) {
+  auto plan = load_cdr<cm::ContactPlan_PubSubType, cm::ContactPlan_>(plan_path);
+  auto state = load_cdr<cm::CentroidalState_PubSubType, cm::CentroidalState_>(state_path);
+  plan.plan_id(plan_id);
+  std::optional<Participant> p;
+  try {
+    p.emplace();
+  } catch (const ParticipantRefused&) {
+    std::cout << "PROBE participant refused" << std::endl;
+    return 0;
+  }
+  auto topic = [&](const std::string& name, TopicDataType* type) -> Topic* {
+    Topic* t = nullptr;
+    try {
+      t = p->topic(name, type);
+    } catch (const CheckFailed&) {
+    }
+    return t;
+  };
+  auto writer = [&](const char* name, Topic* t, DataWriterQos q) -> DataWriter* {
+    DataWriter* w = t ? p->pub->create_datawriter(t, q) : nullptr;
+    if (!w) std::cout << "ENDPOINT " << name << " refused" << std::endl;
+    return w;
+  };
+  auto reader = [&](const char* name, Topic* t, DataReaderQos q) -> DataReader* {
+    DataReader* r = t ? p->sub->create_datareader(t, q) : nullptr;
+    if (!r) std::cout << "ENDPOINT " << name << " refused" << std::endl;
+    return r;
+  };
+  DataWriter* plan_writer = writer("plan_writer", topic("rt/centroidal/contact_plan", new cm::ContactPlan_PubSubType()),
+                                   writer_qos(RELIABLE_RELIABILITY_QOS, TRANSIENT_LOCAL_DURABILITY_QOS, 1));
+  DataWriter* state_writer = writer("state_writer", topic("rt/centroidal/state", new cm::CentroidalState_PubSubType()),
+                                    writer_qos(BEST_EFFORT_RELIABILITY_QOS, VOLATILE_DURABILITY_QOS, 1));
+  DataReader* traj_reader =
+      reader("trajectory_reader", topic("rt/centroidal/trajectory", new cm::CentroidalTrajectory_PubSubType()),
+             reader_qos(RELIABLE_RELIABILITY_QOS, TRANSIENT_LOCAL_DURABILITY_QOS, 50));
+  DataWriter* request_writer =
+      writer("request_writer",
+             topic("rq/centroidal_planner/set_parametersRequest", new rcls::SetParameters_Request_PubSubType()),
+             writer_qos(RELIABLE_RELIABILITY_QOS, VOLATILE_DURABILITY_QOS, 10));
+  DataReader* reply_reader =
+      reader("reply_reader",
+             topic("rr/centroidal_planner/set_parametersReply", new rcls::SetParameters_Response_PubSubType()),
+             reader_qos(RELIABLE_RELIABILITY_QOS, VOLATILE_DURABILITY_QOS, 10));
+
+  if (plan_writer) plan_writer->write(&plan);
+  rcls::SetParameters_Request_ request;
+  rcl::Parameter_ parameter;
+  parameter.name("time_step");
+  parameter.value().type(3);  // PARAMETER_DOUBLE
+  parameter.value().double_value(time_step);
+  request.parameters().push_back(parameter);
+
+  bool trajectory = false;
+  std::string parameter_outcome = "none";
+  std::vector<SequenceNumber_t> requests;
+  const auto end = Clock::now() + std::chrono::milliseconds(int64_t(seconds_limit * 1000));
+  auto next_state = Clock::now(), next_request = Clock::now();
+  while (Clock::now() < end) {
+    if (state_writer && Clock::now() >= next_state) {
+      state_writer->write(&state);
+      next_state = Clock::now() + std::chrono::milliseconds(200);
+    }
+    if (request_writer && reply_reader && parameter_outcome == "none" && Clock::now() >= next_request) {
+      WriteParams wparams;
+      wparams.related_sample_identity().writer_guid(reply_reader->guid());
+      wparams.related_sample_identity().sequence_number(SequenceNumber_t::unknown());
+      if (request_writer->write(&request, wparams)) requests.push_back(wparams.sample_identity().sequence_number());
+      next_request = Clock::now() + std::chrono::seconds(1);
+    }
+    if (traj_reader) {
+      cm::CentroidalTrajectory_ t;
+      SampleInfo info;
+      while (traj_reader->take_next_sample(&t, &info) == ReturnCode_t::RETCODE_OK)
+        trajectory |= info.valid_data && t.plan_id() == plan_id;
+    }
+    if (reply_reader) {
+      rcls::SetParameters_Response_ response;
+      SampleInfo info;
+      while (reply_reader->take_next_sample(&response, &info) == ReturnCode_t::RETCODE_OK) {
+        const auto& related = info.related_sample_identity;
+        const bool ours = related.writer_guid() == reply_reader->guid() ||
+                          (request_writer && related.writer_guid() == request_writer->guid());
+        if (info.valid_data && ours && response.results().size() == 1)
+          parameter_outcome = response.results()[0].successful() ? "set" : "refused";
+      }
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  int matched = 0;
+  for (DataWriter* w : {plan_writer, state_writer, request_writer}) {
+    PublicationMatchedStatus s;
+    if (w && w->get_publication_matched_status(s) == ReturnCode_t::RETCODE_OK) matched += s.current_count > 0;
+  }
+  for (DataReader* r : {traj_reader, reply_reader}) {
+    SubscriptionMatchedStatus s;
+    if (r && r->get_subscription_matched_status(s) == ReturnCode_t::RETCODE_OK) matched += s.current_count > 0;
+  }
+  std::cout << "PROBE matched=" << matched << " trajectory=" << trajectory << " parameter=" << parameter_outcome
+            << std::endl;
   return 0;
 }
 
@@ -490,9 +638,14 @@ int main(int argc, char** argv) {
     const std::string mode = argc > 1 ? argv[1] : "";
     if (mode == "session" && argc == 4) return session(argv[2], argv[3]);
     if (mode == "listen" && argc == 2) return listen();
-    std::cerr << "usage: " << argv[0] << " session PLAN.cdr STATE.cdr | listen" << std::endl;
+    if (mode == "probe" && argc == 7) return probe(argv[2], argv[3], argv[4], std::atof(argv[5]), std::atof(argv[6]));
+    std::cerr << "usage: " << argv[0] << " session PLAN.cdr STATE.cdr | listen | probe PLAN.cdr STATE.cdr PLAN_ID SECONDS TIME_STEP"
+              << std::endl;
     return 2;
   } catch (const CheckFailed& e) {
+    std::cout << "FAIL: " << e.what() << std::endl;
+    return 1;
+  } catch (const ParticipantRefused& e) {
     std::cout << "FAIL: " << e.what() << std::endl;
     return 1;
   }
