@@ -1,7 +1,9 @@
 //! The settings documented for users (docs/settings.md) are the ones the node declares:
 //! the same names in the same table (planner settings, node parameters), with the
 //! type and the default the code gives them. A setting added, renamed or given a new
-//! default without its documentation fails here.
+//! default without its documentation fails here. docs/security.md's permissions and
+//! variables are checked the same way, against scripts/sros2-keystore.sh and
+//! crates/ros/src/security.rs.
 
 use centroidal_core::model::{SettingKind, SettingValue};
 use centroidal_session::NodeSettings;
@@ -95,5 +97,94 @@ fn docs_settings_lists_every_parameter_with_its_type_and_default() {
         problems.is_empty(),
         "docs/settings.md and the settings disagree:\n{}",
         problems.join("\n")
+    );
+}
+
+/// docs/security.md's tables of permissions are what scripts/sros2-keystore.sh grants
+/// the node's and the robot stack's enclaves (the script's permissions list exactly
+/// what the node creates: tests/node_sros2.rs), and its table of variables names the
+/// `ROS_SECURITY_*` variables crates/ros/src/security.rs reads.
+#[test]
+fn docs_security_lists_the_permissions_the_keystore_grants_and_the_variables() {
+    use std::collections::BTreeSet;
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("docs/security.md")).unwrap();
+    let cells = |line: &str| -> Vec<String> {
+        line.split('|')
+            .map(|c| c.trim().trim_matches('`').to_string())
+            .filter(|c| !c.is_empty())
+            .collect()
+    };
+    let mut documented = BTreeSet::new();
+    let mut variables = BTreeSet::new();
+    for line in text.lines().filter(|l| l.starts_with("| `")) {
+        match cells(line).as_slice() {
+            [enclave, permission, topic] if enclave.starts_with('/') => {
+                documented.insert((enclave.clone(), permission.clone(), topic.clone()));
+            }
+            [variable, _] if variable.starts_with("ROS_SECURITY_") => {
+                variables.insert(variable.clone());
+            }
+            _ => {}
+        }
+    }
+
+    let keystore = std::env::temp_dir().join(format!("centroidal-docs-ks-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&keystore);
+    let out = std::process::Command::new(root.join("scripts/sros2-keystore.sh"))
+        .arg(&keystore)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mut granted = BTreeSet::new();
+    for enclave in ["/centroidal_planner", "/robot_stack"] {
+        let xml = std::fs::read_to_string(
+            keystore
+                .join("enclaves")
+                .join(enclave.trim_start_matches('/'))
+                .join("permissions.xml"),
+        )
+        .unwrap();
+        for permission in ["publish", "subscribe"] {
+            let section = xml
+                .split(&format!("<{permission}>"))
+                .nth(1)
+                .and_then(|s| s.split(&format!("</{permission}>")).next())
+                .unwrap_or_else(|| panic!("{enclave}: no <{permission}>"));
+            for topic in section.split("<topic>").skip(1) {
+                let topic = topic.split("</topic>").next().unwrap().trim();
+                granted.insert((
+                    enclave.to_string(),
+                    permission.to_string(),
+                    topic.to_string(),
+                ));
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&keystore);
+    let missing: Vec<_> = granted.difference(&documented).collect();
+    let extra: Vec<_> = documented.difference(&granted).collect();
+    assert!(
+        missing.is_empty() && extra.is_empty(),
+        "docs/security.md: granted but not documented {missing:?}; documented but not granted {extra:?}"
+    );
+
+    let source = std::fs::read_to_string(root.join("crates/ros/src/security.rs")).unwrap();
+    let read: BTreeSet<String> = source
+        .split("get(\"")
+        .skip(1)
+        .chain(source.split("non_empty(\"").skip(1))
+        .filter_map(|s| s.split('"').next())
+        .filter(|v| v.starts_with("ROS_SECURITY_"))
+        .map(str::to_string)
+        .collect();
+    assert!(!read.is_empty());
+    assert_eq!(
+        read, variables,
+        "docs/security.md's variables and those crates/ros/src/security.rs reads"
     );
 }
