@@ -545,6 +545,9 @@ fn secure_set_parameters_reply_without_metadata_protection() {
     secure_node_serves("ENCRYPT", "NONE", 5, true);
 }
 
+/// (plan answered, trajectory received, parameter set)
+type Outcome = (bool, bool, bool);
+
 /// The Fast DDS peer (tests/fastdds/peer.cpp, Debian's Fast DDS 2.9 with its builtin
 /// security plugins): $CENTROIDAL_FASTDDS_PEER (scripts/test.sh sets it), else built now.
 fn fastdds_peer() -> PathBuf {
@@ -627,7 +630,7 @@ fn secure_node_serves_fast_dds_peers(protection: &str, offset: u16) {
 
     // The others, at once. (name, enclave, what it may do: plan answered, trajectory
     // received, parameter set)
-    let probes: Vec<(&str, Option<PathBuf>, (bool, bool, bool))> = vec![
+    let probes: Vec<(&str, Option<PathBuf>, Outcome)> = vec![
         ("unsecured", None, (false, false, false)),
         (
             "other_ca",
