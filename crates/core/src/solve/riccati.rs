@@ -15,10 +15,13 @@
 //! barrier makes them so) and accepts a singular cost-to-go P: it is stable whatever the
 //! state curvature, and its work is linear in the knots.
 //!
-//! The final rest rows are coupled to the whole trajectory only through their
-//! multipliers nu (at most 15): the solution is affine in nu, so each factorisation also
-//! solves for the response to each component of nu and the final rows are met by a small
-//! dense system (a Schur complement).
+//! The final rest rows: the static balance (force and moment, eq. 29) involves the last
+//! knot's wrenches with full row rank and is met inside the last knot's step
+//! (`LocalRows`). The rows on the state alone (rdot_p = 0, L2_p = 0, and r_p = r_f with
+//! a fixed CoM) are coupled to the whole trajectory only through their multipliers nu
+//! (6 or 9): the solution is affine in nu, so each factorisation also solves for the
+//! response to each component of nu and those rows are met by a small dense system (a
+//! Schur complement).
 //!
 //! Terms that couple two knots' variables other than through the dynamics (alpha_5's
 //! wrench-rate pairs, `-c` between the same component of consecutive intervals) are
