@@ -14,10 +14,14 @@
 //! - `large_trajectories_survive_packet_loss`: the same reliable delivery, to Fast DDS
 //!   and to Cyclone DDS at once, with 5% of the UDP datagrams dropped at random, inside
 //!   a private network namespace (`unshare -n`, loss by an nftables rule, since this
-//!   kernel has no netem), with loopback's MTU of 65536 and with an Ethernet MTU of 1500.
+//!   kernel has no netem), with loopback's MTU of 65536 and with an Ethernet MTU of 1500:
+//!   trajectories of 10 and 200 kB, each within 1 s of publication (issue 16's bound);
+//!   `largest_trajectories_survive_packet_loss` (a known failure, ignored) the same for 1
+//!   and 2 MB, within the hang guard.
 //!
-//! How fast they arrive is measured by benches/dds_delivery.rs, not here: the only time
-//! limits in these tests are hang guards (minutes), far above any delivery time.
+//! How fast they arrive is measured by benches/dds_delivery.rs, not here: but for that
+//! bound, the only time limits in these tests are hang guards (minutes), far above any
+//! delivery time.
 //!
 //! A missing tool (Fast DDS, unshare, nft) is a failure, not a skip: CI installs them.
 
@@ -439,38 +443,59 @@ fn in_lossy_namespace(inner: &str, loss_percent: u32, mtu: u32) {
     assert!(dropped > 0, "the loss rule dropped nothing:\n{text}");
 }
 
-// Known failure, left out of the suite until fixed (issue 10's note): under 5% loss at
-// MTU 1500, a 10 kB sample (7 fragments) that Cyclone gets was not repaired to Fast DDS
-// within 120 s, in 2 of 3 suite runs. `cargo test --test node_fastdds -- --ignored
-// large_trajectories_survive_packet_loss` runs it.
+// Out of the suite as a known failure until issue 16: a 10 kB sample that Cyclone got was
+// not repaired to Fast DDS within 120 s. The writer's SEDP locators named a port that Fast
+// DDS, started at the same moment, could hold, so Fast DDS's NACK_FRAGs went to its own
+// socket (vendor/rustdds-0.15.1-writer-locators.patch). Up to 200 kB, issue 16's bound.
 #[test]
-#[ignore = "known failure: a fragment lost to Fast DDS at MTU 1500 is not repaired (issue 10)"]
 fn large_trajectories_survive_packet_loss() {
     in_lossy_namespace("lossy_delivery_inner", 5, 65536);
     in_lossy_namespace("lossy_delivery_inner", 5, 1500);
 }
 
+// Known failure, left out of the suite: 1 and 2 MB under the same loss. After the
+// writer-locators patch, a 2 MB sample that Fast DDS got did not reach Cyclone DDS within
+// 120 s at MTU 1500 in 1 of 10 runs (each three of each size at both MTUs); not
+// diagnosed. `cargo test --release --test node_fastdds -- --ignored
+// largest_trajectories_survive_packet_loss` runs it.
+#[test]
+#[ignore = "known failure: a 2 MB sample under 5% loss at MTU 1500 once not delivered to Cyclone (issue 16)"]
+fn largest_trajectories_survive_packet_loss() {
+    in_lossy_namespace("lossy_large_delivery_inner", 5, 65536);
+    in_lossy_namespace("lossy_large_delivery_inner", 5, 1500);
+}
+
 #[test]
 #[ignore = "run by large_trajectories_survive_packet_loss inside a lossy network namespace"]
 fn lossy_delivery_inner() {
+    lossy_delivery(&[10_000, 200_000]);
+}
+
+#[test]
+#[ignore = "run by largest_trajectories_survive_packet_loss inside a lossy network namespace"]
+fn lossy_large_delivery_inner() {
+    lossy_delivery(&[1_000_000, 2_000_000]);
+}
+
+/// Three trajectories of each size under loss: every one arrives, intact, at both
+/// listeners (the hang guard fails a stall), those up to 200 kB within 1 s.
+fn lossy_delivery(sizes: &[usize]) {
     let rig = DeliveryRig::start("lossy");
     let (publisher, events, dumps) = (&rig.publisher, &rig.events, &rig.dumps);
-    // Every trajectory arrives, intact, at both (the hang guard fails a stall).
-    let times = deliver(
-        &publisher,
-        &events,
-        &dumps,
-        &[10_000, 200_000, 1_000_000, 2_000_000],
-        3,
-        Duration::from_secs(120),
-    );
+    let times = deliver(publisher, events, dumps, sizes, 3, Duration::from_secs(120));
     for dir in dumps.values() {
         let _ = std::fs::remove_dir_all(dir);
     }
     let mut summary: Vec<_> = times.iter().collect();
     summary.sort_by(|a, b| a.0.cmp(b.0));
+    let mut late = Vec::new();
     for ((who, size), t) in summary {
         let max = t.iter().cloned().fold(0.0, f64::max);
         eprintln!("under loss: {who} {size} B: max {:.1} ms", max * 1e3);
+        // Issue 16's bound: every reliable sample up to 200 kB within 1 s of publication.
+        if *size <= 200_000 && max > 1.0 {
+            late.push(format!("{who} {size} B: {:.0} ms", max * 1e3));
+        }
     }
+    assert!(late.is_empty(), "later than 1 s under loss: {late:?}");
 }
