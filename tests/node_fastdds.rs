@@ -395,9 +395,9 @@ fn large_trajectories_reach_fast_dds_and_cyclone_intact() {
     // follows a completed one.
     let sizes = [500_000, 700_000, 1_000_000, 1_500_000, 2_000_000];
     deliver(
-        &publisher,
-        &events,
-        &dumps,
+        publisher,
+        events,
+        dumps,
         &sizes,
         2,
         Duration::from_secs(120),
