@@ -13,7 +13,7 @@ use centroidal_core::transcription::{AngularMomentumLinearization, TranscribedPr
 fn main() {
     let path = std::env::args().nth(1).expect("a scenario file");
     let n: usize = std::env::args().nth(2).map_or(1000, |v| v.parse().unwrap());
-    let s = centroidal_msgs::Scenario::load(std::path::Path::new(&path)).unwrap();
+    let s = centroidal_session::Scenario::load(std::path::Path::new(&path)).unwrap();
     let settings = centroidal_session::NodeSettings::from_scenario(&s, &[])
         .unwrap()
         .planner;
