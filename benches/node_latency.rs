@@ -92,26 +92,47 @@ fn main() {
     // the first state, what remains of it from each state's stamp, warm-started from the
     // previous solve as the node does).
     let plan = convert::contact_plan(&scenario.plan).unwrap();
-    let mut in_process = Vec::with_capacity(count);
-    let mut factorisations = Vec::with_capacity(count);
-    let mut previous: Option<(f64, centroidal_core::solve::Trajectory)> = None;
-    for k in 0..count {
-        let s = convert::centroidal_state(&state(&scenario, k, 0.0)).unwrap();
-        let plan_time = 1e-3 + k as f64 * 1e-6;
-        let start = Instant::now();
-        let remaining = plan.remaining_after(plan_time).unwrap();
-        let mut planner = Planner::new(remaining, s, settings.clone()).unwrap();
-        if let Some((t, trajectory)) = &previous {
-            planner.warm_start(trajectory, plan_time - t);
+    // Twice: warm-started from the previous trajectory and the interior point's
+    // multipliers (what the node does, `centroidal_session::job::WarmStart`), and from
+    // the trajectory alone (what it did before), for the factorisation counts side by
+    // side; the latencies are the first pass's.
+    let closed_loop = |with_multipliers: bool| {
+        let mut latency = Vec::with_capacity(count);
+        let mut factorisations = Vec::with_capacity(count);
+        let mut previous: Option<(
+            f64,
+            centroidal_core::solve::Trajectory,
+            Option<centroidal_core::solve::ConeMultipliers>,
+        )> = None;
+        for k in 0..count {
+            let s = convert::centroidal_state(&state(&scenario, k, 0.0)).unwrap();
+            let plan_time = 1e-3 + k as f64 * 1e-6;
+            let start = Instant::now();
+            let remaining = plan.remaining_after(plan_time).unwrap();
+            let mut planner = Planner::new(remaining, s, settings.clone()).unwrap();
+            if let Some((t, trajectory, multipliers)) = &previous {
+                planner.warm_start(trajectory, plan_time - t);
+                if let (true, Some(z)) = (with_multipliers, multipliers) {
+                    planner.warm_start_multipliers(z);
+                }
+            }
+            let result = planner.solve(|_| std::ops::ControlFlow::Continue(()));
+            latency.push(start.elapsed().as_secs_f64());
+            factorisations.push(result.newton_steps);
+            let best = result
+                .best()
+                .unwrap_or_else(|| panic!("{}", result.message));
+            previous = Some((
+                plan_time,
+                best.trajectory.clone(),
+                result.multipliers.clone(),
+            ));
         }
-        let result = planner.solve(|_| std::ops::ControlFlow::Continue(()));
-        in_process.push(start.elapsed().as_secs_f64());
-        factorisations.push(result.newton_steps);
-        let best = result
-            .best()
-            .unwrap_or_else(|| panic!("{}", result.message));
-        previous = Some((plan_time, best.trajectory.clone()));
-    }
+        factorisations.sort_unstable();
+        (latency, factorisations)
+    };
+    let (mut in_process, factorisations) = closed_loop(true);
+    let (_, primal_only) = closed_loop(false);
 
     // Over DDS, without and then with recording (the same node binary, the same
     // states): what recording costs on the state -> trajectory path.
@@ -154,7 +175,6 @@ fn main() {
     let (d50, d99) = (percentile(&plain, 0.5), percentile(&plain, 0.99));
     let (r50, r99) = (percentile(&recorded, 0.5), percentile(&recorded, 0.99));
     let (p50, p99) = (percentile(&in_process, 0.5), percentile(&in_process, 0.99));
-    factorisations.sort_unstable();
     println!("\n## State -> replanned trajectory, capture_double_support (51 knots), {count} states at 50 Hz, method {method}");
     println!(
         "over DDS (node process, loopback): p50 {:.2} ms, p99 {:.2} ms ({} of {count} states answered; the rest coalesced while the solver was busy)",
@@ -185,10 +205,13 @@ fn main() {
         ms(p99)
     );
     println!(
-        "in process, KKT factorisations per warm-started replan: p50 {}, p99 {}, max {}",
+        "in process, KKT factorisations per warm-started replan: p50 {}, p99 {}, max {} (from the trajectory alone: p50 {}, p99 {}, max {})",
         factorisations[count / 2],
         factorisations[(count * 99) / 100],
-        factorisations[count - 1]
+        factorisations[count - 1],
+        primal_only[count / 2],
+        primal_only[(count * 99) / 100],
+        primal_only[count - 1]
     );
     println!(
         "ratio recording / not recording:   p50 {:.3}, p99 {:.3}",

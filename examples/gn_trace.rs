@@ -2,7 +2,9 @@
 //! QPs, cost, solve time, and the cost difference:
 //! `cargo run --release --example gn_trace -- scenarios/*.yaml [name=value ...]`;
 //! `TRACE=1` prints the interior point's line per Newton step; `WARM=0.3` also replans
-//! 0.3 s into each answer from a slightly perturbed state, cold and warm-started;
+//! 0.3 s into each answer from a slightly perturbed state (`PERTURB` scales the
+//! perturbation), cold, warm-started from the trajectory, and from the trajectory and
+//! the multipliers (`WMARGIN` sets `GaussNewtonOptions::warm_margin`);
 //! `COUPLING=0` refines with the full product (`RiccatiKkt::coupling_residual`).
 use centroidal_core::model::Method;
 use centroidal_core::solve::Planner;
@@ -79,12 +81,25 @@ fn main() {
                 let cold = Planner::new(remaining.clone(), measured, s2.clone())
                     .unwrap()
                     .solve(|_| ControlFlow::Continue(()));
-                let mut warm = Planner::new(remaining, measured, s2).unwrap();
-
+                let mut warm = Planner::new(remaining.clone(), measured, s2.clone()).unwrap();
                 warm.warm_start(prev, t);
                 let warm = warm.solve(|_| ControlFlow::Continue(()));
+                // ... and from the multipliers too (`gauss_newton`).
+                let mut dual = Planner::new(remaining, measured, s2).unwrap();
+                dual.warm_start(prev, t);
+                if let Some(z) = &r.multipliers {
+                    dual.warm_start_multipliers(z);
+                }
+                if let Ok(v) = std::env::var("WMARGIN") {
+                    dual.gauss_newton.warm_margin = v.parse().unwrap();
+                }
+                let dual = dual.solve(|_| ControlFlow::Continue(()));
+                let cost = |r: &centroidal_core::solve::PlanResult| {
+                    r.best()
+                        .map_or(f64::NAN, |b| b.trajectory.angular_momentum_cost)
+                };
                 println!(
-                    "{:<30} {:<12} replan at {t:.2} s: cold {} {} KKT {:.1} ms, warm {} {} KKT {:.1} ms",
+                    "{:<30} {:<12} replan at {t:.2} s: cold {} {} KKT {:.1} ms, warm {} {} KKT {:.1} ms, warm with multipliers {} {} KKT {:.1} ms; costs {:.6e} {:.6e} {:.6e}",
                     "",
                     method.name(),
                     cold.status.name(),
@@ -92,7 +107,13 @@ fn main() {
                     cold.solve_time * 1e3,
                     warm.status.name(),
                     warm.newton_steps,
-                    warm.solve_time * 1e3
+                    warm.solve_time * 1e3,
+                    dual.status.name(),
+                    dual.newton_steps,
+                    dual.solve_time * 1e3,
+                    cost(&cold),
+                    cost(&warm),
+                    cost(&dual),
                 );
             }
             let objective = r.history.last().map_or(f64::NAN, |h| h.objective);

@@ -131,6 +131,86 @@ fn the_l_nonzero_scenarios_reach_ipopts_recorded_optima() {
     }
 }
 
+/// Replanning (issue 15, item 4): the robot followed the plan for 0.3 s, a little off it,
+/// and the remaining plan is solved again. Warm-started from the last answer's trajectory
+/// and the interior point's multipliers, it takes fewer Newton steps than from the
+/// trajectory alone and than cold, reaches the cold replan's optimum (within 0.1 %), and
+/// every iterate it hands out passes the independent physics check. Measured with
+/// `examples/gn_trace.rs` (`WARM=0.3`): 25 -> 15, 23 -> 5 and 11 -> 7 Newton steps on
+/// these three plans from the trajectory alone -> with the multipliers.
+#[test]
+fn replans_start_from_the_multipliers_and_save_newton_steps() {
+    for (scenario, off) in [
+        ("wall_run_vertical.yaml", 1e-3),
+        ("push_recovery.yaml", 0.0),
+        ("capture_double_support.yaml", 0.0),
+    ] {
+        let (plan, state, settings) = load(&repo().join("scenarios").join(scenario));
+        let settings = with(Method::GaussNewton, settings);
+        let (_, first) = solve(plan.clone(), state, settings.clone());
+        assert_eq!(first.status, PlanStatus::Converged, "{}", first.message);
+        let multipliers = first.multipliers.as_ref().expect("gauss_newton keeps them");
+        assert!(!multipliers.is_empty());
+        let previous = &first.best().unwrap().trajectory;
+        let t = previous.times[15];
+        let measured = centroidal_core::model::CentroidalState {
+            com: previous.com[15] + nalgebra::Vector3::new(off, -0.5 * off, 0.0),
+            com_velocity: previous.com_velocity[15] + nalgebra::Vector3::new(2.0 * off, 0.0, 0.0),
+            angular_momentum: previous.angular_momentum[15],
+        };
+        let remaining = plan.remaining_after(t).unwrap();
+        let replan = |trajectory: bool, with_multipliers: bool| {
+            let mut planner = Planner::new(remaining.clone(), measured, settings.clone()).unwrap();
+            if trajectory {
+                planner.warm_start(previous, t);
+            }
+            if with_multipliers {
+                planner.warm_start_multipliers(multipliers);
+            }
+            let mut checked = 0;
+            let result = planner.solve(|it| {
+                let v = physics::check(&remaining, &measured, settings.integrator, &it.trajectory);
+                assert!(
+                    v.max() <= 1e-6,
+                    "{scenario} replan step {}: {v:?}",
+                    it.iteration
+                );
+                checked += 1;
+                ControlFlow::Continue(())
+            });
+            assert_eq!(
+                result.status,
+                PlanStatus::Converged,
+                "{scenario}: {}",
+                result.message
+            );
+            assert!(checked > 0);
+            result
+        };
+        let cold = replan(false, false);
+        let primal = replan(true, false);
+        let warm = replan(true, true);
+        let cost = |r: &centroidal_core::solve::PlanResult| {
+            r.best().unwrap().trajectory.angular_momentum_cost
+        };
+        let relative = (cost(&warm) - cost(&cold)) / cost(&cold);
+        assert!(
+            relative.abs() < 1e-3,
+            "{scenario}: warm cost {} against cold {} ({:+.4} %)",
+            cost(&warm),
+            cost(&cold),
+            relative * 100.0
+        );
+        assert!(
+            warm.newton_steps < primal.newton_steps && warm.newton_steps < cold.newton_steps,
+            "{scenario}: Newton steps warm {} against the trajectory alone {} and cold {}",
+            warm.newton_steps,
+            primal.newton_steps,
+            cold.newton_steps
+        );
+    }
+}
+
 /// A stop raised by the caller (a superseded plan) or the deadline ends the run with the
 /// last feasible iterate as the answer; an infeasible plan is still diagnosed as such.
 #[test]

@@ -342,6 +342,7 @@ fn run_demo(
             method: centroidal_core::model::Method::Sequence,
             newton_steps: 0,
             qp_count: 0,
+            multipliers: None,
         };
         match super::plot::write_plots(dir, &plan_model, &result) {
             Ok(files) => {

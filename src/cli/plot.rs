@@ -1175,6 +1175,7 @@ mod tests {
             method: centroidal_core::model::Method::Sequence,
             newton_steps: 0,
             qp_count: 0,
+            multipliers: None,
         };
         let dir = scratch_dir("empty");
         let written = write_plots(&dir, &plan, &result).expect("plots written");

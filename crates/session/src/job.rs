@@ -11,7 +11,9 @@ use crate::settings::NodeSettings;
 use crate::time::{frame_id, ActivePlan, NotPlanned, PlanStart, StampedState};
 use crate::Log;
 use centroidal_core::model::{self, PlannerSettings};
-use centroidal_core::solve::{PlanResult, PlanStatus, Planner, StopSignal, Trajectory};
+use centroidal_core::solve::{
+    ConeMultipliers, PlanResult, PlanStatus, Planner, StopSignal, Trajectory,
+};
 use centroidal_msgs::messages as msg;
 use std::ops::ControlFlow;
 use std::time::Instant;
@@ -146,26 +148,44 @@ pub enum JobOutcome {
 /// The last trajectory solved for the current plan: the next replan of the same plan
 /// starts from it ([`Planner::warm_start`]) instead of the cubic, which saves most outer
 /// iterations when the robot follows the plan.
+///
+/// With `method: gauss_newton` the replan also starts from the interior point's
+/// multipliers at that answer ([`Planner::warm_start_multipliers`]), which is what saves
+/// its Newton steps; the trajectory alone does not.
 #[derive(Debug, Default)]
 pub struct WarmStart {
-    last: Option<(u64, f64, Trajectory)>,
+    last: Option<(u64, f64, Trajectory, Option<ConeMultipliers>)>,
 }
 
 impl WarmStart {
     fn apply(&self, planner: &mut Planner, job_generation: u64, plan_time: f64) -> bool {
         match &self.last {
-            Some((generation, time, trajectory))
+            Some((generation, time, trajectory, multipliers))
                 if *generation == job_generation && plan_time >= *time =>
             {
                 planner.warm_start(trajectory, plan_time - time);
+                if let Some(z) = multipliers {
+                    planner.warm_start_multipliers(z);
+                }
                 true
             }
             _ => false,
         }
     }
 
-    fn remember(&mut self, generation: u64, plan_time: f64, trajectory: &Trajectory) {
-        self.last = Some((generation, plan_time, trajectory.clone()));
+    fn remember(
+        &mut self,
+        generation: u64,
+        plan_time: f64,
+        trajectory: &Trajectory,
+        multipliers: Option<&ConeMultipliers>,
+    ) {
+        self.last = Some((
+            generation,
+            plan_time,
+            trajectory.clone(),
+            multipliers.cloned(),
+        ));
     }
 }
 
@@ -272,7 +292,12 @@ pub fn solve_job(
                 }
             ));
             if let Some(best) = result.best() {
-                warm.remember(generation, job.plan_time, &best.trajectory);
+                warm.remember(
+                    generation,
+                    job.plan_time,
+                    &best.trajectory,
+                    result.multipliers.as_ref(),
+                );
             }
             let m = result_message(&result, header, &plan_id, elapsed);
             (m, result.status)

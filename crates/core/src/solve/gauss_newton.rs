@@ -31,6 +31,7 @@
 //! sequence's momentum test on the Newton step or on the step just taken.
 
 use super::kkt::{CondensedKkt, KktStats, NewtonSystem};
+use super::multipliers::{inequality_labels, ConeMultipliers};
 use super::p6::{max_com_step, max_momentum_step, Planner, VERIFICATION_TOLERANCE};
 use super::result::{Iterate, IterationRecord, KeepIterates, PlanResult, PlanStatus};
 use super::riccati::RiccatiKkt;
@@ -67,6 +68,9 @@ const REFERENCE_SPEED: f64 = 1.0;
 /// multipliers.
 const STEP_TO_BOUNDARY: f64 = 0.995;
 
+/// See `GaussNewtonOptions::warm_margin`.
+const WARM_MARGIN: f64 = 1e-6;
+
 /// Tunables of the interior point, exposed for the bench.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GaussNewtonOptions {
@@ -93,6 +97,10 @@ pub struct GaussNewtonOptions {
     /// Stationary refinement's residuals from the cross-knot pairs alone
     /// (`RiccatiKkt::coupling_residual`).
     pub coupling_residual: bool,
+    /// A warm start's slacks and multipliers (`Planner::warm_start_multipliers`) are
+    /// kept at least this far from 0 (scaled units), so that the first steps, which
+    /// absorb the new initial state, are not cut short by the boundary.
+    pub warm_margin: f64,
 }
 
 /// How the Newton system is factorised.
@@ -118,6 +126,7 @@ impl Default for GaussNewtonOptions {
             refinement_steps: 4,
             conjugate_gradient: false,
             coupling_residual: true,
+            warm_margin: WARM_MARGIN,
         }
     }
 }
@@ -191,15 +200,38 @@ impl Planner {
         };
 
         // Slacks at the start's margins, raised to `initial_slack` where it is closer to
-        // (or beyond) the boundary; multipliers uniform.
+        // (or beyond) the boundary; multipliers uniform. A warm start with multipliers
+        // keeps its margins and the previous multipliers instead, both at least
+        // `warm_margin`, on the rows it has multipliers for.
+        let labels = inequality_labels(problem);
         let ax0 = multiply(a, &x0);
-        let s0: Vec<f64> = (0..m)
-            .map(|i| (b[n_eq + i] - ax0[n_eq + i]).max(options.initial_slack))
-            .collect();
+        let warm = match (&self.warm_multipliers, &self.warm_start) {
+            (Some(z), Some((_, offset))) => Some((z, *offset)),
+            _ => None,
+        };
+        let times = &problem.schedule.times;
+        let mut s0 = Vec::with_capacity(m);
+        let mut z0 = Vec::with_capacity(m);
+        for (i, label) in labels.iter().enumerate() {
+            let margin = b[n_eq + i] - ax0[n_eq + i];
+            let previous = warm.and_then(|(z, offset)| {
+                times.get(label.knot).and_then(|&t| z.at(label, t + offset))
+            });
+            match previous {
+                Some(zi) if zi.is_finite() => {
+                    s0.push(margin.max(options.warm_margin));
+                    z0.push(zi.max(options.warm_margin));
+                }
+                _ => {
+                    s0.push(margin.max(options.initial_slack));
+                    z0.push(options.initial_multiplier);
+                }
+            }
+        }
         let mut it = State {
             x: x0,
             y: vec![0.0; n_eq],
-            z: vec![options.initial_multiplier; m],
+            z: z0,
             s: s0,
         };
 
@@ -485,6 +517,9 @@ impl Planner {
         }
         let stats: KktStats = kkt.stats();
         result.newton_steps = stats.factorizations;
+        if result.best.is_some() {
+            result.multipliers = Some(ConeMultipliers::new(problem, &labels, &it.z));
+        }
         if result.best.is_none()
             && matches!(
                 result.status,

@@ -8,6 +8,7 @@ pub mod gauss_newton;
 pub mod infeasibility;
 pub mod initial_guess;
 pub mod kkt;
+pub mod multipliers;
 pub mod p6;
 pub mod qp;
 pub mod result;
@@ -22,6 +23,7 @@ pub use capture_region::{
     Slice, StateCoordinate,
 };
 pub use gauss_newton::GaussNewtonOptions;
+pub use multipliers::ConeMultipliers;
 pub use p6::{plan, Planner};
 pub use result::{Iterate, IterationRecord, KeepIterates, PlanResult, PlanStatus, ProblemSize};
 pub use stop::StopSignal;

@@ -9,6 +9,7 @@
 use super::gauss_newton::GaussNewtonOptions;
 use super::infeasibility;
 use super::initial_guess::{initial_iterate, iterate_from_trajectory};
+use super::multipliers::ConeMultipliers;
 use super::qp::{QpLimits, QpOptions, QpOutcome, QpSequence};
 use super::result::{Iterate, IterationRecord, KeepIterates, PlanResult, PlanStatus, ProblemSize};
 use super::stop::StopSignal;
@@ -40,6 +41,9 @@ pub struct Planner {
     /// Start the sequence from this trajectory, read this many seconds later, instead of
     /// the cubic of eq. 31 (see [`Planner::warm_start`]).
     pub(crate) warm_start: Option<(Trajectory, f64)>,
+    /// The previous solve's inequality multipliers, read at the warm start's offset
+    /// (`gauss_newton` only; see [`Planner::warm_start_multipliers`]).
+    pub(crate) warm_multipliers: Option<ConeMultipliers>,
     /// The interior point's tunables for `method: gauss_newton` (the bench varies them).
     pub gauss_newton: GaussNewtonOptions,
 }
@@ -63,6 +67,7 @@ impl Planner {
             qp_options: QpOptions::default(),
             keep: KeepIterates::Best,
             warm_start: None,
+            warm_multipliers: None,
             gauss_newton: GaussNewtonOptions::default(),
         })
     }
@@ -77,6 +82,17 @@ impl Planner {
             && time_offset.is_finite()
         {
             self.warm_start = Some((previous.clone(), time_offset));
+        }
+    }
+
+    /// With [`Planner::warm_start`]: the interior point (`gauss_newton`) also starts
+    /// from the previous solve's multipliers (`PlanResult::multipliers`), read at the
+    /// same offset, and from the warm start's own slacks, both kept at least
+    /// `GaussNewtonOptions::warm_margin` from the boundary. Rows the previous solve did
+    /// not have (a contact that was not active then) start as from the cubic.
+    pub fn warm_start_multipliers(&mut self, multipliers: &ConeMultipliers) {
+        if !multipliers.is_empty() {
+            self.warm_multipliers = Some(multipliers.clone());
         }
     }
 
@@ -190,6 +206,7 @@ impl Planner {
             method: self.settings.method,
             newton_steps: 0,
             qp_count: 0,
+            multipliers: None,
         }
     }
 

@@ -118,6 +118,9 @@ pub struct PlanResult {
     pub newton_steps: u32,
     /// QPs solved (`sequence`); 0 for `gauss_newton`.
     pub qp_count: u32,
+    /// The interior point's inequality multipliers at the answer (`gauss_newton`), for
+    /// a replan to start from ([`crate::solve::Planner::warm_start_multipliers`]).
+    pub multipliers: Option<crate::solve::ConeMultipliers>,
 }
 
 impl PlanResult {
