@@ -204,7 +204,10 @@ impl Planner {
         // keeps its margins and the previous multipliers instead, both at least
         // `warm_margin`, on the rows it has multipliers for.
         let labels = inequality_labels(problem);
-        let ax0 = multiply(a, &x0);
+        let products = ConstraintProducts::new(a, n_eq);
+        let mut ax = vec![0.0; n_eq + m];
+        products.all(&x0, &mut ax);
+        let ax0 = &ax;
         let warm = match (&self.warm_multipliers, &self.warm_start) {
             (Some(z), Some((_, offset))) => Some((z, *offset)),
             _ => None,
@@ -255,6 +258,13 @@ impl Planner {
         let mut dz = vec![0.0; m];
         let mut ds = vec![0.0; m];
         let mut corr = vec![0.0; m];
+        let (mut r_eq, mut r_in) = (vec![0.0; n_eq], vec![0.0; m]);
+        let (mut aty, mut atz, mut r_d) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        let mut work = DirectionWork {
+            t: vec![0.0; m],
+            at: vec![0.0; n],
+            adx: vec![0.0; m],
+        };
 
         for k in 1..=max_steps {
             if let Some(what) = self.interruption(stop, deadline) {
@@ -273,18 +283,19 @@ impl Planner {
                 1.0 / largest.max(1.0)
             });
             // Residuals of the true problem at the current iterate.
-            let ax = multiply(a, &it.x);
-            let r_eq: Vec<f64> = (0..n_eq).map(|i| ax[i] - b[i]).collect();
-            let r_in: Vec<f64> = (0..m)
-                .map(|i| ax[n_eq + i] + it.s[i] - b[n_eq + i])
-                .collect();
-            let mut yz = Vec::with_capacity(n_eq + m);
-            yz.extend_from_slice(&it.y);
-            yz.extend_from_slice(&it.z);
-            let aty = multiply_transpose(a, &yz, 0, n_eq);
-            let atz = multiply_transpose(a, &yz, n_eq, n_eq + m);
+            products.all(&it.x, &mut ax);
+            for i in 0..n_eq {
+                r_eq[i] = ax[i] - b[i];
+            }
+            for i in 0..m {
+                r_in[i] = ax[n_eq + i] + it.s[i] - b[n_eq + i];
+            }
+            products.transpose_equalities(&it.y, &mut aty);
+            products.transpose_inequalities(&it.z, &mut atz);
             let q = cost.q();
-            let r_d: Vec<f64> = (0..n).map(|i| c * q[i] + aty[i] + atz[i]).collect();
+            for i in 0..n {
+                r_d[i] = c * q[i] + aty[i] + atz[i];
+            }
             let gap: f64 = it.s.iter().zip(&it.z).map(|(s, z)| s * z).sum();
             let mu = gap / m.max(1) as f64;
             let primal = norm_inf(&r_eq).max(norm_inf(&r_in));
@@ -309,7 +320,7 @@ impl Planner {
             }
             newton_direction(
                 kkt.as_mut(),
-                a,
+                &products,
                 n,
                 n_eq,
                 &r_d,
@@ -319,6 +330,7 @@ impl Planner {
                 &w,
                 &corr,
                 PREDICTOR_REFINEMENT,
+                &mut work,
                 &mut rhs,
                 &mut dz,
                 &mut ds,
@@ -338,9 +350,9 @@ impl Planner {
             for (i, ci) in corr.iter_mut().enumerate() {
                 *ci = sigma * mu - it.s[i] * it.z[i] - ds[i] * dz[i];
             }
-            let (dx, dy) = newton_direction(
+            newton_direction(
                 kkt.as_mut(),
-                a,
+                &products,
                 n,
                 n_eq,
                 &r_d,
@@ -350,10 +362,12 @@ impl Planner {
                 &w,
                 &corr,
                 usize::MAX,
+                &mut work,
                 &mut rhs,
                 &mut dz,
                 &mut ds,
             );
+            let (dx, dy) = rhs.split_at(n);
             let newton_com_step = max_com_of_step(&dx, layout);
             // What the full Newton step changes: the momentum per unit mass (linearised,
             // eq. 37) at every knot, and the objective in the Gauss-Newton model.
@@ -368,7 +382,7 @@ impl Planner {
                         quad += if row == col { 0.5 * v } else { v };
                     }
                 }
-                q.iter().zip(&dx).map(|(a, b)| a * b).sum::<f64>() + quad
+                q.iter().zip(dx).map(|(a, b)| a * b).sum::<f64>() + quad
             };
 
             // Converged at the current iterate?
@@ -427,7 +441,7 @@ impl Planner {
             if options.trace {
                 eprintln!("       alpha primal {alpha_p:.3e} dual {alpha_d:.3e}");
             }
-            for (xi, d) in it.x.iter_mut().zip(&dx) {
+            for (xi, d) in it.x.iter_mut().zip(dx) {
                 *xi += alpha_p * d;
             }
             for (si, d) in it.s.iter_mut().zip(&ds) {
@@ -436,7 +450,7 @@ impl Planner {
             for (zi, d) in it.z.iter_mut().zip(&dz) {
                 *zi += alpha_d * d;
             }
-            for (yi, d) in it.y.iter_mut().zip(&dy) {
+            for (yi, d) in it.y.iter_mut().zip(dy) {
                 *yi += alpha_d * d;
             }
             let step_time = step_start.elapsed().as_secs_f64();
@@ -579,12 +593,20 @@ impl Planner {
     }
 }
 
+/// Work vectors of a Newton direction, allocated once per solve.
+struct DirectionWork {
+    /// S^-1 (r_c + Z r_in) (m), A_in' of it (n), A_in dx (m).
+    t: Vec<f64>,
+    at: Vec<f64>,
+    adx: Vec<f64>,
+}
+
 /// Solves the Newton system for the complementarity right-hand side `corr` (r_c) and
-/// recovers dz, ds. Returns (dx, dy).
+/// recovers dz, ds; dx and dy are `rhs[..n]` and `rhs[n..]` afterwards.
 #[allow(clippy::too_many_arguments)]
 fn newton_direction(
     kkt: &mut dyn NewtonSystem,
-    a: &clarabel::algebra::CscMatrix<f64>,
+    products: &ConstraintProducts,
     n: usize,
     n_eq: usize,
     r_d: &[f64],
@@ -594,69 +616,103 @@ fn newton_direction(
     w: &[f64],
     corr: &[f64],
     refinement_steps: usize,
+    work: &mut DirectionWork,
     rhs: &mut [f64],
     dz: &mut [f64],
     ds: &mut [f64],
-) -> (Vec<f64>, Vec<f64>) {
+) {
     let m = it.s.len();
-    // t = S^-1 (r_c + Z r_in)
-    let t: Vec<f64> = (0..m)
-        .map(|i| (corr[i] + it.z[i] * r_in[i]) / it.s[i])
-        .collect();
-    let mut full = vec![0.0; n_eq + m];
-    full[n_eq..].copy_from_slice(&t);
-    let at = multiply_transpose(a, &full, n_eq, n_eq + m);
+    for i in 0..m {
+        work.t[i] = (corr[i] + it.z[i] * r_in[i]) / it.s[i];
+    }
+    products.transpose_inequalities(&work.t, &mut work.at);
     for i in 0..n {
-        rhs[i] = -r_d[i] - at[i];
+        rhs[i] = -r_d[i] - work.at[i];
     }
     for i in 0..n_eq {
         rhs[n + i] = -r_eq[i];
     }
     kkt.solve(rhs, refinement_steps);
-    let dx = rhs[..n].to_vec();
-    let dy = rhs[n..].to_vec();
-    let adx = multiply(a, &dx);
+    products.inequalities(&rhs[..n], &mut work.adx);
     for i in 0..m {
-        let a_in_dx = adx[n_eq + i];
-        dz[i] = t[i] + w[i] * a_in_dx;
+        let a_in_dx = work.adx[i];
+        dz[i] = work.t[i] + w[i] * a_in_dx;
         ds[i] = -r_in[i] - a_in_dx;
     }
-    (dx, dy)
 }
 
-/// A x for the CSC matrix A.
-fn multiply(a: &clarabel::algebra::CscMatrix<f64>, x: &[f64]) -> Vec<f64> {
-    let mut y = vec![0.0; a.m];
-    for (col, &xc) in x.iter().enumerate().take(a.n) {
-        if xc == 0.0 {
-            continue;
-        }
-        for k in a.colptr[col]..a.colptr[col + 1] {
-            y[a.rowval[k]] += a.nzval[k] * xc;
+/// The products with A = [A_eq; A_in] the interior point needs, without a filter on
+/// the rows: in each CSC column of A the equality rows come first (the triplets are
+/// sorted by row), so `split[col]` divides the column's entries into its A_eq and A_in
+/// parts. Sums run in the same order as a row-filtered pass over the whole column.
+struct ConstraintProducts<'a> {
+    a: &'a clarabel::algebra::CscMatrix<f64>,
+    n_eq: usize,
+    split: Vec<usize>,
+}
+
+impl<'a> ConstraintProducts<'a> {
+    fn new(a: &'a clarabel::algebra::CscMatrix<f64>, n_eq: usize) -> Self {
+        let split = (0..a.n)
+            .map(|col| {
+                let (lo, hi) = (a.colptr[col], a.colptr[col + 1]);
+                lo + a.rowval[lo..hi].partition_point(|&row| row < n_eq)
+            })
+            .collect();
+        ConstraintProducts { a, n_eq, split }
+    }
+
+    /// out = A x (every row).
+    fn all(&self, x: &[f64], out: &mut [f64]) {
+        let a = self.a;
+        out.fill(0.0);
+        for (col, &xc) in x.iter().enumerate().take(a.n) {
+            if xc == 0.0 {
+                continue;
+            }
+            for k in a.colptr[col]..a.colptr[col + 1] {
+                out[a.rowval[k]] += a.nzval[k] * xc;
+            }
         }
     }
-    y
-}
 
-/// A' v restricted to the rows first..last of A (v indexed by A's rows).
-fn multiply_transpose(
-    a: &clarabel::algebra::CscMatrix<f64>,
-    v: &[f64],
-    first: usize,
-    last: usize,
-) -> Vec<f64> {
-    (0..a.n)
-        .map(|col| {
-            let mut acc = 0.0;
-            for k in a.colptr[col]..a.colptr[col + 1] {
-                let row = a.rowval[k];
-                if row >= first && row < last {
-                    acc += a.nzval[k] * v[row];
-                }
+    /// out = A_in x (indexed by inequality row).
+    fn inequalities(&self, x: &[f64], out: &mut [f64]) {
+        let a = self.a;
+        out.fill(0.0);
+        for (col, &xc) in x.iter().enumerate().take(a.n) {
+            if xc == 0.0 {
+                continue;
             }
-            acc
-        })
-        .collect()
+            for k in self.split[col]..a.colptr[col + 1] {
+                out[a.rowval[k] - self.n_eq] += a.nzval[k] * xc;
+            }
+        }
+    }
+
+    /// out = A_eq' y (y indexed by equality row).
+    fn transpose_equalities(&self, y: &[f64], out: &mut [f64]) {
+        let a = self.a;
+        for (col, o) in out.iter_mut().enumerate().take(a.n) {
+            let mut acc = 0.0;
+            for k in a.colptr[col]..self.split[col] {
+                acc += a.nzval[k] * y[a.rowval[k]];
+            }
+            *o = acc;
+        }
+    }
+
+    /// out = A_in' z (z indexed by inequality row).
+    fn transpose_inequalities(&self, z: &[f64], out: &mut [f64]) {
+        let a = self.a;
+        for (col, o) in out.iter_mut().enumerate().take(a.n) {
+            let mut acc = 0.0;
+            for k in self.split[col]..a.colptr[col + 1] {
+                acc += a.nzval[k] * z[a.rowval[k] - self.n_eq];
+            }
+            *o = acc;
+        }
+    }
 }
 
 /// max over knots of |dr_j| of a step.

@@ -232,13 +232,6 @@ struct Direct6 {
     k6: V6,
 }
 
-/// A solution of the stage-wise system: x, u per knot and the multipliers.
-#[derive(Debug, Clone)]
-struct Sweep {
-    dx: Vec<f64>,
-    dy: Vec<f64>,
-}
-
 /// Final rows C_l x_p + D_l u_p = b_l whose D_l has full row rank (the static balance
 /// of eq. 29: the last knot's wrenches can meet it for any x_p) are met inside the last
 /// knot's step: for given x_p, u_p and their multipliers nu_l solve the knot's
@@ -314,6 +307,32 @@ pub struct RiccatiKkt {
     /// shipped scenarios but for fewer on the double wall run and the capture, costs
     /// within 0.003 %, about a fifth less CPU per Newton step.
     pub coupling_residual: bool,
+    refinement_work: RefinementWork,
+}
+
+/// The refinement's vectors (right-hand side, solution, residual, correction, product),
+/// each of the KKT system's dimension.
+#[derive(Debug, Default)]
+struct RefinementWork {
+    b: Vec<f64>,
+    sol: Vec<f64>,
+    r: Vec<f64>,
+    d: Vec<f64>,
+    k: Vec<f64>,
+}
+
+impl RefinementWork {
+    fn resize(&mut self, dim: usize) {
+        for v in [
+            &mut self.b,
+            &mut self.sol,
+            &mut self.r,
+            &mut self.d,
+            &mut self.k,
+        ] {
+            v.resize(dim, 0.0);
+        }
+    }
 }
 
 /// Wrench blocks whose cone rows are all inactive have almost no curvature (their
@@ -935,6 +954,7 @@ impl RiccatiKkt {
             max_refinement_steps: REFINEMENT_STEPS,
             conjugate_gradient: false,
             coupling_residual: true,
+            refinement_work: RefinementWork::default(),
         })
     }
 
@@ -1227,17 +1247,10 @@ impl RiccatiKkt {
         Ok(())
     }
 
-    fn final_knot(&self, sweep: &Sweep) -> (DVector<f64>, DVector<f64>) {
-        let st = self.stages.last().expect("at least one knot");
-        (
-            DVector::from_column_slice(&sweep.dx[st.x_col..st.x_col + NX]),
-            DVector::from_column_slice(&sweep.dx[st.u_col..st.u_col + st.nu]),
-        )
-    }
-
     /// One backward and forward pass for the right-hand side (rx, ry) with the final
-    /// rows' multipliers fixed at `nu` (their rows of ry are not used).
-    fn sweep(&mut self, rx: &[f64], ry: &[f64], nu: &DVector<f64>) -> Sweep {
+    /// rows' multipliers fixed at `nu` (their rows of ry are not used); the solution
+    /// [dx; dy] goes to `out`.
+    fn sweep(&mut self, rx: &[f64], ry: &[f64], nu: &DVector<f64>, out: &mut [f64]) {
         let last = self.stages.len() - 1;
         let mut e = V9::zeros();
         // Backward.
@@ -1309,8 +1322,8 @@ impl RiccatiKkt {
             }
         }
         // Forward.
-        let mut dx = vec![0.0; self.n];
-        let mut dy = vec![0.0; self.n_eq];
+        out.fill(0.0);
+        let (dx, dy) = out.split_at_mut(self.n);
         let mut x = V9::from_column_slice(&ry[self.init_row..self.init_row + NX]);
         let mut next = V9::zeros();
         let mut lambda = V9::zeros();
@@ -1380,22 +1393,21 @@ impl RiccatiKkt {
                 dy[r] = nl[i];
             }
         }
-        Sweep { dx, dy }
     }
 
-    /// Solves the stage-wise system once.
-    fn solve_stagewise(&mut self, rhs: &[f64]) -> Vec<f64> {
+    /// Solves the stage-wise system once, into `out`.
+    fn solve_stagewise(&mut self, rhs: &[f64], out: &mut [f64]) {
         let (rx, ry) = rhs.split_at(self.n);
         let nf = self.final_rows.len();
         let zero = DVector::zeros(nf);
-        let base = self.sweep(rx, ry, &zero);
-        let mut out = Vec::with_capacity(self.dim());
+        self.sweep(rx, ry, &zero, out);
         if nf == 0 {
-            out.extend(base.dx);
-            out.extend(base.dy);
-            return out;
+            return;
         }
-        let (xp, up) = self.final_knot(&base);
+        let (dx, dy) = out.split_at_mut(self.n);
+        let st = self.stages.last().expect("at least one knot");
+        let xp = nalgebra::DVectorView::from_slice(&dx[st.x_col..st.x_col + NX], NX);
+        let up = nalgebra::DVectorView::from_slice(&dx[st.u_col..st.u_col + st.nu], st.nu);
         let target = DVector::from_iterator(nf, self.final_rows.iter().map(|&r| ry[r]));
         let residual = target - (&self.c * xp + &self.d * up);
         let nu = self
@@ -1403,8 +1415,6 @@ impl RiccatiKkt {
             .as_ref()
             .and_then(|lu| lu.solve(&residual))
             .unwrap_or_else(|| DVector::zeros(nf));
-        let mut dx = base.dx;
-        let mut dy = base.dy;
         for (j, st) in self.stages.iter().enumerate() {
             nalgebra::DVectorViewMut::from_slice(&mut dx[st.x_col..st.x_col + NX], NX)
                 .gemv(1.0, &st.resp_x, &nu, 1.0);
@@ -1441,9 +1451,6 @@ impl RiccatiKkt {
                 dy[r] += add[i];
             }
         }
-        out.extend(dx);
-        out.extend(dy);
-        out
     }
 
     /// K v for the true matrix (with `exact_coupling`; else the majorised one that is
@@ -1451,8 +1458,15 @@ impl RiccatiKkt {
     /// blocks (dense, contiguous) and the dynamics' F and G: the Hessian's sparse pattern
     /// and A are not read.
     fn multiply(&mut self, v: &[f64]) -> Vec<f64> {
-        let (vx, vy) = v.split_at(self.n);
         let mut out = vec![0.0; self.dim()];
+        self.multiply_into(v, &mut out);
+        out
+    }
+
+    /// [`Self::multiply`] into `out`.
+    fn multiply_into(&mut self, v: &[f64], out: &mut [f64]) {
+        let (vx, vy) = v.split_at(self.n);
+        out.fill(0.0);
         let (ox, oy) = out.split_at_mut(self.n);
         let last = self.stages.len() - 1;
         for (j, st) in self.stages.iter_mut().enumerate() {
@@ -1532,6 +1546,12 @@ impl RiccatiKkt {
                 ox[col] += a * vx[row] - a.abs() * vx[col];
             }
         }
+    }
+
+    /// [`Self::solve_stagewise`] into a new vector.
+    fn stagewise(&mut self, rhs: &[f64]) -> Vec<f64> {
+        let mut out = vec![0.0; self.dim()];
+        self.solve_stagewise(rhs, &mut out);
         out
     }
 
@@ -1562,39 +1582,46 @@ impl RiccatiKkt {
     /// its rate is 1 - lambda_min(M^-1 K), and alpha_5's smooth modes, which the
     /// majorisation doubles, put lambda_min near 1/2 or below.
     pub fn solve_refined(&mut self, rhs: &mut [f64], steps: usize) {
-        let b = rhs.to_vec();
-        let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
-        let mut sol = self.solve_stagewise(&b);
+        // The work vectors live in `self` (allocated once); taken out for the calls
+        // that borrow `self`.
+        let mut w = std::mem::take(&mut self.refinement_work);
+        w.resize(self.dim());
+        w.b.copy_from_slice(rhs);
+        let scale = w.b.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
+        self.solve_stagewise(&w.b, &mut w.sol);
         self.stats.solves += 1;
         let steps = steps.min(self.max_refinement_steps);
         if steps > 0 {
-            let k = self.multiply(&sol);
-            let mut r: Vec<f64> = b.iter().zip(&k).map(|(bi, ki)| bi - ki).collect();
+            self.multiply_into(&w.sol, &mut w.k);
+            for ((ri, bi), ki) in w.r.iter_mut().zip(&w.b).zip(&w.k) {
+                *ri = bi - ki;
+            }
             if self.conjugate_gradient {
-                self.conjugate_gradient(&mut sol, &mut r, steps, scale);
+                self.conjugate_gradient(&mut w.sol, &mut w.r, steps, scale);
             } else {
                 for _ in 0..steps {
-                    let worst = r.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                    let worst = w.r.iter().fold(0.0f64, |m, v| m.max(v.abs()));
                     if worst <= REFINEMENT_TOLERANCE * scale {
                         break;
                     }
-                    let d = self.solve_stagewise(&r);
-                    for (s, di) in sol.iter_mut().zip(&d) {
+                    self.solve_stagewise(&w.r, &mut w.d);
+                    for (s, di) in w.sol.iter_mut().zip(&w.d) {
                         *s += di;
                     }
                     self.stats.refinement_steps += 1;
                     if self.coupling_residual {
-                        self.coupling_product(&d, &mut r);
+                        self.coupling_product(&w.d, &mut w.r);
                     } else {
-                        let k = self.multiply(&sol);
-                        for ((ri, bi), ki) in r.iter_mut().zip(&b).zip(&k) {
+                        self.multiply_into(&w.sol, &mut w.k);
+                        for ((ri, bi), ki) in w.r.iter_mut().zip(&w.b).zip(&w.k) {
                             *ri = bi - ki;
                         }
                     }
                 }
             }
         }
-        rhs.copy_from_slice(&sol);
+        rhs.copy_from_slice(&w.sol);
+        self.refinement_work = w;
     }
 
     /// Preconditioned conjugate gradients on K d = r from d = 0, added to `sol`; `r`
@@ -1605,7 +1632,7 @@ impl RiccatiKkt {
         if worst(r) <= REFINEMENT_TOLERANCE * scale {
             return;
         }
-        let mut z = self.solve_stagewise(r);
+        let mut z = self.stagewise(r);
         self.stats.refinement_steps += 1;
         let mut rz = dot(r, &z);
         let mut p = z.clone();
@@ -1625,7 +1652,7 @@ impl RiccatiKkt {
             if i + 1 == steps || worst(r) <= REFINEMENT_TOLERANCE * scale {
                 break;
             }
-            z = self.solve_stagewise(r);
+            z = self.stagewise(r);
             self.stats.refinement_steps += 1;
             let rz_next = dot(r, &z);
             let beta = rz_next / rz;
