@@ -137,7 +137,7 @@ struct Stage {
     /// Dense Hessian over [x; u] (upper and lower both filled).
     block: DMatrix<f64>,
     /// Dynamics of the interval j -> j+1 (not for the last knot).
-    f: M9,
+    f: Transition,
     g: DMatrix<f64>,
     /// G of the dynamics over the wrenches themselves (`g` is B for an aggregated knot),
     /// for products with the true matrix.
@@ -423,15 +423,15 @@ fn stage6(
     p: &mut M9,
     pf: &mut M9,
     q: &M9,
-    f: &M9,
+    f: &Transition,
     p_next: &M9,
     b: &M96,
     r: &M6,
     s: Option<&M69>,
 ) -> Option<Stage6> {
-    *pf = p_next * f;
+    *pf = f.right_of(p_next);
     p.copy_from(q);
-    p.gemm_tr(1.0, f, pf, 1.0);
+    f.add_tr_mul_to(pf, p);
     let pg6 = p_next * b;
     let mut m = r + b.transpose() * pg6;
     regularize_fixed(&mut m);
@@ -449,6 +449,101 @@ fn stage6(
         gain6: -solved,
         pg6,
     })
+}
+
+/// The dynamics' F of x_j+1 + F x_j + G u_j = c (eq. 52): F = -I + N, and N has 7 of
+/// its 81 entries nonzero under vertical gravity (`dynamics.rs`: T [g]x, T^2/2 [g]x and
+/// -T I above the diagonal), so the recursion's products with F (P'F, F'(P'F), F'e,
+/// F x) take a tenth of the dense products' work. Any F works: without that form
+/// (`n` is None) the products are dense.
+#[derive(Debug, Clone)]
+struct Transition {
+    f: M9,
+    /// (row, column, value) of N = F + I.
+    n: Option<Vec<(usize, usize, f64)>>,
+}
+
+impl Default for Transition {
+    fn default() -> Self {
+        Transition {
+            f: M9::zeros(),
+            n: None,
+        }
+    }
+}
+
+/// N with more nonzeros than this is multiplied densely.
+const SPARSE_TRANSITION_ENTRIES: usize = 27;
+
+impl Transition {
+    fn find_structure(&mut self) {
+        let unit_diagonal = (0..NX).all(|i| self.f[(i, i)] == -1.0);
+        let entries: Vec<(usize, usize, f64)> = (0..NX)
+            .flat_map(|c| (0..NX).map(move |r| (r, c)))
+            .filter(|&(r, c)| r != c && self.f[(r, c)] != 0.0)
+            .map(|(r, c)| (r, c, self.f[(r, c)]))
+            .collect();
+        self.n = (unit_diagonal && entries.len() <= SPARSE_TRANSITION_ENTRIES).then_some(entries);
+    }
+
+    /// F' e.
+    fn tr_mul(&self, e: &V9) -> V9 {
+        match &self.n {
+            Some(n) => {
+                let mut out = -e;
+                for &(r, c, v) in n {
+                    out[c] += v * e[r];
+                }
+                out
+            }
+            None => self.f.tr_mul(e),
+        }
+    }
+
+    /// F x.
+    fn mul(&self, x: &V9) -> V9 {
+        match &self.n {
+            Some(n) => {
+                let mut out = -x;
+                for &(r, c, v) in n {
+                    out[r] += v * x[c];
+                }
+                out
+            }
+            None => self.f * x,
+        }
+    }
+
+    /// P F.
+    fn right_of(&self, p: &M9) -> M9 {
+        match &self.n {
+            Some(n) => {
+                let mut out = -p;
+                for &(r, c, v) in n {
+                    for i in 0..NX {
+                        out[(i, c)] += v * p[(i, r)];
+                    }
+                }
+                out
+            }
+            None => p * self.f,
+        }
+    }
+
+    /// out += F' M.
+    fn add_tr_mul_to(&self, m: &M9, out: &mut M9) {
+        match &self.n {
+            Some(n) => {
+                *out -= m;
+                for &(r, c, v) in n {
+                    for i in 0..NX {
+                        out[(c, i)] += v * m[(r, i)];
+                    }
+                }
+            }
+            None => out.gemm_tr(1.0, &self.f, m, 1.0),
+        }
+    }
 }
 
 /// P = (P + P') / 2 against rounding.
@@ -612,7 +707,7 @@ impl RiccatiKkt {
                 u_col,
                 nu,
                 block: DMatrix::zeros(NX + nu, NX + nu),
-                f: M9::zeros(),
+                f: Transition::default(),
                 g: DMatrix::zeros(NX, nu),
                 g_full: DMatrix::zeros(0, 0),
                 gather: DVector::zeros(NX + nu),
@@ -715,7 +810,7 @@ impl RiccatiKkt {
                     if s == j + 1 && local == k && v == 1.0 {
                         identity = true;
                     } else if s == j && local < NX {
-                        st.f[(k, local)] = v;
+                        st.f.f[(k, local)] = v;
                     } else if s == j {
                         st.g[(k, local - NX)] = v;
                     } else {
@@ -726,6 +821,7 @@ impl RiccatiKkt {
                     return Err(format!("dynamics row {r} is not explicit in x_{}", j + 1));
                 }
             }
+            st.f.find_structure();
         }
         let last = knots - 1;
         let nf = final_rows.len();
@@ -1124,9 +1220,9 @@ impl RiccatiKkt {
                 st.r_red.copy_from(&st.block.view((NX, NX), (nu, nu)));
                 st.s_red.copy_from(&st.block.view((NX, 0), (nu, NX)));
             }
-            st.pf.gemm(1.0, p_next, &st.f, 0.0);
+            st.pf = st.f.right_of(p_next);
             st.p.copy_from(&st.block.view((0, 0), (NX, NX)));
-            st.p.gemm_tr(1.0, &st.f, &st.pf, 1.0);
+            st.f.add_tr_mul_to(&st.pf, &mut st.p);
             if nu > 0 {
                 gemm_small!(st.pg, 1.0, *p_next, st.g, 0.0);
                 st.m_chol.copy_from(&st.r_red);
@@ -1185,7 +1281,10 @@ impl RiccatiKkt {
                 }
                 continue;
             }
-            gemm_tr_small!(st.p_nu, -1.0, st.f, *e, 0.0);
+            for col in 0..nf {
+                let ec: V9 = e.fixed_view::<NX, 1>(0, col).into_owned();
+                st.p_nu.set_column(col, &-st.f.tr_mul(&ec));
+            }
             if st.nu > 0 {
                 gemm_tr_small!(st.k_nu, -1.0, st.g, *e, 0.0);
                 cholesky_solve(&st.m_chol, &mut st.k_nu);
@@ -1219,14 +1318,17 @@ impl RiccatiKkt {
                     let x: V9 = st.resp_x.fixed_view::<NX, 1>(0, col).into_owned();
                     let k: V6 = st.k6_nu.fixed_view::<6, 1>(0, col).into_owned();
                     let zeta = k + gain6 * x;
-                    next.set_column(col, &(-(st.f * x) - b * zeta));
+                    next.set_column(col, &(-st.f.mul(&x) - b * zeta));
                     // u = R^-1 Gamma' R_zeta zeta for an aggregate (the right-hand side
                     // is zero): R_zeta zeta is kept.
                     st.resp6.set_column(col, &r6.map_or(zeta, |r6| r6 * zeta));
                 }
                 continue;
             }
-            gemm_small!(*next, -1.0, st.f, st.resp_x, 0.0);
+            for col in 0..nf {
+                let x: V9 = st.resp_x.fixed_view::<NX, 1>(0, col).into_owned();
+                next.set_column(col, &-st.f.mul(&x));
+            }
             if st.nu > 0 {
                 st.resp_u.copy_from(&st.k_nu);
                 gemm_small!(st.resp_u, 1.0, st.gain, st.resp_x, 1.0);
@@ -1284,7 +1386,7 @@ impl RiccatiKkt {
             let ryj = V9::from_column_slice(&ry[st.dyn_row..st.dyn_row + NX]);
             e.gemv(-1.0, &nx.p, &ryj, 1.0);
             st.p_vec.copy_from_slice(&rx[st.x_col..st.x_col + NX]);
-            st.p_vec.gemv_tr(-1.0, &st.f, &e, 1.0);
+            st.p_vec -= st.f.tr_mul(&e);
             if let Some(agg) = st.agg.as_mut() {
                 // k = (R_zeta + B'PB)^-1 (R_zeta Gamma R^-1 r_u - B'e)
                 agg.reduce(&rx[st.u_col..st.u_col + st.nu]);
@@ -1344,7 +1446,7 @@ impl RiccatiKkt {
                 break;
             }
             next.copy_from_slice(&ry[st.dyn_row..st.dyn_row + NX]);
-            next.gemv(-1.0, &st.f, &x, 1.0);
+            next -= st.f.mul(&x);
             if let Some(agg) = &st.agg {
                 let zeta = agg.k6 + agg.gain6 * x;
                 next.gemv(-1.0, &agg.b, &zeta, 1.0);
@@ -1494,7 +1596,7 @@ impl RiccatiKkt {
                 }
                 // Dynamics rows: x_j+1 + F x_j + G u_j.
                 let xj = V9::from_column_slice(&vx[x..x + NX]);
-                let mut row = st.f * xj;
+                let mut row = st.f.mul(&xj);
                 if st.nu > 0 {
                     row.gemv(1.0, &st.g_full, &st.gather.rows(NX, st.nu), 1.0);
                 }
