@@ -288,9 +288,14 @@ fn secure_node_serves_only_authorised_peers(protection: &str, offset: u16, set_p
     secure_node_serves(protection, protection, offset, set_parameters)
 }
 
-fn secure_node_serves(protection: &str, metadata: &str, offset: u16, set_parameters: bool) {
+/// RustDDS's and ros2-client's log on stderr with SROS2_DEBUG set (info and above).
+fn debug_log() {
     let _ = log::set_logger(&DEBUG_LOG);
     log::set_max_level(log::LevelFilter::Info);
+}
+
+fn secure_node_serves(protection: &str, metadata: &str, offset: u16, set_parameters: bool) {
+    debug_log();
     let keys = Keystores::with_metadata(
         // Its own per test: the tests of this process run at once.
         &format!("{protection}-{metadata}-{offset}").to_lowercase(),
@@ -815,4 +820,389 @@ fn enforce_refuses_bad_enclaves_naming_the_file_permissive_starts_unsecured() {
             && log.contains("truncated/cert.pem"),
         "{log}"
     );
+}
+
+/// A trajectory of about `bytes` serialized bytes (four contacts per knot), its values
+/// all distinct, so that a fragment misplaced or lost shows in the comparison.
+fn big_trajectory(plan_id: &str, bytes: usize) -> msg::CentroidalTrajectory {
+    let knot = |k: usize| {
+        let t = k as f64 * 0.005;
+        let v = |a: f64| msg::Vector3 {
+            x: a.sin(),
+            y: a.cos(),
+            z: a,
+        };
+        msg::CentroidalKnot {
+            time_from_start: msg::Duration::from_seconds(t),
+            com: msg::Point {
+                x: t,
+                y: -t,
+                z: 0.9,
+            },
+            com_velocity: v(t),
+            angular_momentum: v(2.0 * t),
+            wrenches: (0..4)
+                .map(|c| msg::Wrench {
+                    force: v(t + c as f64),
+                    torque: v(t - c as f64),
+                })
+                .collect(),
+        }
+    };
+    let per_knot = cdr::to_cdr(&knot(0)).len() - 4;
+    msg::CentroidalTrajectory {
+        plan_id: plan_id.into(),
+        contact_names: (0..4).map(|c| format!("contact_{c}")).collect(),
+        knots: (0..bytes / per_knot).map(knot).collect(),
+        ..Default::default()
+    }
+}
+
+/// `got` equal to `sent` in every field (the knots' floats bit for bit).
+fn assert_intact(who: &str, got: &msg::CentroidalTrajectory, sent: &msg::CentroidalTrajectory) {
+    assert_eq!(
+        got.knots.len(),
+        sent.knots.len(),
+        "{who}: {} knots",
+        sent.plan_id
+    );
+    if let Some(k) = (0..sent.knots.len()).find(|&k| got.knots[k] != sent.knots[k]) {
+        panic!(
+            "{who}: {} knot {k} differs:\n got {:?}\nsent {:?}",
+            sent.plan_id, got.knots[k], sent.knots[k]
+        );
+    }
+    let (mut got_rest, mut sent_rest) = (got.clone(), sent.clone());
+    got_rest.knots.clear();
+    sent_rest.knots.clear();
+    assert_eq!(
+        got_rest, sent_rest,
+        "{who}: {} outside the knots",
+        sent.plan_id
+    );
+}
+
+/// A secure ros2-client participant with the trajectory writer of the node (its
+/// enclave, QoS and type), on `domain`.
+struct SecureTrajectoryWriter {
+    publisher: ros2_client::Publisher<msg::CentroidalTrajectory>,
+    node: ros2_client::Node,
+    _context: ros2_client::Context,
+}
+
+impl SecureTrajectoryWriter {
+    fn new(domain: u16, enclave: &Path, name: &str) -> SecureTrajectoryWriter {
+        use centroidal_ros::{qos, type_name};
+        let context = ros2_client::Context::with_options(secure_options(domain, enclave)).unwrap();
+        let mut node = context
+            .new_node(
+                ros2_client::NodeName::new("/", name).unwrap(),
+                ros2_client::NodeOptions::new()
+                    .enable_rosout(false)
+                    .start_parameter_services(false),
+            )
+            .unwrap();
+        let topic = node
+            .create_topic(
+                &Name::new("/centroidal", "trajectory").unwrap(),
+                type_name("CentroidalTrajectory"),
+                &qos::latched(),
+            )
+            .unwrap();
+        let publisher = node.create_publisher(&topic, None).unwrap();
+        let spinner = node.spinner().unwrap();
+        std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
+        SecureTrajectoryWriter {
+            publisher,
+            node,
+            _context: context,
+        }
+    }
+
+    fn wait_subscribers(&self, n: usize, limit: Duration) {
+        let start = Instant::now();
+        while self.publisher.get_subscription_count(&self.node) < n {
+            assert!(
+                start.elapsed() < limit,
+                "the secure trajectory writer matched {} of {n} readers within {limit:?}",
+                self.publisher.get_subscription_count(&self.node)
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+/// The sizes of the large-sample tests: one DATA_FRAG datagram's worth and more
+/// (~100 kB, 2 datagrams), and ~1 MB (16 datagrams, hundreds of fragments).
+const LARGE_SIZES: [usize; 2] = [100_000, 1_000_000];
+
+/// Large trajectories from a secure RustDDS writer (the node's enclave) to a secure
+/// Fast DDS 2.9 reader (the robot stack's; tests/fastdds/peer.cpp `listen`, which
+/// writes each sample it decoded back to a file), compared field by field with what was
+/// published.
+fn secure_large_trajectories_reach_fast_dds(protection: &str, offset: u16) {
+    debug_log();
+    use std::io::{BufRead, BufReader};
+    let keys = Keystores::new(
+        &format!("large-fastdds-{}", protection.to_lowercase()),
+        protection,
+    );
+    let domain = random_domain(offset);
+    let dump = keys.root.join("dump");
+    std::fs::create_dir_all(&dump).unwrap();
+    let mut listener = Command::new(fastdds_peer())
+        .arg("listen")
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .env("CENTROIDAL_LISTEN_DUMP", &dump)
+        .env(
+            "CENTROIDAL_FASTDDS_ENCLAVE",
+            Keystores::enclave(&keys.main, "/robot_stack"),
+        )
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (tx, events) = std::sync::mpsc::channel::<String>();
+    let stdout = listener.stdout.take().unwrap();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+            let _ = tx.send(line);
+        }
+    });
+    let writer = SecureTrajectoryWriter::new(
+        domain,
+        &Keystores::enclave(&keys.main, "/centroidal_planner"),
+        "sros2_large_writer",
+    );
+    writer.wait_subscribers(1, Duration::from_secs(60));
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        for (i, &size) in LARGE_SIZES.iter().enumerate() {
+            let sent = big_trajectory(&format!("sros2_large_{size}_{i}"), size);
+            let bytes = cdr::to_cdr(&sent).len();
+            let start = Instant::now();
+            writer.publisher.publish(sent.clone()).unwrap();
+            let limit = Duration::from_secs(30);
+            loop {
+                let left = limit.saturating_sub(start.elapsed());
+                match events.recv_timeout(left) {
+                    Ok(line) if line.starts_with(&format!("RECV {} ", sent.plan_id)) => break,
+                    Ok(_) => {}
+                    Err(_) => panic!(
+                        "{protection}: {} ({bytes} B) did not reach the secure Fast DDS reader within {limit:?}",
+                        sent.plan_id
+                    ),
+                }
+            }
+            eprintln!(
+                "{protection}: {bytes} B to Fast DDS in {:.1} ms",
+                start.elapsed().as_secs_f64() * 1e3
+            );
+            let path = dump.join(format!("{}.cdr", sent.plan_id));
+            let got: msg::CentroidalTrajectory =
+                cdr::from_cdr(&std::fs::read(&path).unwrap()).unwrap();
+            assert_intact("Fast DDS", &got, &sent);
+        }
+    }));
+    drop(listener.stdin.take());
+    let _ = listener.wait();
+    if let Err(e) = result {
+        std::panic::resume_unwind(e);
+    }
+}
+
+#[test]
+fn secure_large_trajectories_reach_fast_dds_encrypt() {
+    secure_large_trajectories_reach_fast_dds("ENCRYPT", 8);
+}
+
+#[test]
+fn secure_large_trajectories_reach_fast_dds_sign() {
+    secure_large_trajectories_reach_fast_dds("SIGN", 9);
+}
+
+/// The same from one secure RustDDS participant to another (ros2-client both).
+fn secure_large_trajectories_rustdds_to_rustdds(protection: &str, offset: u16) {
+    debug_log();
+    use centroidal_ros::{qos, type_name};
+    let keys = Keystores::new(
+        &format!("large-rustdds-{}", protection.to_lowercase()),
+        protection,
+    );
+    let domain = random_domain(offset);
+    let context = ros2_client::Context::with_options(secure_options(
+        domain,
+        &Keystores::enclave(&keys.main, "/robot_stack"),
+    ))
+    .unwrap();
+    let mut node = context
+        .new_node(
+            ros2_client::NodeName::new("/", "sros2_large_reader").unwrap(),
+            ros2_client::NodeOptions::new()
+                .enable_rosout(false)
+                .start_parameter_services(false),
+        )
+        .unwrap();
+    let topic = node
+        .create_topic(
+            &Name::new("/centroidal", "trajectory").unwrap(),
+            type_name("CentroidalTrajectory"),
+            &qos::latched(),
+        )
+        .unwrap();
+    let reader = node
+        .create_subscription::<msg::CentroidalTrajectory>(&topic, None)
+        .unwrap();
+    let spinner = node.spinner().unwrap();
+    std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
+    let writer = SecureTrajectoryWriter::new(
+        domain,
+        &Keystores::enclave(&keys.main, "/centroidal_planner"),
+        "sros2_large_writer",
+    );
+    writer.wait_subscribers(1, Duration::from_secs(60));
+    for (i, &size) in LARGE_SIZES.iter().enumerate() {
+        let sent = big_trajectory(&format!("sros2_large_{size}_{i}"), size);
+        let bytes = cdr::to_cdr(&sent).len();
+        let start = Instant::now();
+        writer.publisher.publish(sent.clone()).unwrap();
+        let got = loop {
+            assert!(
+                start.elapsed() < Duration::from_secs(30),
+                "{protection}: {} ({bytes} B) did not reach the secure RustDDS reader within 30 s",
+                sent.plan_id
+            );
+            match reader.take() {
+                Ok(Some((t, _))) if t.plan_id == sent.plan_id => break t,
+                _ => std::thread::sleep(Duration::from_millis(2)),
+            }
+        };
+        eprintln!(
+            "{protection}: {bytes} B to RustDDS in {:.1} ms",
+            start.elapsed().as_secs_f64() * 1e3
+        );
+        assert_intact("RustDDS", &got, &sent);
+    }
+}
+
+#[test]
+fn secure_large_trajectories_rustdds_to_rustdds_encrypt() {
+    secure_large_trajectories_rustdds_to_rustdds("ENCRYPT", 10);
+}
+
+#[test]
+fn secure_large_trajectories_rustdds_to_rustdds_sign() {
+    secure_large_trajectories_rustdds_to_rustdds("SIGN", 11);
+}
+
+/// Large trajectories from a secure Fast DDS 2.9 writer (the node's enclave;
+/// tests/fastdds/peer.cpp `talk`) to a secure RustDDS reader (the robot stack's),
+/// compared field by field with what the files held.
+fn secure_large_trajectories_from_fast_dds(protection: &str, offset: u16) {
+    debug_log();
+    use centroidal_ros::{qos, type_name};
+    use std::io::{BufRead, BufReader};
+    let keys = Keystores::new(
+        &format!("large-from-fastdds-{}", protection.to_lowercase()),
+        protection,
+    );
+    let domain = random_domain(offset);
+    let sent: Vec<msg::CentroidalTrajectory> = LARGE_SIZES
+        .iter()
+        .enumerate()
+        .map(|(i, &size)| big_trajectory(&format!("sros2_fastdds_large_{size}_{i}"), size))
+        .collect();
+    let files: Vec<PathBuf> = sent
+        .iter()
+        .map(|t| {
+            let f = keys.root.join(format!("{}.cdr", t.plan_id));
+            std::fs::write(&f, cdr::to_cdr(t)).unwrap();
+            f
+        })
+        .collect();
+    let context = ros2_client::Context::with_options(secure_options(
+        domain,
+        &Keystores::enclave(&keys.main, "/robot_stack"),
+    ))
+    .unwrap();
+    let mut node = context
+        .new_node(
+            ros2_client::NodeName::new("/", "sros2_large_reader").unwrap(),
+            ros2_client::NodeOptions::new()
+                .enable_rosout(false)
+                .start_parameter_services(false),
+        )
+        .unwrap();
+    let topic = node
+        .create_topic(
+            &Name::new("/centroidal", "trajectory").unwrap(),
+            type_name("CentroidalTrajectory"),
+            &qos::latched(),
+        )
+        .unwrap();
+    let reader = node
+        .create_subscription::<msg::CentroidalTrajectory>(
+            &topic,
+            Some(qos::latched().history(ros2_client::qos::History::KeepLast { depth: 10 })),
+        )
+        .unwrap();
+    let spinner = node.spinner().unwrap();
+    std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
+    let mut talker = Command::new(fastdds_peer())
+        .arg("talk")
+        .arg("trajectory")
+        .args(&files)
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .env(
+            "CENTROIDAL_FASTDDS_ENCLAVE",
+            Keystores::enclave(&keys.main, "/centroidal_planner"),
+        )
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stdout = talker.stdout.take().unwrap();
+    let lines = std::thread::spawn(move || {
+        BufReader::new(stdout)
+            .lines()
+            .map_while(Result::ok)
+            .collect::<Vec<String>>()
+    });
+    let start = Instant::now();
+    let mut got = std::collections::HashMap::new();
+    while got.len() < sent.len() && start.elapsed() < Duration::from_secs(90) {
+        match reader.take() {
+            Ok(Some((t, _))) => {
+                eprintln!(
+                    "{protection}: {} from Fast DDS after {:.1} s",
+                    t.plan_id,
+                    start.elapsed().as_secs_f64()
+                );
+                got.insert(t.plan_id.clone(), t);
+            }
+            _ => std::thread::sleep(Duration::from_millis(2)),
+        }
+    }
+    drop(talker.stdin.take());
+    let _ = talker.wait();
+    let out = lines.join().unwrap().join("\n");
+    for t in &sent {
+        let g = got.get(&t.plan_id).unwrap_or_else(|| {
+            panic!(
+                "{protection}: {} ({} B) from the secure Fast DDS writer did not reach the secure RustDDS reader within 90 s; the writer said:\n{out}",
+                t.plan_id,
+                cdr::to_cdr(t).len()
+            )
+        });
+        assert_intact("RustDDS from Fast DDS", g, t);
+    }
+}
+
+#[test]
+fn secure_large_trajectories_from_fast_dds_encrypt() {
+    secure_large_trajectories_from_fast_dds("ENCRYPT", 12);
+}
+
+#[test]
+fn secure_large_trajectories_from_fast_dds_sign() {
+    secure_large_trajectories_from_fast_dds("SIGN", 13);
 }

@@ -32,6 +32,14 @@
 //       came) and exits 0. A participant refused at its creation prints
 //       "PROBE participant refused" and exits 0.
 //
+//   peer talk trajectory|plan FILE.cdr...
+//       Publishes each file (a CentroidalTrajectory or a ContactPlan as a ROS 2 CDR
+//       payload, decoded with the generated type and written as such) on
+//       /centroidal/trajectory or /centroidal/contact_plan, with the node's QoS but a
+//       history as deep as the files, once a reader matched (within 60 s); prints
+//       "MATCHED n" then "SENT <plan_id> <bytes>" for each, and stays (its writer
+//       serving repairs and late joiners) until its standard input closes.
+//
 // DDS-Security (SROS2): with CENTROIDAL_FASTDDS_ENCLAVE=DIR, an SROS2 enclave directory
 // (identity_ca.cert.pem, cert.pem, key.pem, permissions_ca.cert.pem, governance.p7s,
 // permissions.p7s), the participant runs Fast DDS's builtin plugins with the properties
@@ -633,13 +641,55 @@ static int listen() {
   return 0;
 }
 
+// --- talk ------------------------------------------------------------------------------
+template <class PubSubType, class T>
+static int talk_files(const std::string& topic_name, const std::vector<std::string>& files) {
+  std::vector<T> samples;
+  for (const auto& f : files) samples.push_back(load_cdr<PubSubType, T>(f));
+  Participant p;
+  Topic* topic = p.topic(topic_name, new PubSubType());
+  DataWriterQos q = writer_qos(RELIABLE_RELIABILITY_QOS, TRANSIENT_LOCAL_DURABILITY_QOS,
+                               static_cast<int>(samples.size()));
+  DataWriter* writer = p.pub->create_datawriter(topic, q);
+  if (!writer) throw CheckFailed("cannot create the writer on " + topic_name);
+  const auto deadline = Clock::now() + std::chrono::seconds(60);
+  PublicationMatchedStatus status;
+  while (writer->get_publication_matched_status(status) == ReturnCode_t::RETCODE_OK && status.current_count == 0) {
+    if (Clock::now() > deadline) throw CheckFailed("no reader of " + topic_name + " matched within 60 s");
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  std::cout << "MATCHED " << status.current_count << std::endl;
+  for (auto& sample : samples) {
+    PubSubType type;
+    const uint32_t bytes = type.getSerializedSizeProvider(&sample)();
+    if (!writer->write(&sample)) throw CheckFailed("cannot write " + sample.plan_id());
+    std::cout << "SENT " << sample.plan_id() << " " << bytes << std::endl;
+  }
+  std::string line;
+  while (std::getline(std::cin, line)) {
+  }
+  return 0;
+}
+
+static int talk(const std::string& kind, const std::vector<std::string>& files) {
+  if (kind == "trajectory")
+    return talk_files<cm::CentroidalTrajectory_PubSubType, cm::CentroidalTrajectory_>("rt/centroidal/trajectory",
+                                                                                      files);
+  if (kind == "plan")
+    return talk_files<cm::ContactPlan_PubSubType, cm::ContactPlan_>("rt/centroidal/contact_plan", files);
+  throw CheckFailed("talk: unknown kind " + kind);
+}
+
 int main(int argc, char** argv) {
   try {
     const std::string mode = argc > 1 ? argv[1] : "";
     if (mode == "session" && argc == 4) return session(argv[2], argv[3]);
     if (mode == "listen" && argc == 2) return listen();
+    if (mode == "talk" && argc >= 4) return talk(argv[2], std::vector<std::string>(argv + 3, argv + argc));
     if (mode == "probe" && argc == 7) return probe(argv[2], argv[3], argv[4], std::atof(argv[5]), std::atof(argv[6]));
-    std::cerr << "usage: " << argv[0] << " session PLAN.cdr STATE.cdr | listen | probe PLAN.cdr STATE.cdr PLAN_ID SECONDS TIME_STEP"
+    std::cerr << "usage: " << argv[0]
+              << " session PLAN.cdr STATE.cdr | listen | probe PLAN.cdr STATE.cdr PLAN_ID SECONDS TIME_STEP"
+                 " | talk trajectory|plan FILE.cdr..."
               << std::endl;
     return 2;
   } catch (const CheckFailed& e) {
