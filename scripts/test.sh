@@ -20,7 +20,8 @@ CARGO_PROFILE_RELEASE_DEBUG=1 cargo test --release --locked --manifest-path vend
   --target-dir target --lib -- repair:: path_mtu_ preemptive_acknack writer_send_buffer:: writer_locators_ \
   --skip repair_waits_for_control_backlog \
   2>&1 | tee "$log" || status=$?
-# The DDS-Security patches (issue 17), with the crate's `security` feature.
+# The DDS-Security patches (issue 17), with the crate's `security` feature (crypto_transform::
+# holds the fragmented-samples tests too: rustdds-0.15.1-security-fragmented-samples-tests.patch).
 CARGO_PROFILE_RELEASE_DEBUG=1 cargo test --release --locked --manifest-path vendor/rustdds/Cargo.toml \
   --target-dir target --features security --lib -- security::certificate:: crypto_transform:: \
   2>&1 | tee -a "$log" || status=$?
