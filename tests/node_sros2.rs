@@ -15,6 +15,11 @@
 //!   trajectory's permission is planned);
 //! - on the wire (a capture of every interface), the authorised plan's id is never in
 //!   plaintext under ENCRYPT, and is under SIGN (the capture's control);
+//! - the node's recording holds the authorised peers' plans and their trajectories,
+//!   decrypted, says the session was secured, and holds no key or certificate (RustDDS
+//!   and Fast DDS robot stacks);
+//! - fragmented samples (~100 kB and ~1 MB trajectories) arrive intact, field by field,
+//!   from secure RustDDS to secure Fast DDS, Fast DDS to RustDDS, and RustDDS to RustDDS;
 //! - Enforce refuses bad enclaves at start, naming the file; Permissive starts
 //!   unsecured and says so.
 
@@ -483,26 +488,98 @@ fn secure_node_serves(protection: &str, metadata: &str, offset: u16, set_paramet
     // The recording: what the node received and sent, decrypted (the authorised plan
     // and its trajectory), its metadata saying the session was secured, and no key or
     // certificate in the file.
-    let mut plans = Vec::new();
-    let mut trajectories = Vec::new();
+    let recorded = check_secure_recording(
+        &record,
+        &Keystores::enclave(&keys.main, "/centroidal_planner"),
+    );
+    assert!(recorded.plans.contains(&authorised_id), "{recorded:?}");
+    assert!(
+        recorded.trajectories.contains(&authorised_id),
+        "{recorded:?}"
+    );
+    assert!(
+        !recorded.plans.iter().any(|p| p.contains("intruder")),
+        "{recorded:?}"
+    );
+}
+
+/// The plan ids of the plans and trajectories a secure session recorded.
+#[derive(Debug)]
+struct Recorded {
+    plans: Vec<String>,
+    trajectories: Vec<String>,
+}
+
+/// The output of `openssl ARGS` (the enclave's key and certificate in DER, for the
+/// recording's check).
+fn openssl(args: &[&str]) -> Vec<u8> {
+    let out = Command::new("openssl").args(args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "openssl {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out.stdout
+}
+
+/// Reads a recording of the secure node (enclave `enclave`): every record decodes, the
+/// `centroidal` metadata say the session was secured, and nothing in it (messages,
+/// metadata, attachments) holds PEM text, the enclave's certificate or private key in
+/// DER, or the private key's 32-byte scalar.
+fn check_secure_recording(record: &Path, enclave: &Path) -> Recorded {
+    let key = enclave.join("key.pem");
+    let cert = enclave.join("cert.pem");
+    let key_der = openssl(&["pkey", "-in", key.to_str().unwrap(), "-outform", "DER"]);
+    let cert_der = openssl(&["x509", "-in", cert.to_str().unwrap(), "-outform", "DER"]);
+    // The EC private key's scalar: the 32 bytes after the OCTET STRING tag 04 20 of
+    // its SEC1 form.
+    let sec1 = openssl(&["ec", "-in", key.to_str().unwrap(), "-outform", "DER"]);
+    let at = sec1
+        .windows(2)
+        .position(|w| w == [0x04, 0x20])
+        .expect("an EC private key");
+    let scalar = sec1[at + 2..at + 34].to_vec();
+    let secrets: Vec<(&str, Vec<u8>)> = vec![
+        ("PEM text", b"-----BEGIN".to_vec()),
+        ("the private key (DER)", key_der),
+        ("the certificate (DER)", cert_der),
+        ("the private key's scalar", scalar),
+    ];
+    let mut found = Vec::new();
+    let mut check = |what: &str, bytes: &[u8]| {
+        for (name, secret) in &secrets {
+            if bytes.windows(secret.len()).any(|w| w == secret.as_slice()) {
+                found.push(format!("{name} in {what}"));
+            }
+        }
+    };
+    let mut recorded = Recorded {
+        plans: Vec::new(),
+        trajectories: Vec::new(),
+    };
     let mut security = Vec::new();
-    let mut pem = false;
-    scan::scan(&record, |e| {
-        let has_pem = |b: &[u8]| b.windows(10).any(|w| w == b"-----BEGIN");
+    scan::scan(record, |e| {
         match &e {
-            Event::Message(m) => pem |= has_pem(&m.data),
-            Event::Metadata(m) => pem |= m.metadata.values().any(|v| has_pem(v.as_bytes())),
+            Event::Message(m) => check(&format!("a message on {}", m.channel.topic), &m.data),
+            Event::Metadata(m) => {
+                for (k, v) in &m.metadata {
+                    check(&format!("metadata {} {k}", m.name), v.as_bytes());
+                }
+            }
+            Event::Attachment(a) => check(&format!("attachment {}", a.name), &a.data),
             _ => {}
         }
         match e {
-            Event::Message(m) if m.channel.topic == "/centroidal/contact_plan" => {
-                plans.push(cdr::from_cdr::<msg::ContactPlan>(&m.data).unwrap().plan_id)
+            Event::Message(m) if m.channel.topic == "/centroidal/contact_plan" => recorded
+                .plans
+                .push(cdr::from_cdr::<msg::ContactPlan>(&m.data).unwrap().plan_id),
+            Event::Message(m) if m.channel.topic == "/centroidal/trajectory" => {
+                recorded.trajectories.push(
+                    cdr::from_cdr::<msg::CentroidalTrajectory>(&m.data)
+                        .unwrap()
+                        .plan_id,
+                )
             }
-            Event::Message(m) if m.channel.topic == "/centroidal/trajectory" => trajectories.push(
-                cdr::from_cdr::<msg::CentroidalTrajectory>(&m.data)
-                    .unwrap()
-                    .plan_id,
-            ),
             Event::Metadata(m) if m.name == "centroidal" => {
                 security.push(m.metadata.get("dds_security").cloned())
             }
@@ -511,16 +588,14 @@ fn secure_node_serves(protection: &str, metadata: &str, offset: u16, set_paramet
         Ok(())
     })
     .unwrap();
-    assert!(plans.contains(&authorised_id), "{plans:?}");
-    assert!(trajectories.contains(&authorised_id), "{trajectories:?}");
-    assert!(!plans.iter().any(|p| p.contains("intruder")), "{plans:?}");
     assert!(
         !security.is_empty()
             && security.iter().all(|s| s.as_deref()
                 == Some("SROS2 enclave /centroidal_planner (CN=/centroidal_planner): the messages are recorded decrypted")),
         "{security:?}"
     );
-    assert!(!pem, "PEM text (a key or certificate) in the recording");
+    assert!(found.is_empty(), "in the recording: {found:?}");
+    recorded
 }
 
 #[test]
@@ -577,10 +652,16 @@ fn secure_node_serves_fast_dds_peers(protection: &str, offset: u16) {
     std::fs::write(&plan, cdr::to_cdr(&scenario.plan)).unwrap();
     std::fs::write(&state_file, cdr::to_cdr(&state(&scenario))).unwrap();
     let peer = fastdds_peer();
+    let record = keys.root.join("session.mcap");
     let node = start_node(
         domain,
         &format!("sros2-fastdds-{protection}"),
-        &["--enclave", "/centroidal_planner"],
+        &[
+            "--enclave",
+            "/centroidal_planner",
+            "--record",
+            record.to_str().unwrap(),
+        ],
         &secure_env(&keys.main, "Enforce"),
     );
     wait_for(
@@ -719,6 +800,31 @@ fn secure_node_serves_fast_dds_peers(protection: &str, offset: u16) {
         wrong.join("\n"),
         report.join("\n")
     );
+
+    // The recording: the Fast DDS robot stack's plans and the node's trajectories for
+    // them, decrypted; the plan of the one peer allowed to plan without reading the
+    // trajectory, not those of the others; no key or certificate.
+    let recorded = check_secure_recording(
+        &record,
+        &Keystores::enclave(&keys.main, "/centroidal_planner"),
+    );
+    for id in [
+        "fastdds_peer_good_1",
+        "fastdds_peer_invalid",
+        "fastdds_peer_good_2",
+    ] {
+        let id = format!("{id}{suffix}");
+        assert!(recorded.plans.contains(&id), "{id}: {recorded:?}");
+        assert!(recorded.trajectories.contains(&id), "{id}: {recorded:?}");
+    }
+    for (name, _, (answered, _, _)) in &probes {
+        let id = format!("fastdds_probe_{name}{suffix}");
+        assert_eq!(
+            recorded.plans.contains(&id),
+            *answered,
+            "{name}: its plan recorded: {recorded:?}"
+        );
+    }
 }
 
 #[test]
