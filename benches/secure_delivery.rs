@@ -9,6 +9,11 @@
 //!    process (reliable, the trajectory's QoS), 30 samples, p50 and p99 of publish ->
 //!    take.
 //!
+//! 3. the same 1 MB trajectory from a secure ros2-client participant to a secure Fast DDS
+//!    2.9 reader (tests/fastdds/peer.cpp `listen`, `CENTROIDAL_FASTDDS_PEER` or built by
+//!    scripts/fastdds-peer.sh), publish -> the peer's `on_data_available`, p50 and p99,
+//!    when the peer is there (skipped with a line saying so otherwise).
+//!
 //! Before vendor/rustdds-0.15.1-security-fragmented-samples.patch no sample above about
 //! 64 kB arrived under security (the line then says NOT DELIVERED); `SROS2_DEBUG=1
 //! SKIP_NODE=1 SMOKE_BYTES=70000 cargo test --release --bench secure_delivery` shows
@@ -16,7 +21,8 @@
 //!
 //! The plain and secure runs alternate (plain, secure, plain, secure) so that a load
 //! change on the machine shows as a difference between the two runs of one kind.
-//! Under `cargo test --all-targets` only a smoke run is done.
+//! In the benches' smoke mode (benches/support/smoke.rs: `CENTROIDAL_BENCH_SMOKE=1`, or
+//! no `--bench` argument, as under `cargo test --all-targets`) only a small run is done.
 
 use centroidal_msgs::{cdr, messages as msg};
 use centroidal_ros::{qos, type_name};
@@ -25,6 +31,9 @@ use ros2_client::{Context, ContextOptions, Name, NodeName, NodeOptions};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
+
+#[path = "support/smoke.rs"]
+mod smoke;
 
 fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -315,6 +324,128 @@ fn delivery(keystore: Option<&Path>, bytes: usize, count: usize, offset: u16) ->
     (latencies, size)
 }
 
+/// The Fast DDS peer: `CENTROIDAL_FASTDDS_PEER`, else what scripts/fastdds-peer.sh
+/// builds; `None` if neither gives one.
+fn fastdds_peer() -> Option<PathBuf> {
+    if let Some(p) = std::env::var_os("CENTROIDAL_FASTDDS_PEER") {
+        return Some(PathBuf::from(p));
+    }
+    let out = Command::new(repo().join("scripts/fastdds-peer.sh"))
+        .stderr(Stdio::null())
+        .output()
+        .ok()?;
+    let text = String::from_utf8(out.stdout).ok()?;
+    let path = PathBuf::from(text.lines().last()?.trim());
+    (out.status.success() && path.exists()).then_some(path)
+}
+
+fn unix_ns() -> i128 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_nanos() as i128
+}
+
+/// Sorted publish -> `on_data_available` latencies of `count` samples of about
+/// `bytes` from a ros2-client participant (the node's enclave) to the Fast DDS peer's
+/// `listen` (the robot stack's), both secure or both plain.
+fn fastdds_delivery(
+    peer: &Path,
+    keystore: Option<&Path>,
+    bytes: usize,
+    count: usize,
+    offset: u16,
+) -> (Vec<f64>, usize) {
+    use std::io::{BufRead, BufReader};
+    let domain = domain(offset);
+    let enclave = |name: &str| keystore.map(|k| k.join("enclaves").join(name));
+    let mut listen = Command::new(peer);
+    listen
+        .arg("listen")
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null());
+    if let Some(e) = enclave("robot_stack") {
+        listen.env("CENTROIDAL_FASTDDS_ENCLAVE", e);
+    }
+    let mut child = listen.spawn().expect("the Fast DDS peer starts");
+    let (tx, lines) = std::sync::mpsc::channel::<String>();
+    let stdout = child.stdout.take().unwrap();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+            let _ = tx.send(line);
+        }
+    });
+    let context =
+        Context::with_options(options(domain, enclave("centroidal_planner").as_deref())).unwrap();
+    let mut node = context
+        .new_node(
+            NodeName::new("/", "secure_bench_fastdds_writer").unwrap(),
+            NodeOptions::new()
+                .enable_rosout(false)
+                .start_parameter_services(false),
+        )
+        .unwrap();
+    let topic = node
+        .create_topic(
+            &Name::new("/centroidal", "trajectory").unwrap(),
+            type_name("CentroidalTrajectory"),
+            &qos::latched(),
+        )
+        .unwrap();
+    let writer = node
+        .create_publisher::<msg::CentroidalTrajectory>(&topic, None)
+        .unwrap();
+    let spinner = node.spinner().unwrap();
+    std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
+    let mut sample = big_trajectory(bytes);
+    let size = cdr::to_cdr(&sample).len();
+    let mut latencies = Vec::new();
+    let start = Instant::now();
+    let matched = loop {
+        match lines.recv_timeout(Duration::from_secs(1)) {
+            Ok(l) if l.starts_with("MATCHED") && l != "MATCHED 0" => break true,
+            _ if start.elapsed() > Duration::from_secs(60) => break false,
+            _ => {}
+        }
+    };
+    if matched {
+        while writer.get_subscription_count(&node) == 0 && start.elapsed() < Duration::from_secs(60)
+        {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        // The first sample (keys, the first repair) is not counted.
+        for i in 0..=count {
+            sample.plan_id = format!("fastdds_bench_{i}");
+            let sent = unix_ns();
+            writer.publish(sample.clone()).unwrap();
+            let limit = Instant::now() + Duration::from_secs(10);
+            while let Some(left) = limit.checked_duration_since(Instant::now()) {
+                match lines.recv_timeout(left) {
+                    Ok(l) => {
+                        let p: Vec<&str> = l.split_whitespace().collect();
+                        if let ["RECV", id, ns, _] = p.as_slice() {
+                            if *id == sample.plan_id && i > 0 {
+                                latencies.push((ns.parse::<i128>().unwrap() - sent) as f64 * 1e-9);
+                            }
+                            if *id == sample.plan_id {
+                                break;
+                            }
+                        }
+                    }
+                    Err(_) => break,
+                }
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+    drop(child.stdin.take());
+    let _ = child.wait();
+    latencies.sort_by(f64::total_cmp);
+    (latencies, size)
+}
+
 /// `SROS2_DEBUG=1`: RustDDS's and ros2-client's warnings and errors on stderr.
 struct DebugLog;
 impl log::Log for DebugLog {
@@ -335,7 +466,7 @@ fn main() {
         let _ = log::set_logger(&DEBUG_LOG);
         log::set_max_level(log::LevelFilter::Warn);
     }
-    let measuring = std::env::args().any(|a| a == "--bench");
+    let measuring = !smoke::smoke();
     let root = std::env::temp_dir().join(format!("centroidal-secure-bench-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&root);
     let keystore = root.join("keystore");
@@ -358,9 +489,10 @@ fn main() {
             std::env::var("SMOKE_BYTES")
                 .ok()
                 .and_then(|b| b.parse().ok())
-                .unwrap_or(50_000),
+                .unwrap_or(100_000),
         )
     };
+    let peer = fastdds_peer();
     let ms = |s: f64| s * 1e3;
     println!("\n## secure (SROS2, ENCRYPT) against plain DDS, loopback");
     for round in 0..2u16 {
@@ -386,19 +518,45 @@ fn main() {
                     "{what} {:.2} MB trajectory: NOT DELIVERED (none within 30 s)",
                     size as f64 / 1e6
                 );
-                continue;
+            } else {
+                println!(
+                    "{what} {:.2} MB trajectory ({} of {samples} delivered): p50 {:.2} ms, p99 {:.2} ms",
+                    size as f64 / 1e6,
+                    lat.len(),
+                    ms(percentile(&lat, 0.5)),
+                    ms(percentile(&lat, 0.99)),
+                );
             }
-            println!(
-                "{what} {:.2} MB trajectory ({} of {samples} delivered): p50 {:.2} ms, p99 {:.2} ms",
-                size as f64 / 1e6,
-                lat.len(),
-                ms(percentile(&lat, 0.5)),
-                ms(percentile(&lat, 0.99)),
-            );
+            let Some(peer) = peer.as_deref() else {
+                println!("{what} to Fast DDS: skipped (no Fast DDS peer: scripts/fastdds-peer.sh)");
+                continue;
+            };
+            let (lat, size) = fastdds_delivery(peer, ks, bytes, samples, offset + 12);
+            if lat.is_empty() {
+                println!(
+                    "{what} {:.2} MB trajectory to Fast DDS 2.9: NOT DELIVERED",
+                    size as f64 / 1e6
+                );
+                assert!(measuring, "{what}: nothing reached the Fast DDS peer");
+            } else {
+                println!(
+                    "{what} {:.2} MB trajectory to Fast DDS 2.9 ({} of {samples} delivered): p50 {:.2} ms, p99 {:.2} ms",
+                    size as f64 / 1e6,
+                    lat.len(),
+                    ms(percentile(&lat, 0.5)),
+                    ms(percentile(&lat, 0.99)),
+                );
+            }
         }
         if !measuring {
             break;
         }
     }
     let _ = std::fs::remove_dir_all(&root);
+    if !measuring {
+        smoke::done(
+            "secure_delivery",
+            "one round of each measurement, 3 states and 2 samples",
+        );
+    }
 }
