@@ -1312,3 +1312,112 @@ fn secure_large_trajectories_from_fast_dds_encrypt() {
 fn secure_large_trajectories_from_fast_dds_sign() {
     secure_large_trajectories_from_fast_dds("SIGN", 13);
 }
+
+/// A plan of ~100 kB (fragmented) from a secure Fast DDS 2.9 writer (the robot stack's
+/// enclave; peer.cpp `talk plan`) reaches the secure node, which plans it: a RustDDS
+/// robot stack sends the state and gets the trajectory for it. The scenario's plan is
+/// ~1 kB; its plan_id is what makes it large (a real plan that size would have
+/// thousands of phases), and the trajectory carries that id back (also fragmented).
+fn secure_large_plan_from_fast_dds(protection: &str, offset: u16) {
+    use std::io::{BufRead, BufReader};
+    debug_log();
+    let keys = Keystores::new(
+        &format!("large-plan-{}", protection.to_lowercase()),
+        protection,
+    );
+    let domain = random_domain(offset);
+    let scenario = Scenario::load(&repo().join("scenarios/capture_double_support.yaml")).unwrap();
+    let mut plan = scenario.plan.clone();
+    plan.plan_id = format!("sros2_large_plan_{}_", protection.to_lowercase());
+    while plan.plan_id.len() < 100_000 {
+        let n = plan.plan_id.len();
+        plan.plan_id.push_str(&format!("{n:08}"));
+    }
+    let plan_file = keys.root.join("large_plan.cdr");
+    let bytes = cdr::to_cdr(&plan);
+    assert!(bytes.len() > 100_000);
+    std::fs::write(&plan_file, &bytes).unwrap();
+    let node = start_node(
+        domain,
+        &format!("sros2-large-plan-{protection}"),
+        &["--enclave", "/centroidal_planner"],
+        &secure_env(&keys.main, "Enforce"),
+    );
+    let mut robot = PlannerPeer::try_with_options(
+        secure_options(domain, &Keystores::enclave(&keys.main, "/robot_stack")),
+        "sros2_large_plan_robot",
+        Some(10),
+    )
+    .unwrap();
+    robot.spin();
+    let mut talker = Command::new(fastdds_peer())
+        .args(["talk", "plan"])
+        .arg(&plan_file)
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .env(
+            "CENTROIDAL_FASTDDS_ENCLAVE",
+            Keystores::enclave(&keys.main, "/robot_stack"),
+        )
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stdout = talker.stdout.take().unwrap();
+    let lines = std::thread::spawn(move || {
+        BufReader::new(stdout)
+            .lines()
+            .map_while(Result::ok)
+            .collect::<Vec<String>>()
+    });
+    let start = Instant::now();
+    let mut last_state = Instant::now() - Duration::from_secs(1);
+    let mut got = None;
+    while got.is_none() && start.elapsed() < Duration::from_secs(90) {
+        if last_state.elapsed() > Duration::from_millis(200) {
+            let _ = robot.state_writer.publish(state(&scenario));
+            last_state = Instant::now();
+        }
+        while let Ok(Some((t, _))) = robot.reader.take() {
+            if t.plan_id == plan.plan_id {
+                got = Some(t);
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    drop(talker.stdin.take());
+    let _ = talker.wait();
+    let out = lines.join().unwrap().join("\n");
+    let log = node.terminate(Duration::from_secs(15));
+    let t = got.unwrap_or_else(|| {
+        panic!(
+            "{protection}: no trajectory for the {} B plan from Fast DDS within 90 s; Fast DDS said:\n{out}\nnode log (cut):\n{}",
+            bytes.len(),
+            log.chars().take(4000).collect::<String>()
+        )
+    });
+    assert_eq!(
+        t.status,
+        msg::CentroidalTrajectory::CONVERGED,
+        "{}",
+        t.message
+    );
+    use node_support::physics::*;
+    assert!(start_error(&t, &state(&scenario)) < 1e-8);
+    assert!(dynamics_residual(&t, &scenario.plan) < 1e-6);
+    eprintln!(
+        "{protection}: a {} B plan from Fast DDS answered with a {} B trajectory after {:.1} s",
+        bytes.len(),
+        cdr::to_cdr(&t).len(),
+        start.elapsed().as_secs_f64()
+    );
+}
+
+#[test]
+fn secure_large_plan_from_fast_dds_encrypt() {
+    secure_large_plan_from_fast_dds("ENCRYPT", 14);
+}
+
+#[test]
+fn secure_large_plan_from_fast_dds_sign() {
+    secure_large_plan_from_fast_dds("SIGN", 15);
+}
