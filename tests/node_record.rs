@@ -675,9 +675,11 @@ fn replay_of_every_bag_reproduces_its_trajectories() {
             );
         }
     }
+    let readme = std::fs::read_to_string(repo().join("bags/README.md")).unwrap();
     let mut progress = |_: usize, _: usize| {};
     for bag in &bags {
-        let plans: Vec<(u64, msg::ContactPlan)> = scanned(bag).decoded("/centroidal/contact_plan");
+        let contents = scanned(bag);
+        let plans: Vec<(u64, msg::ContactPlan)> = contents.decoded("/centroidal/contact_plan");
         assert_eq!(plans.len(), 1, "{}", bag.display());
         let plan = &plans[0].1;
         let same = replay::replay(bag, &Default::default(), &mut progress).unwrap();
@@ -716,6 +718,23 @@ fn replay_of_every_bag_reproduces_its_trajectories() {
             bag.display()
         );
         assert!(q.replayed.knots > recorded.knots);
+        // bags/README.md says what the file holds, as the replay reports it.
+        let file = bag.file_name().unwrap().to_string_lossy();
+        let row = readme
+            .lines()
+            .find(|l| l.starts_with(&format!("| `{file}` |")))
+            .unwrap_or_else(|| panic!("bags/README.md has no row for {file}"));
+        let trajectories = contents.count("/centroidal/trajectory");
+        assert_eq!(trajectories, recorded.iteration as usize, "{file}");
+        let said = format!(
+            ", {} knots, {trajectories} iterates ({} messages) |",
+            recorded.knots,
+            contents.messages.len()
+        );
+        assert!(
+            row.ends_with(&said),
+            "bags/README.md: {row}\nthe file: {said}"
+        );
         eprintln!(
             "{}: {} knots, dCoM {difference:.1e} m; time_step 0.01: {} knots",
             bag.display(),
