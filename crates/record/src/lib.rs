@@ -4,11 +4,13 @@
 //! - [`writer`]: [`BagWriter`] (synchronous, split files) and [`Recorder`] (the node's
 //!   non-blocking recorder: a bounded queue in front of an I/O thread).
 //! - [`qos`]: the QoS profiles stored per topic, in rosbag2's YAML.
+//! - [`bag_metadata`]: rosbag2's BagMetadata (version 8) as serde types.
 //! - [`scan`]: a record-by-record reader that also walks files whose writer was killed.
 //! - [`recover`]: `centroidal recover`, a killed writer's file made valid again.
 //!
 //! Nothing here depends on DDS: the node hands over CDR payloads and times.
 
+pub mod bag_metadata;
 pub mod qos;
 pub mod recover;
 pub mod scan;

@@ -71,53 +71,84 @@ impl OfferedQos {
         }
     }
 
-    fn history_value(&self) -> (u8, u32) {
-        match self.history {
+    /// The profile as version 8 writes it.
+    fn to_v8(self) -> ProfileV8 {
+        let (history, depth) = match self.history {
             History::KeepLast(depth) => (1, depth),
             History::KeepAll => (2, 0),
             History::Unknown => (3, 0),
+        };
+        ProfileV8 {
+            history,
+            depth,
+            reliability: match self.reliability {
+                Reliability::Reliable => 1,
+                Reliability::BestEffort => 2,
+                Reliability::Unknown => 3,
+            },
+            durability: match self.durability {
+                Durability::TransientLocal => 1,
+                Durability::Volatile => 2,
+                Durability::Unknown => 3,
+            },
+            deadline: RmwDuration::from_ns(self.deadline_ns),
+            lifespan: RmwDuration::from_ns(self.lifespan_ns),
+            liveliness: match self.liveliness {
+                Liveliness::Automatic => 1,
+                Liveliness::ManualByNode => 2,
+                Liveliness::ManualByTopic => 3,
+                Liveliness::Unknown => 4,
+            },
+            liveliness_lease_duration: RmwDuration::from_ns(self.liveliness_lease_ns),
+            avoid_ros_namespace_conventions: false,
         }
     }
 }
 
-/// `RMW_DURATION_INFINITE` as rosbag2 writes it: INT64_MAX ns split into sec and nsec.
-const INFINITE: (u64, u64) = (9_223_372_036, 854_775_807);
+/// One profile in the keys and order of rosbag2's `convert<rclcpp::QoS>` (qos.cpp) up
+/// to version 8: the enums as the integers of `rmw_qos_profile_t`.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ProfileV8 {
+    history: u8,
+    depth: u32,
+    reliability: u8,
+    durability: u8,
+    deadline: RmwDuration,
+    lifespan: RmwDuration,
+    liveliness: u8,
+    liveliness_lease_duration: RmwDuration,
+    avoid_ros_namespace_conventions: bool,
+}
 
-fn duration(ns: Option<u64>) -> String {
-    let (sec, nsec) = ns.map_or(INFINITE, |ns| (ns / 1_000_000_000, ns % 1_000_000_000));
-    format!("\n    sec: {sec}\n    nsec: {nsec}")
+/// `rmw_time_t` as rosbag2 writes it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RmwDuration {
+    sec: u64,
+    nsec: u64,
+}
+
+impl RmwDuration {
+    /// `RMW_DURATION_INFINITE` as rosbag2 writes it for `None`: INT64_MAX ns split into
+    /// sec and nsec.
+    fn from_ns(ns: Option<u64>) -> Self {
+        let (sec, nsec) = ns.map_or((9_223_372_036, 854_775_807), |ns| {
+            (ns / 1_000_000_000, ns % 1_000_000_000)
+        });
+        RmwDuration { sec, nsec }
+    }
 }
 
 /// The profiles as the YAML sequence of BagMetadata version 8 (integer enums); the
 /// empty string for none, which rosbag2 reads as "no recorded profiles".
 pub fn profiles_yaml(profiles: &[OfferedQos]) -> String {
-    let mut yaml = String::new();
-    for q in profiles {
-        let (history, depth) = q.history_value();
-        let reliability = match q.reliability {
-            Reliability::Reliable => 1,
-            Reliability::BestEffort => 2,
-            Reliability::Unknown => 3,
-        };
-        let durability = match q.durability {
-            Durability::TransientLocal => 1,
-            Durability::Volatile => 2,
-            Durability::Unknown => 3,
-        };
-        let liveliness = match q.liveliness {
-            Liveliness::Automatic => 1,
-            Liveliness::ManualByNode => 2,
-            Liveliness::ManualByTopic => 3,
-            Liveliness::Unknown => 4,
-        };
-        yaml.push_str(&format!(
-            "- history: {history}\n  depth: {depth}\n  reliability: {reliability}\n  durability: {durability}\n  deadline:{}\n  lifespan:{}\n  liveliness: {liveliness}\n  liveliness_lease_duration:{}\n  avoid_ros_namespace_conventions: false\n",
-            duration(q.deadline_ns),
-            duration(q.lifespan_ns),
-            duration(q.liveliness_lease_ns),
-        ));
+    if profiles.is_empty() {
+        return String::new();
     }
-    yaml
+    let v8: Vec<ProfileV8> = profiles.iter().map(|q| q.to_v8()).collect();
+    // Integers and booleans only: nothing serde_norway can refuse.
+    serde_norway::to_string(&v8).expect("QoS profiles serialize")
 }
 
 #[cfg(test)]
@@ -153,5 +184,24 @@ mod tests {
         assert_eq!(second["deadline"]["sec"].as_u64(), Some(1));
         assert_eq!(second["deadline"]["nsec"].as_u64(), Some(500_000_000));
         assert_eq!(profiles_yaml(&[]), "");
+        // Every key of rosbag2's version 8 profile, and no other.
+        let back: Vec<ProfileV8> = serde_norway::from_str(&yaml).unwrap();
+        assert_eq!(back, vec![OfferedQos::latched().to_v8(), remote.to_v8()]);
+    }
+
+    #[test]
+    fn a_profile_as_rosbag2_writes_it_reads_back() {
+        // An rclpy default publisher (reliable, volatile) as rosbag2 records a remote
+        // writer (history unknown), in version 8's keys and yaml-cpp's block style,
+        // written by hand from qos.cpp's encode.
+        let rosbag2 = "- history: 3\n  depth: 0\n  reliability: 1\n  durability: 2\n  deadline:\n    sec: 9223372036\n    nsec: 854775807\n  lifespan:\n    sec: 9223372036\n    nsec: 854775807\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 9223372036\n    nsec: 854775807\n  avoid_ros_namespace_conventions: false\n";
+        let theirs: Vec<ProfileV8> = serde_norway::from_str(rosbag2).unwrap();
+        let ours = OfferedQos {
+            history: History::Unknown,
+            durability: Durability::Volatile,
+            ..OfferedQos::latched()
+        };
+        assert_eq!(theirs, vec![ours.to_v8()]);
+        assert_eq!(profiles_yaml(&[ours]), rosbag2);
     }
 }

@@ -31,6 +31,7 @@
 //! `topic_type_hash` (RIHS01) is omitted: computing it needs rosidl's canonical type
 //! description, and rosbag2 treats a missing hash as unknown.
 
+use super::bag_metadata;
 use super::qos::{profiles_yaml, OfferedQos};
 use super::schema;
 use mcap::records::MessageHeader;
@@ -532,49 +533,57 @@ impl Drop for BagWriter {
     }
 }
 
-/// A YAML double-quoted scalar (a JSON string is one).
-fn yaml_string(s: &str) -> String {
-    serde_json::to_string(s).unwrap_or_else(|_| "\"\"".into())
-}
-
-/// rosbag2's BagMetadata of one file, as `YAML::Dump` of version 8 lays it out.
+/// rosbag2's BagMetadata of one file (version 8, [`bag_metadata`]).
 fn rosbag2_metadata(file: &OpenFile, options: &BagOptions) -> Metadata {
-    let start = file.first_log_time.unwrap_or(0);
-    let duration = file.last_log_time.saturating_sub(start);
+    let starting_time = bag_metadata::Time {
+        nanoseconds_since_epoch: file.first_log_time.unwrap_or(0),
+    };
+    let duration = bag_metadata::Duration {
+        nanoseconds: file
+            .last_log_time
+            .saturating_sub(starting_time.nanoseconds_since_epoch),
+    };
     let name = file
         .path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let mut yaml = format!(
-        "version: {ROSBAG2_METADATA_VERSION}\nstorage_identifier: mcap\nduration:\n  nanoseconds: {duration}\nstarting_time:\n  nanoseconds_since_epoch: {start}\nmessage_count: {}\ntopics_with_message_count:\n",
-        file.messages
-    );
-    if file.topics.is_empty() {
-        yaml = yaml.replace(
-            "topics_with_message_count:\n",
-            "topics_with_message_count: []\n",
-        );
-    }
-    for (topic, count) in &file.topics {
-        yaml.push_str(&format!(
-            "  - topic_metadata:\n      name: {}\n      type: {}\n      serialization_format: {MESSAGE_ENCODING}\n      offered_qos_profiles: {}\n      type_description_hash: \"\"\n    message_count: {}\n",
-            yaml_string(topic),
-            yaml_string(&count.type_name),
-            yaml_string(&count.qos),
-            count.messages
-        ));
-    }
-    yaml.push_str(&format!(
-        "compression_format: \"\"\ncompression_mode: \"\"\nrelative_file_paths:\n  - {name}\nfiles:\n  - path: {name}\n    starting_time:\n      nanoseconds_since_epoch: {start}\n    duration:\n      nanoseconds: {duration}\n    message_count: {}\ncustom_data: {{}}\nros_distro: {}\n",
-        file.messages,
-        yaml_string(&options.ros_distro),
-        name = yaml_string(&name),
-    ));
+    let bag = bag_metadata::BagMetadata {
+        version: ROSBAG2_METADATA_VERSION,
+        storage_identifier: "mcap".into(),
+        duration,
+        starting_time,
+        message_count: file.messages,
+        topics_with_message_count: file
+            .topics
+            .iter()
+            .map(|(topic, count)| bag_metadata::TopicInformation {
+                topic_metadata: bag_metadata::TopicMetadata {
+                    name: topic.clone(),
+                    type_name: count.type_name.clone(),
+                    serialization_format: MESSAGE_ENCODING.into(),
+                    offered_qos_profiles: count.qos.clone(),
+                    type_description_hash: String::new(),
+                },
+                message_count: count.messages,
+            })
+            .collect(),
+        compression_format: String::new(),
+        compression_mode: String::new(),
+        relative_file_paths: vec![name.clone()],
+        files: vec![bag_metadata::FileInformation {
+            path: name,
+            starting_time,
+            duration,
+            message_count: file.messages,
+        }],
+        custom_data: BTreeMap::new(),
+        ros_distro: options.ros_distro.clone(),
+    };
     Metadata {
         name: ROSBAG2_METADATA_NAME.into(),
         metadata: BTreeMap::from([
-            (ROSBAG2_METADATA_KEY.to_string(), yaml),
+            (ROSBAG2_METADATA_KEY.to_string(), bag.to_yaml()),
             // Read by the MCAP plugin of Humble and Iron, which have no serialized_metadata.
             (ROSBAG2_DISTRO_KEY.to_string(), options.ros_distro.clone()),
         ]),
@@ -991,14 +1000,20 @@ mod tests {
         let file = bag.current.as_ref().unwrap();
         let record = rosbag2_metadata(file, &bag.options);
         let yaml = &record.metadata[ROSBAG2_METADATA_KEY];
-        let v: serde_norway::Value = serde_norway::from_str(yaml).unwrap();
-        assert_eq!(v["version"].as_u64(), Some(8));
-        assert_eq!(v["message_count"].as_u64(), Some(1));
-        assert_eq!(
-            v["topics_with_message_count"][0]["topic_metadata"]["name"].as_str(),
-            Some("/centroidal/state")
-        );
-        assert_eq!(v["files"][0]["path"].as_str(), Some("a.mcap"));
+        let v = bag_metadata::BagMetadata::from_yaml(yaml).unwrap();
+        assert_eq!(v.version, 8);
+        assert_eq!(v.storage_identifier, "mcap");
+        assert_eq!(v.message_count, 1);
+        assert_eq!(v.starting_time.nanoseconds_since_epoch, 5);
+        assert_eq!(v.duration.nanoseconds, 0);
+        let topic = &v.topics_with_message_count[0];
+        assert_eq!(topic.topic_metadata.name, "/centroidal/state");
+        assert_eq!(topic.topic_metadata.type_name, schema::CENTROIDAL_STATE);
+        assert_eq!(topic.topic_metadata.serialization_format, "cdr");
+        assert_eq!(topic.message_count, 1);
+        assert_eq!(v.relative_file_paths, ["a.mcap"]);
+        assert_eq!(v.files[0].path, "a.mcap");
+        assert_eq!(v.files[0].message_count, 1);
         bag.finish().unwrap();
         let _ = std::fs::remove_dir_all(dir);
     }
