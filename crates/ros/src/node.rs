@@ -176,6 +176,56 @@ struct TopicNames {
     trajectory: String,
     com_path: String,
     markers: String,
+    capture_region: String,
+}
+
+impl TopicNames {
+    /// The default names, then the command line's remappings.
+    fn new(remaps: &[Remap]) -> TopicNames {
+        let name = |base: &str| remapped(&default_topic(base), remaps);
+        TopicNames {
+            contact_plan: name(CONTACT_PLAN),
+            state: name(STATE),
+            trajectory: name(TRAJECTORY),
+            com_path: name(COM_PATH),
+            markers: name(MARKERS),
+            capture_region: name(capture_region::CAPTURE_REGION),
+        }
+    }
+
+    /// What the node publishes (all latched), as the recording lists it.
+    fn published(&self) -> Vec<String> {
+        vec![
+            self.trajectory.clone(),
+            self.com_path.clone(),
+            self.markers.clone(),
+            self.capture_region.clone(),
+        ]
+    }
+}
+
+/// A full topic name as ros2-client takes it (namespace and base name).
+fn ros_name(full: &str) -> Result<Name, String> {
+    let (namespace, name) = split_topic_name(full)?;
+    Name::new(&namespace, &name).map_err(|e| format!("topic {full}: {e:?}"))
+}
+
+fn create_error(what: &str, e: ros2_client::CreateError) -> String {
+    format!("cannot create {what}: {e:?}")
+}
+
+/// A writer of `M` on the full topic name `full` with the node's latched QoS
+/// (docs/topics.md); `what` names it in the errors.
+fn latched_publisher<M: centroidal_msgs::RosMessage + serde::Serialize>(
+    node: &mut Node,
+    full: &str,
+    what: &str,
+) -> Result<Publisher<M>, String> {
+    let topic = node
+        .create_topic(&ros_name(full)?, message_type::<M>(), &qos::latched())
+        .map_err(|e| create_error(&format!("the {what} topic"), e))?;
+    node.create_publisher(&topic, None)
+        .map_err(|e| create_error(&format!("the {what} publisher"), e))
 }
 
 /// The DDS source timestamp of a received sample in ns, as the recording's publish time.
@@ -194,6 +244,22 @@ struct Outputs {
 }
 
 impl Outputs {
+    /// The writers of the trajectory and its visualization, latched so that rviz2
+    /// started later shows the plan.
+    fn create(
+        node: &mut Node,
+        names: &TopicNames,
+        recording: Arc<Recording>,
+    ) -> Result<Outputs, String> {
+        Ok(Outputs {
+            trajectory: latched_publisher(node, &names.trajectory, "trajectory")?,
+            com_path: latched_publisher(node, &names.com_path, "CoM path")?,
+            markers: latched_publisher(node, &names.markers, "markers")?,
+            recording,
+            names: names.clone(),
+        })
+    }
+
     fn publish(
         &self,
         mut trajectory: msg::CentroidalTrajectory,
@@ -324,263 +390,268 @@ fn lock(settings: &Mutex<NodeSettings>) -> std::sync::MutexGuard<'_, NodeSetting
     settings.lock().unwrap_or_else(|p| p.into_inner())
 }
 
-impl PlannerNode {
-    pub fn new(config: NodeConfig) -> Result<PlannerNode, String> {
-        let (options, security) = crate::security::context_options_from_env(
-            config.domain_id,
-            config.enclave.as_deref(),
-            &Logger::stderr_only(),
-        )?;
-        let context = Context::with_options(options).map_err(|e| {
-            format!(
-                "cannot create the DDS participant{}: {e:?}",
-                match &security {
-                    crate::security::Security::Secure(enclave) =>
-                        format!(" with the enclave {}", enclave.dir.display()),
-                    _ => String::new(),
-                }
-            )
-        })?;
-        let settings = Arc::new(Mutex::new(config.settings.clone()));
-        // The poll and its waker come first: the parameter callback wakes the main loop
-        // so that a new `record_path` takes effect at once, not at the next message.
-        let poll = Poll::new().map_err(|e| format!("cannot create a poll: {e}"))?;
-        let io = |e: std::io::Error| format!("cannot register with the poll: {e}");
-        let waker = Arc::new(Waker::new(poll.registry(), WOKEN).map_err(io)?);
+fn poll_error(e: std::io::Error) -> String {
+    format!("cannot register with the poll: {e}")
+}
 
-        // The default names, then the command line's remappings.
-        let topic_names: Vec<(&str, String)> = [
-            CONTACT_PLAN,
-            STATE,
-            TRAJECTORY,
-            COM_PATH,
-            MARKERS,
-            capture_region::CAPTURE_REGION,
-        ]
-        .iter()
-        .map(|base| (*base, remapped(&default_topic(base), &config.remaps)))
-        .collect();
-        let full_name = |base: &str| {
-            topic_names
-                .iter()
-                .find(|(b, _)| *b == base)
-                .map(|(_, n)| n.clone())
-                .unwrap_or_else(|| default_topic(base))
-        };
-        let names = TopicNames {
-            contact_plan: full_name(CONTACT_PLAN),
-            state: full_name(STATE),
-            trajectory: full_name(TRAJECTORY),
-            com_path: full_name(COM_PATH),
-            markers: full_name(MARKERS),
-        };
-        // Logs to stderr until the node (and its /rosout) exists.
-        let recording = Arc::new(
-            Recording::new(
-                Logger::stderr_only(),
-                vec![
-                    names.trajectory.clone(),
-                    names.com_path.clone(),
-                    names.markers.clone(),
-                    full_name(capture_region::CAPTURE_REGION),
-                ],
-            )
-            .with_dds_security(match &security {
-                crate::security::Security::Secure(e) => format!(
-                    "SROS2 enclave {} ({}): the messages are recorded decrypted",
-                    e.name, e.subject
-                ),
-                crate::security::Security::Unsecured { .. } => {
-                    "off: ROS_SECURITY_ENABLE=true but Permissive without a valid enclave".into()
-                }
-                crate::security::Security::Off => String::new(),
-            }),
-        );
+/// The DDS participant on `domain_id`, with DDS-Security when the environment (and
+/// `--enclave`) asks for it.
+fn participant(
+    domain_id: u16,
+    enclave: Option<&str>,
+) -> Result<(Context, crate::security::Security), String> {
+    let (options, security) =
+        crate::security::context_options_from_env(domain_id, enclave, &Logger::stderr_only())?;
+    let context = Context::with_options(options).map_err(|e| {
+        format!(
+            "cannot create the DDS participant{}: {e:?}",
+            match &security {
+                crate::security::Security::Secure(enclave) =>
+                    format!(" with the enclave {}", enclave.dir.display()),
+                _ => String::new(),
+            }
+        )
+    })?;
+    Ok((context, security))
+}
 
-        let mut options = NodeOptions::new().enable_rosout(true);
-        for (name, value) in super::params::declarations(&config.settings) {
-            options = options.declare_parameter(&name, value);
+/// What the recordings say about DDS-Security (`dds_security`); empty when off.
+fn recorded_security(security: &crate::security::Security) -> String {
+    match security {
+        crate::security::Security::Secure(e) => format!(
+            "SROS2 enclave {} ({}): the messages are recorded decrypted",
+            e.name, e.subject
+        ),
+        crate::security::Security::Unsecured { .. } => {
+            "off: ROS_SECURITY_ENABLE=true but Permissive without a valid enclave".into()
         }
-        let validated = Arc::clone(&settings);
-        let applied = Arc::clone(&settings);
-        let recorded = Arc::clone(&recording);
-        let parameter_waker = Arc::clone(&waker);
-        options = options
-            .parameter_validator(Box::new(move |name, value| {
-                // Try it on a copy: the reason goes back to the setter.
-                super::params::set_parameter(&mut lock(&validated).clone(), name, value).map(|_| ())
-            }))
-            .parameter_set_action(Box::new(move |name, value| {
-                let mut settings = lock(&applied);
-                let changed = super::params::set_parameter(&mut settings, name, value)?;
-                if changed {
-                    eprintln!("[INFO] [{NODE_NAME}] parameter {name} = {value:?} (applies to the next solve)");
-                    recorded.parameters_changed(&settings);
-                    // The main loop follows record_path, the clock and the rate on waking.
-                    let _ = parameter_waker.wake();
-                }
-                Ok(())
-            }));
-        let node_name = NodeName::new(&config.namespace, NODE_NAME)
-            .map_err(|e| format!("--namespace {:?}: {e:?}", config.namespace))?;
-        let mut node = context
-            .new_node(node_name, options)
-            .map_err(|e| format!("cannot create the node: {e:?}"))?;
-        let log = Logger::with_rosout(node.logging_handle());
-        recording.set_logger(log.clone());
+        crate::security::Security::Off => String::new(),
+    }
+}
 
-        let topic_name = |base: &str| {
-            let full = full_name(base);
-            let (namespace, name) = split_topic_name(&full)?;
-            Name::new(&namespace, &name).map_err(|e| format!("topic {full}: {e:?}"))
-        };
-        let dds = |what: &str, e: ros2_client::CreateError| format!("cannot create {what}: {e:?}");
-        // The inputs: a bounded DDS cache, the samples' bytes as they came.
-        let plan_topic = wire::bounded_topic(
-            &context,
-            &names.contact_plan,
-            &message_type::<msg::ContactPlan>(),
-            &qos::latched(),
-        )?;
-        let state_topic = wire::bounded_topic(
-            &context,
-            &names.state,
-            &message_type::<msg::CentroidalState>(),
-            &qos::state_reader(),
-        )?;
-        let trajectory_topic = node
-            .create_topic(
-                &topic_name(TRAJECTORY)?,
-                message_type::<msg::CentroidalTrajectory>(),
-                &qos::latched(),
-            )
-            .map_err(|e| dds("the trajectory topic", e))?;
-        let mut plan_subscription = node
-            .create_subscription::<WireBytes>(&plan_topic, None)
-            .map_err(|e| dds("the contact plan subscription", e))?;
-        let mut state_subscription = node
-            .create_subscription::<WireBytes>(&state_topic, None)
-            .map_err(|e| dds("the state subscription", e))?;
-        let trajectory_publisher: Publisher<msg::CentroidalTrajectory> = node
-            .create_publisher(&trajectory_topic, None)
-            .map_err(|e| dds("the trajectory publisher", e))?;
-        // Latched like the trajectory, so that rviz2 started later shows the plan.
-        let com_path_topic = node
-            .create_topic(
-                &topic_name(COM_PATH)?,
-                message_type::<Path>(),
-                &qos::latched(),
-            )
-            .map_err(|e| dds("the CoM path topic", e))?;
-        let markers_topic = node
-            .create_topic(
-                &topic_name(MARKERS)?,
-                message_type::<MarkerArray>(),
-                &qos::latched(),
-            )
-            .map_err(|e| dds("the markers topic", e))?;
-        let outputs = Outputs {
-            recording: Arc::clone(&recording),
-            names: names.clone(),
-            trajectory: trajectory_publisher,
-            com_path: node
-                .create_publisher(&com_path_topic, None)
-                .map_err(|e| dds("the CoM path publisher", e))?,
-            markers: node
-                .create_publisher(&markers_topic, None)
-                .map_err(|e| dds("the markers publisher", e))?,
-        };
+/// The node's options: its parameters declared with the `initial` values; a set is
+/// tried on a copy of `settings` (the reason goes back to the setter), then applied,
+/// recorded, and the main loop woken to follow it.
+fn parameter_options(
+    initial: &NodeSettings,
+    settings: &Arc<Mutex<NodeSettings>>,
+    recording: &Arc<Recording>,
+    waker: &Arc<Waker>,
+) -> NodeOptions {
+    let mut options = NodeOptions::new().enable_rosout(true);
+    for (name, value) in super::params::declarations(initial) {
+        options = options.declare_parameter(&name, value);
+    }
+    let validated = Arc::clone(settings);
+    let applied = Arc::clone(settings);
+    let recorded = Arc::clone(recording);
+    let waker = Arc::clone(waker);
+    options
+        .parameter_validator(Box::new(move |name, value| {
+            super::params::set_parameter(&mut lock(&validated).clone(), name, value).map(|_| ())
+        }))
+        .parameter_set_action(Box::new(move |name, value| {
+            let mut settings = lock(&applied);
+            let changed = super::params::set_parameter(&mut settings, name, value)?;
+            if changed {
+                eprintln!(
+                    "[INFO] [{NODE_NAME}] parameter {name} = {value:?} (applies to the next solve)"
+                );
+                recorded.parameters_changed(&settings);
+                // The main loop follows record_path, the clock and the rate on waking.
+                let _ = waker.wake();
+            }
+            Ok(())
+        }))
+}
 
-        let capture_region_topic = node
-            .create_topic(
-                &topic_name(capture_region::CAPTURE_REGION)?,
-                message_type::<msg::PolygonStamped>(),
-                &qos::latched(),
-            )
-            .map_err(|e| dds("the capture region topic", e))?;
-        let capture_region = CaptureRegionPublisher::start(
-            node.create_publisher(&capture_region_topic, None)
-                .map_err(|e| dds("the capture region publisher", e))?,
-            Arc::clone(&recording),
-            full_name(capture_region::CAPTURE_REGION),
-            log.clone(),
-        )?;
+/// The plan and state subscriptions, registered with the poll: a bounded DDS cache,
+/// the samples' bytes as they came.
+fn subscribe_inputs(
+    context: &Context,
+    node: &mut Node,
+    names: &TopicNames,
+    poll: &Poll,
+) -> Result<(Subscription<WireBytes>, Subscription<WireBytes>), String> {
+    let plan_topic = wire::bounded_topic(
+        context,
+        &names.contact_plan,
+        &message_type::<msg::ContactPlan>(),
+        &qos::latched(),
+    )?;
+    let state_topic = wire::bounded_topic(
+        context,
+        &names.state,
+        &message_type::<msg::CentroidalState>(),
+        &qos::state_reader(),
+    )?;
+    let mut plan = node
+        .create_subscription::<WireBytes>(&plan_topic, None)
+        .map_err(|e| create_error("the contact plan subscription", e))?;
+    let mut state = node
+        .create_subscription::<WireBytes>(&state_topic, None)
+        .map_err(|e| create_error("the state subscription", e))?;
+    poll.registry()
+        .register(&mut plan, PLAN_READY, Interest::READABLE)
+        .map_err(poll_error)?;
+    poll.registry()
+        .register(&mut state, STATE_READY, Interest::READABLE)
+        .map_err(poll_error)?;
+    Ok((plan, state))
+}
 
-        poll.registry()
-            .register(&mut plan_subscription, PLAN_READY, Interest::READABLE)
-            .map_err(io)?;
-        poll.registry()
-            .register(&mut state_subscription, STATE_READY, Interest::READABLE)
-            .map_err(io)?;
-        let shutdown = ShutdownHandle {
-            requested: Arc::new(AtomicBool::new(false)),
-            waker: Arc::clone(&waker),
-        };
+/// The capture region's writer (latched) and its thread.
+fn start_capture_region(
+    node: &mut Node,
+    names: &TopicNames,
+    recording: &Arc<Recording>,
+    log: &Logger,
+) -> Result<CaptureRegionPublisher, String> {
+    CaptureRegionPublisher::start(
+        latched_publisher(node, &names.capture_region, "capture region")?,
+        Arc::clone(recording),
+        names.capture_region.clone(),
+        log.clone(),
+    )
+}
 
-        let spinner = node
-            .spinner()
-            .map_err(|e| format!("cannot start the spinner: {e:?}"))?;
-        let spinner_log = log.clone();
-        let spinner_thread = std::thread::Builder::new()
-            .name("ros2-spinner".into())
-            .spawn(move || {
-                if let Err(e) = futures::executor::block_on(spinner.spin()) {
-                    spinner_log.error(&format!("spinner stopped: {e:?}"));
-                }
-            })
-            .map_err(|e| format!("cannot start the spinner thread: {e}"))?;
+/// The spinner (parameter services, graph bookkeeping) on a thread of its own; it
+/// ends when the node is dropped.
+fn spawn_spinner(node: &mut Node, log: &Logger) -> Result<JoinHandle<()>, String> {
+    let spinner = node
+        .spinner()
+        .map_err(|e| format!("cannot start the spinner: {e:?}"))?;
+    let log = log.clone();
+    std::thread::Builder::new()
+        .name("ros2-spinner".into())
+        .spawn(move || {
+            if let Err(e) = futures::executor::block_on(spinner.spin()) {
+                log.error(&format!("spinner stopped: {e:?}"));
+            }
+        })
+        .map_err(|e| format!("cannot start the spinner thread: {e}"))
+}
 
-        let current_generation = Arc::new(AtomicU64::new(0));
+/// The solver thread, which owns the outputs, and what the main loop keeps of it.
+struct SolverThread {
+    mailbox: Arc<SolverMailbox>,
+    /// One message per job done.
+    done: mpsc::Receiver<()>,
+    thread: JoinHandle<()>,
+    /// The scheduler's generation, shared so that a new plan stops the running solve.
+    generation: Arc<AtomicU64>,
+}
+
+impl SolverThread {
+    fn spawn(outputs: Outputs, waker: Arc<Waker>, log: &Logger) -> Result<SolverThread, String> {
+        let generation = Arc::new(AtomicU64::new(0));
         let mailbox = Arc::new(SolverMailbox::default());
         let (done, solver_done) = mpsc::channel();
-        let solver_log = log.clone();
-        let generation = Arc::clone(&current_generation);
+        let log = log.clone();
+        let current = Arc::clone(&generation);
         let requests = Arc::clone(&mailbox);
-        let solver_thread = std::thread::Builder::new()
+        let thread = std::thread::Builder::new()
             .name("solver".into())
             .spawn(move || {
-                solver_loop(&requests, outputs, generation, &solver_log, || {
+                solver_loop(&requests, outputs, current, &log, || {
                     // One per job, and a job is posted only when the solver is idle.
                     let _ = done.send(());
                     let _ = waker.wake();
                 })
             })
             .map_err(|e| format!("cannot start the solver thread: {e}"))?;
+        Ok(SolverThread {
+            mailbox,
+            done: solver_done,
+            thread,
+            generation,
+        })
+    }
+}
 
-        let s = lock(&settings).clone();
-        log.info(&format!(
-            "{} on ROS domain {} ({}): {}, {} -> {}, {}, {} (time_step {} s, integrator {}, replan_rate {} Hz, publish_iterations {}, use_sim_time {}, max_state_age {} s, clock_tolerance {} s)",
-            node.fully_qualified_name(),
-            config.domain_id,
-            super::ROS_DISTRO,
-            names.contact_plan,
-            names.state,
-            names.trajectory,
-            names.com_path,
-            names.markers,
-            s.planner.time_step,
-            s.planner.integrator.name(),
-            s.replan_rate,
-            s.publish_iterations,
-            s.use_sim_time,
-            s.max_state_age,
-            s.clock_tolerance,
-        ));
-        // Recording starts before the first message can be taken.
-        recording.follow(&s);
+/// The node's first log line: where it runs and with what.
+fn startup_line(node: &Node, domain_id: u16, names: &TopicNames, s: &NodeSettings) -> String {
+    format!(
+        "{} on ROS domain {} ({}): {}, {} -> {}, {}, {} (time_step {} s, integrator {}, replan_rate {} Hz, publish_iterations {}, use_sim_time {}, max_state_age {} s, clock_tolerance {} s)",
+        node.fully_qualified_name(),
+        domain_id,
+        super::ROS_DISTRO,
+        names.contact_plan,
+        names.state,
+        names.trajectory,
+        names.com_path,
+        names.markers,
+        s.planner.time_step,
+        s.planner.integrator.name(),
+        s.replan_rate,
+        s.publish_iterations,
+        s.use_sim_time,
+        s.max_state_age,
+        s.clock_tolerance,
+    )
+}
+
+impl PlannerNode {
+    /// The node assembled from `config`: each part below is built once from what it
+    /// needs (the participant from the domain and enclave, the names from the
+    /// remappings, the recording from the names and the security, the parameters from
+    /// the initial settings, the inputs, the outputs, the threads), then the initial
+    /// settings in force are followed once by the recording and the clock, as on every
+    /// turn of [`PlannerNode::run`].
+    pub fn new(config: NodeConfig) -> Result<PlannerNode, String> {
+        let NodeConfig {
+            namespace,
+            domain_id,
+            settings: initial,
+            remaps,
+            enclave,
+        } = config;
+        let (context, security) = participant(domain_id, enclave.as_deref())?;
+        // The poll and its waker come first: the parameter callback wakes the main loop
+        // so that a new `record_path` takes effect at once, not at the next message.
+        let poll = Poll::new().map_err(|e| format!("cannot create a poll: {e}"))?;
+        let waker = Arc::new(Waker::new(poll.registry(), WOKEN).map_err(poll_error)?);
+        let names = TopicNames::new(&remaps);
+        // Logs to stderr until the node (and its /rosout) exists.
+        let recording = Arc::new(
+            Recording::new(Logger::stderr_only(), names.published())
+                .with_dds_security(recorded_security(&security)),
+        );
+        let settings = Arc::new(Mutex::new(initial.clone()));
+        let options = parameter_options(&initial, &settings, &recording, &waker);
+        let node_name = NodeName::new(&namespace, NODE_NAME)
+            .map_err(|e| format!("--namespace {namespace:?}: {e:?}"))?;
+        let mut node = context
+            .new_node(node_name, options)
+            .map_err(|e| format!("cannot create the node: {e:?}"))?;
+        let log = Logger::with_rosout(node.logging_handle());
+        recording.set_logger(log.clone());
+
+        let (plan_subscription, state_subscription) =
+            subscribe_inputs(&context, &mut node, &names, &poll)?;
+        let outputs = Outputs::create(&mut node, &names, Arc::clone(&recording))?;
+        let capture_region = start_capture_region(&mut node, &names, &recording, &log)?;
+        let spinner_thread = spawn_spinner(&mut node, &log)?;
+        let solver = SolverThread::spawn(outputs, Arc::clone(&waker), &log)?;
+        // The settings now in force: the spinner already serves the parameters.
+        let now_in_force = lock(&settings).clone();
+        log.info(&startup_line(&node, domain_id, &names, &now_in_force));
 
         let mut this = PlannerNode {
             poll,
-            shutdown,
+            shutdown: ShutdownHandle {
+                requested: Arc::new(AtomicBool::new(false)),
+                waker,
+            },
             plan_subscription,
             state_subscription,
             clock_subscription: None,
             clock: NodeClock::default(),
-            mailbox,
-            solver_done,
-            solver_thread,
+            mailbox: solver.mailbox,
+            solver_done: solver.done,
+            solver_thread: solver.thread,
             spinner_thread,
-            current_generation,
+            current_generation: solver.generation,
             settings,
             scheduler: Scheduler::new(),
             recording,
@@ -592,7 +663,9 @@ impl PlannerNode {
             node,
             context,
         };
-        this.follow_clock(&s);
+        // Recording starts before the first message can be taken.
+        this.recording.follow(&now_in_force);
+        this.follow_clock(&now_in_force);
         Ok(this)
     }
 
