@@ -25,9 +25,10 @@ use super::{message_type, qos};
 use centroidal_msgs::messages as msg;
 use centroidal_session::job::INTERMEDIATE_ITERATE_MESSAGE;
 use centroidal_session::topics;
+use ros2_client::rcl_interfaces::{SetParametersRequest, SetParametersResponse};
 use ros2_client::{
-    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher,
-    Subscription,
+    Client, Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Parameter,
+    ParameterValue, Publisher, ServiceMapping, ServiceTypeName, Subscription,
 };
 use std::fmt;
 use std::sync::mpsc;
@@ -35,6 +36,8 @@ use std::time::{Duration, Instant};
 
 /// The longest a wait goes without rechecking the matches, events or not.
 const RECHECK: Duration = Duration::from_millis(50);
+/// How long [`PlannerClient::set_parameter`] waits for a reply before resending.
+const PARAMETER_REPLY: Duration = Duration::from_secs(1);
 /// How often [`PlannerClient::plan`] repeats its state until the node answers: the
 /// node reads states best effort, so one sent before its reader matched this client's
 /// writer is lost.
@@ -68,6 +71,10 @@ pub struct ClientOptions {
     pub trajectory_depth: usize,
     /// Subscribe to `/centroidal/capture_region` too.
     pub capture_region: bool,
+    /// The planner node's fully qualified name (`/centroidal_planner` in the root
+    /// namespace), for a client of its `set_parameters` service
+    /// ([`PlannerClient::set_parameter`]); `None`: no parameter client.
+    pub parameters_of: Option<String>,
 }
 
 impl Default for ClientOptions {
@@ -75,6 +82,7 @@ impl Default for ClientOptions {
         ClientOptions {
             trajectory_depth: 100,
             capture_region: false,
+            parameters_of: None,
         }
     }
 }
@@ -87,6 +95,8 @@ pub struct PlannerClient {
     pub state_writer: Publisher<msg::CentroidalState>,
     pub trajectory_reader: Subscription<msg::CentroidalTrajectory>,
     pub region_reader: Option<Subscription<PolygonStamped>>,
+    /// With [`ClientOptions::parameters_of`].
+    pub parameter_client: Option<Client<SetParametersRequest, SetParametersResponse>>,
     pub node: Node,
     events: mpsc::Receiver<()>,
     // Last, so that the node and its endpoints are dropped before the context.
@@ -114,6 +124,32 @@ impl PlannerClient {
         name: &str,
         options: ClientOptions,
     ) -> Result<Self, ClientError> {
+        Self::with_entities(context, name, options, |_| Ok(())).map(|(client, ())| client)
+    }
+
+    /// Like [`Self::from_context_options`], with entities of the caller's own (a
+    /// `/clock` writer, parameter clients) made by `make` on the client's node, which
+    /// returns them; wait for their matches with [`Self::wait_for`].
+    ///
+    /// They are made, like the client's own, before the spinner starts, and no entity
+    /// should be added to [`Self::node`] afterwards: RustDDS's
+    /// `Publisher::create_datawriter` holds the publisher's lock (`Publisher::inner`,
+    /// a `std::sync::Mutex`) for the whole of `InnerPublisher::create_datawriter`, and
+    /// when that fails after the `DataWriter` is built (the writer cannot be handed to
+    /// the participant's event loop, the discovery database is poisoned, a security
+    /// check fails) the `DataWriter` is dropped inside the call; its `Drop` calls
+    /// `Publisher::remove_writer`, which takes the same lock again on the same thread:
+    /// `Publisher::inner` -> `Publisher::inner`, a hang instead of an error. The hang
+    /// was seen in the tests when a writer was made while the spinner was running
+    /// (the spinner creates its own readers as it starts, on the participant's event
+    /// loop); made before it, as the node makes its entities, it was never seen. The
+    /// lock itself is RustDDS's (vendor/rustdds, `src/dds/pubsub.rs`).
+    pub fn with_entities<T>(
+        context: ContextOptions,
+        name: &str,
+        options: ClientOptions,
+        make: impl FnOnce(&mut Node) -> Result<T, ros2_client::CreateError>,
+    ) -> Result<(Self, T), ClientError> {
         let dds = |what: &str, e: ros2_client::CreateError| {
             ClientError::Dds(format!("planner client: {what}: {e:?}"))
         };
@@ -182,8 +218,29 @@ impl PlannerClient {
         } else {
             None
         };
+        let parameter_client = match &options.parameters_of {
+            Some(planner) => {
+                let service_name = Name::new(planner, "set_parameters").map_err(|e| {
+                    ClientError::Dds(format!("planner client: node {planner:?}: {e:?}"))
+                })?;
+                let service_qos = ros2_client::QosProfile::publisher_default()
+                    .history(ros2_client::qos::History::KeepLast { depth: 1 });
+                Some(
+                    node.create_client(
+                        ServiceMapping::Enhanced,
+                        &service_name,
+                        &ServiceTypeName::new("rcl_interfaces", "SetParameters"),
+                        service_qos.clone(),
+                        service_qos,
+                    )
+                    .map_err(|e| dds("the SetParameters client", e))?,
+                )
+            }
+            None => None,
+        };
+        let extra = make(&mut node).map_err(|e| dds("the caller's entities", e))?;
         // The spinner keeps the matches (get_subscription_count) and the discovery
-        // events; it ends when the node is dropped.
+        // events; it ends when the node is dropped. Started last (see above).
         let spinner = node.spinner().map_err(|e| dds("the spinner", e))?;
         std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
         let (tx, events) = mpsc::channel();
@@ -198,19 +255,24 @@ impl PlannerClient {
                 }
             });
         }
-        Ok(PlannerClient {
-            plan_writer,
-            state_writer,
-            trajectory_reader,
-            region_reader,
-            node,
-            events,
-            _context: context,
-        })
+        Ok((
+            PlannerClient {
+                plan_writer,
+                state_writer,
+                trajectory_reader,
+                region_reader,
+                parameter_client,
+                node,
+                events,
+                _context: context,
+            },
+            extra,
+        ))
     }
 
-    /// Blocks until `ready` holds, woken by discovery events, or `timeout` passes.
-    fn wait_until(
+    /// Blocks until `ready` holds, woken by discovery events (rechecked at least every
+    /// 50 ms), or `timeout` passes; the error names `what` did not happen.
+    pub fn wait_for(
         &self,
         timeout: Duration,
         what: &str,
@@ -237,7 +299,7 @@ impl PlannerClient {
     /// its trajectory writer matches the client's reader (and the capture region's,
     /// when subscribed).
     pub fn wait_for_planner(&self, timeout: Duration) -> Result<(), ClientError> {
-        self.wait_until(timeout, "the planner node was not discovered", |c| {
+        self.wait_for(timeout, "the planner node was not discovered", |c| {
             c.plan_writer.get_subscription_count(&c.node) > 0
                 && c.state_writer.get_subscription_count(&c.node) > 0
                 && c.trajectory_reader.get_publisher_count(&c.node) > 0
@@ -245,6 +307,74 @@ impl PlannerClient {
                     .as_ref()
                     .is_none_or(|r| r.get_publisher_count(&c.node) > 0)
         })
+    }
+
+    /// Sets one parameter of the planner node, as `ros2 param set` does (with
+    /// [`ClientOptions::parameters_of`]): waits for its `set_parameters` service by
+    /// discovery events, then sends the request until it is answered (a request can
+    /// still be lost while the service's reader has not matched this writer, which
+    /// discovery may report later than the other way round). Returns whether the node
+    /// accepted the value, and its reason when it did not.
+    pub fn set_parameter(
+        &self,
+        name: &str,
+        value: ParameterValue,
+        timeout: Duration,
+    ) -> Result<(bool, String), ClientError> {
+        use futures::FutureExt;
+        let client = self
+            .parameter_client
+            .as_ref()
+            .ok_or_else(|| ClientError::Dds("the client was made without parameters_of".into()))?;
+        let started = Instant::now();
+        self.wait_for(timeout, "the planner's set_parameters service", |c| {
+            // Resolves at once when both sides are matched (the future is polled once).
+            client.wait_for_service(&c.node).now_or_never().is_some()
+        })?;
+        let request = || SetParametersRequest {
+            parameter: vec![Parameter {
+                name: name.into(),
+                value: value.clone(),
+            }
+            .into()],
+        };
+        loop {
+            let left = timeout.saturating_sub(started.elapsed());
+            if left.is_zero() {
+                return Err(ClientError::Timeout(format!(
+                    "no SetParameters reply for {name} within {:.1} s",
+                    timeout.as_secs_f64()
+                )));
+            }
+            let id = client
+                .send_request(request())
+                .map_err(|e| ClientError::Dds(format!("cannot send SetParameters: {e:?}")))?;
+            let reply = self.next(left.min(PARAMETER_REPLY), "no SetParameters reply", || {
+                loop {
+                    match client.receive_response() {
+                        Ok(Some((rid, response))) if rid == id => return Ok(Some(response)),
+                        // An answer to an earlier, resent request.
+                        Ok(Some(_)) => continue,
+                        Ok(None) => return Ok(None),
+                        Err(e) => {
+                            return Err(ClientError::Dds(format!(
+                                "cannot read a SetParameters reply: {e:?}"
+                            )))
+                        }
+                    }
+                }
+            });
+            match reply {
+                Ok(response) => {
+                    let r = response.results.first().ok_or_else(|| {
+                        ClientError::Dds("a SetParameters reply without a result".into())
+                    })?;
+                    return Ok((r.successful, r.reason.clone()));
+                }
+                Err(ClientError::Timeout(_)) => continue,
+                Err(e) => return Err(e),
+            }
+        }
     }
 
     pub fn publish_plan(&self, plan: &msg::ContactPlan) -> Result<(), ClientError> {
