@@ -4,7 +4,7 @@
 //! (`centroidal_core::solve::Planner`).
 //!
 //! The node binary is spawned on a random ROS domain with `replan_rate` 1000 (so the
-//! rate limit never delays a replan); a ros2-client participant publishes 1000 states at
+//! rate limit never delays a replan); a `PlannerClient` publishes 1000 states at
 //! 50 Hz, each slightly different (a real replan each time), and matches each reply by
 //! its header stamp (= the state's stamp). The plan is scenarios/capture_double_support
 //! (one 1 s phase, 51 knots). The stamps advance 1 µs per state, so every replan solves
@@ -26,9 +26,8 @@
 
 use centroidal_core::solve::Planner;
 use centroidal_msgs::messages as msg;
-use centroidal_ros::{qos, type_name};
+use centroidal_ros::client::{ClientOptions, PlannerClient};
 use centroidal_session::{convert, Scenario};
-use ros2_client::{Context, ContextOptions, Name, NodeName, NodeOptions};
 use std::collections::HashMap;
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
@@ -238,73 +237,28 @@ fn over_dds(
             .spawn()
             .expect("the node binary starts"),
     );
-    let context = Context::with_options(ContextOptions::new().domain_id(domain)).unwrap();
-    let mut peer = context
-        .new_node(
-            NodeName::new("/", "latency_bench").unwrap(),
-            NodeOptions::new()
-                .enable_rosout(false)
-                .start_parameter_services(false),
-        )
-        .unwrap();
-    let topic = |base: &str, ty: &str, q: &ros2_client::QosProfile| {
-        peer.create_topic(&Name::new("/centroidal", base).unwrap(), type_name(ty), q)
-            .unwrap()
-    };
-    let plan_topic = topic("contact_plan", "ContactPlan", &qos::latched());
-    let state_topic = topic("state", "CentroidalState", &qos::state_writer());
-    let trajectory_topic = topic("trajectory", "CentroidalTrajectory", &qos::latched());
-    let plan_writer = peer
-        .create_publisher::<msg::ContactPlan>(&plan_topic, None)
-        .unwrap();
-    let state_writer = peer
-        .create_publisher::<msg::CentroidalState>(&state_topic, None)
-        .unwrap();
-    let reader = peer
-        .create_subscription::<msg::CentroidalTrajectory>(
-            &trajectory_topic,
-            Some(qos::latched().history(ros2_client::qos::History::KeepLast { depth: 50 })),
-        )
-        .unwrap();
-    let spinner = peer.spinner().unwrap();
-    std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
-    let start = Instant::now();
-    while state_writer.get_subscription_count(&peer) == 0 {
-        assert!(
-            start.elapsed() < Duration::from_secs(30),
-            "the node was not discovered"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    std::thread::sleep(Duration::from_millis(500));
+    let client = PlannerClient::with_options(
+        domain,
+        "latency_bench",
+        ClientOptions {
+            trajectory_depth: 50,
+            ..ClientOptions::default()
+        },
+    )
+    .unwrap();
+    client.wait_for_planner(Duration::from_secs(30)).unwrap();
 
-    // The plan, then a warm-up state that it is solved from; the plan's stamp is zero,
-    // so it starts at that state's time.
+    // The plan, then a warm-up state that it is solved from (repeated until answered:
+    // the node's best-effort reader may match the client's writer after the client saw
+    // the match); the plan's stamp is zero, so it starts at that state's time.
     let base = 1_000_000.0;
     let mut plan_message = scenario.plan.clone();
     plan_message.plan_id = "latency".into();
-    plan_writer.publish(plan_message).unwrap();
     let warm = state(scenario, 0, base - 1e-3);
+    client
+        .plan(&plan_message, &warm, Duration::from_secs(60), |_| {})
+        .expect("an answer to the warm-up state");
     let key = |t: &msg::Time| (t.sec, t.nanosec);
-    let warm_key = key(&warm.header.stamp);
-    let start = Instant::now();
-    let mut last_publish = Instant::now() - Duration::from_secs(1);
-    'warm: loop {
-        assert!(
-            start.elapsed() < Duration::from_secs(60),
-            "no answer to the warm-up state"
-        );
-        if last_publish.elapsed() > Duration::from_millis(200) {
-            state_writer.publish(warm.clone()).unwrap();
-            last_publish = Instant::now();
-        }
-        while let Ok(Some((t, _))) = reader.take() {
-            if key(&t.header.stamp) == warm_key {
-                break 'warm;
-            }
-        }
-        std::thread::sleep(Duration::from_millis(2));
-    }
 
     let mut sent: HashMap<(i32, u32), Instant> = HashMap::with_capacity(count);
     let mut latencies = Vec::with_capacity(count);
@@ -319,14 +273,14 @@ fn over_dds(
         if k < count && now >= next {
             let s = state(scenario, k + 1, base);
             sent.insert(key(&s.header.stamp), Instant::now());
-            state_writer.publish(s).unwrap();
+            client.publish_state(&s).unwrap();
             k += 1;
             next += period;
             if k == count {
                 deadline = Some(Instant::now() + Duration::from_secs(2));
             }
         }
-        while let Ok(Some((t, _))) = reader.take() {
+        while let Ok(Some(t)) = client.take_trajectory() {
             if let Some(at) = sent.get(&key(&t.header.stamp)) {
                 let latency = at.elapsed().as_secs_f64();
                 latencies.push(latency);
@@ -338,7 +292,7 @@ fn over_dds(
         }
         std::thread::sleep(Duration::from_micros(200));
     }
-    drop(peer);
+    drop(client);
     drop(node); // SIGTERM: a recording node finishes its file
     let _ = std::fs::remove_file(&params);
     latencies.sort_by(f64::total_cmp);

@@ -11,14 +11,15 @@
 
 use centroidal_msgs::messages as msg;
 use centroidal_session::Scenario;
-use ros2_client::rcl_interfaces::{SetParametersRequest, SetParametersResponse};
-use ros2_client::{Name, Parameter, ParameterValue, QosProfile, ServiceMapping, ServiceTypeName};
+use ros2_client::ParameterValue;
 use std::io::Read;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 mod node_support;
-use node_support::{python, random_domain, repo, NodeProcess, PlannerPeer, CYCLONEDDS_URI};
+use node_support::{
+    planner_client_with, python, random_domain, repo, wait_for_planner, NodeProcess, CYCLONEDDS_URI,
+};
 
 /// SIGTERM and a clean exit, saying so in the log.
 fn terminate_cleanly(node: NodeProcess) -> String {
@@ -78,10 +79,6 @@ fn node_serves_an_independent_cyclone_dds_peer() {
     assert!(log.contains("INVALID_PLAN"), "{log}");
 }
 
-fn service_qos() -> QosProfile {
-    QosProfile::publisher_default().history(ros2_client::qos::History::KeepLast { depth: 1 })
-}
-
 fn knot_spacing(t: &msg::CentroidalTrajectory) -> f64 {
     t.knots[1].time_from_start.seconds() - t.knots[0].time_from_start.seconds()
 }
@@ -103,75 +100,25 @@ fn set_parameters_changes_the_next_trajectory_knot_spacing() {
         &["--params-file", params.to_str().unwrap()],
     );
 
-    let mut planner_peer = PlannerPeer::new(domain, "param_test_peer", None);
-    let client = planner_peer
-        .node
-        .create_client::<SetParametersRequest, SetParametersResponse>(
-            ServiceMapping::Enhanced,
-            &Name::new("/centroidal_planner", "set_parameters").unwrap(),
-            &ServiceTypeName::new("rcl_interfaces", "SetParameters"),
-            service_qos(),
-            service_qos(),
-        )
-        .unwrap();
-    planner_peer.spin();
-    let PlannerPeer {
-        node: peer,
-        plan_writer,
-        state_writer,
-        reader,
-        ..
-    } = &planner_peer;
+    let (client, ()) = planner_client_with(domain, "param_test_peer", None, true, |_| Ok(()));
+    wait_for_planner(&client, &node, Duration::from_secs(30));
 
     let scenario = Scenario::load(&repo().join("scenarios/capture_double_support.yaml")).unwrap();
-    let wait_until = |what: &str, limit: Duration, mut f: Box<dyn FnMut() -> bool + '_>| {
-        let start = Instant::now();
-        while !f() {
-            assert!(
-                start.elapsed() < limit,
-                "{what}: not within {limit:?}:\n{}",
-                node.log()
-            );
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    };
-    wait_until(
-        "the node's state reader matched",
-        Duration::from_secs(30),
-        Box::new(|| state_writer.get_subscription_count(peer) > 0),
-    );
     let mut state = scenario.state.clone();
     state.header.stamp = msg::Time {
         sec: 500,
         nanosec: 0,
     };
 
+    // The final answer; the client repeats the state until the first answer, as an
+    // estimator would (replan_rate 0: no replans from it).
     let solve = |plan_id: &str| -> msg::CentroidalTrajectory {
         let mut plan = scenario.plan.clone();
         plan.plan_id = plan_id.into();
-        plan_writer.publish(plan).unwrap();
-        let mut got = None;
-        let mut last_state = Instant::now() - Duration::from_secs(1);
-        wait_until(
-            &format!("a trajectory for {plan_id}"),
-            Duration::from_secs(60),
-            Box::new(|| {
-                // The node's best-effort reader may match our writer later than our
-                // writer matched it, and drops what comes before: keep publishing the
-                // state, as an estimator would (replan_rate 0: no replans from it).
-                if last_state.elapsed() > Duration::from_millis(200) {
-                    state_writer.publish(state.clone()).unwrap();
-                    last_state = Instant::now();
-                }
-                while let Ok(Some((t, _))) = reader.take() {
-                    if t.plan_id == plan_id {
-                        got = Some(t);
-                    }
-                }
-                got.is_some()
-            }),
-        );
-        got.unwrap()
+        let answers = client
+            .plan(&plan, &state, Duration::from_secs(60), |_| {})
+            .unwrap_or_else(|e| panic!("{e}:\n{}", node.log()));
+        answers.into_iter().last().unwrap()
     };
 
     // Independently of the planner: knot 0 at the state, exact dynamics, cones.
@@ -200,33 +147,10 @@ fn set_parameters_changes_the_next_trajectory_knot_spacing() {
     check_physics(&first);
 
     // SetParameters, as `ros2 param set /centroidal_planner time_step 0.05` sends it.
-    // The request is retried until answered: it is lost if sent before discovery.
     let set = |name: &str, value: ParameterValue| -> (bool, String) {
-        let request = || SetParametersRequest {
-            parameter: vec![Parameter {
-                name: name.into(),
-                value: value.clone(),
-            }
-            .into()],
-        };
-        let start = Instant::now();
-        loop {
-            assert!(
-                start.elapsed() < Duration::from_secs(30),
-                "no SetParameters reply"
-            );
-            let id = client.send_request(request()).unwrap();
-            let sent = Instant::now();
-            while sent.elapsed() < Duration::from_secs(1) {
-                if let Ok(Some((rid, response))) = client.receive_response() {
-                    if rid == id {
-                        let r = &response.results[0];
-                        return (r.successful, r.reason.clone());
-                    }
-                }
-                std::thread::sleep(Duration::from_millis(10));
-            }
-        }
+        client
+            .set_parameter(name, value, Duration::from_secs(30))
+            .unwrap_or_else(|e| panic!("{e}:\n{}", node.log()))
     };
     let (ok, reason) = set("time_step", ParameterValue::Double(-1.0));
     assert!(!ok, "a negative time_step was accepted");
@@ -252,7 +176,6 @@ fn set_parameters_changes_the_next_trajectory_knot_spacing() {
     check_physics(&second);
 
     drop(client);
-    drop(planner_peer);
     terminate_cleanly(node);
     let _ = std::fs::remove_file(params);
 }

@@ -16,6 +16,7 @@
 mod node_support;
 
 use centroidal_msgs::messages as msg;
+use centroidal_ros::client::PlannerClient;
 use centroidal_ros::{qos, type_name, visualization};
 use centroidal_session::Scenario;
 use node_support::*;
@@ -53,16 +54,11 @@ fn new_node(context: &Context, name: &str) -> ros2_client::Node {
         .unwrap()
 }
 
-fn wait_matched(peer: &PlannerPeer, node: &NodeProcess) {
-    let start = Instant::now();
-    while peer.state_writer.get_subscription_count(&peer.node) == 0
-        || peer.plan_writer.get_subscription_count(&peer.node) == 0
-    {
-        assert!(start.elapsed() < Duration::from_secs(30), "{}", node.log());
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    // The node's readers may match our writers a little after ours matched them.
-    std::thread::sleep(Duration::from_millis(300));
+/// The robot stack's client once the node and it match both ways (by discovery events).
+fn matched_client(domain: u16, name: &str, node: &NodeProcess) -> PlannerClient {
+    let client = planner_client(domain, name, None);
+    wait_for_planner(&client, node, Duration::from_secs(30));
+    client
 }
 
 fn state_now(scenario: &Scenario, k: u64) -> msg::CentroidalState {
@@ -148,9 +144,7 @@ fn late_transient_local_subscriber_gets_at_most_depth_old_trajectories_after_fas
         .unwrap();
 
     // The robot stack streaming states (reliable trajectory reader of depth 1).
-    let mut stack = PlannerPeer::new(domain, "history_stack", None);
-    stack.spin();
-    wait_matched(&stack, &node);
+    let stack = matched_client(domain, "history_stack", &node);
     let scenario = Scenario::load(&repo().join("scenarios/capture_double_support.yaml")).unwrap();
     let mut plan = scenario.plan.clone();
     plan.plan_id = "fast".into();
@@ -172,7 +166,7 @@ fn late_transient_local_subscriber_gets_at_most_depth_old_trajectories_after_fas
             stack.state_writer.publish(state_now(&scenario, k)).unwrap();
             next_state += Duration::from_millis(10);
         }
-        while let Ok(Some(_)) = stack.reader.take() {
+        while let Ok(Some(_)) = stack.trajectory_reader.take() {
             published += 1;
         }
         while let Ok(Some(_)) = viewer_trajectory.take() {
@@ -186,7 +180,7 @@ fn late_transient_local_subscriber_gets_at_most_depth_old_trajectories_after_fas
     }
     // The last solves end and reach the stack.
     std::thread::sleep(Duration::from_millis(1500));
-    while let Ok(Some(_)) = stack.reader.take() {
+    while let Ok(Some(_)) = stack.trajectory_reader.take() {
         published += 1;
     }
     eprintln!(
@@ -207,16 +201,11 @@ fn late_transient_local_subscriber_gets_at_most_depth_old_trajectories_after_fas
 
     // A second robot stack subscribes late (reliable, TRANSIENT_LOCAL; a deep reader
     // queue, so that it keeps all it is sent) and sends a plan of its own at once.
-    let mut late = PlannerPeer::new(domain, "history_late", Some(10_000));
     let subscribed = Instant::now();
-    late.spin();
-    while late.plan_writer.get_subscription_count(&late.node) == 0
-        || late.state_writer.get_subscription_count(&late.node) == 0
-    {
-        assert!(subscribed.elapsed() < Duration::from_secs(30));
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    std::thread::sleep(Duration::from_millis(200));
+    let late = planner_client(domain, "history_late", Some(10_000));
+    // The plan is latched (the node's reader gets it whenever it matches) and the
+    // states are repeated below until the answer.
+    wait_for_planner(&late, &node, Duration::from_secs(30));
     let mut own = plan.clone();
     own.plan_id = "late".into();
     late.plan_writer.publish(own).unwrap();
@@ -236,7 +225,7 @@ fn late_transient_local_subscriber_gets_at_most_depth_old_trajectories_after_fas
             late.state_writer.publish(state_now(&scenario, k)).unwrap();
             next_state += Duration::from_millis(100);
         }
-        while let Ok(Some((t, _))) = late.reader.take() {
+        while let Ok(Some((t, _))) = late.trajectory_reader.take() {
             if t.plan_id == "late" {
                 answer = Some((sent.elapsed(), t.solve_time));
                 break;
@@ -340,10 +329,21 @@ fn samples_right_behind_a_large_trajectory_arrive_without_a_later_publication() 
         .create_subscription::<visualization::MarkerArray>(&m, None)
         .unwrap();
 
-    let mut stack = PlannerPeer::new(domain, "behind_stack", None);
-    stack.spin();
-    wait_matched(&stack, &node);
+    let stack = matched_client(domain, "behind_stack", &node);
     let scenario = Scenario::load(&repo().join("scenarios/capture_double_support.yaml")).unwrap();
+    // Each round below sends one state: first make sure the node's state reader has
+    // matched the stack's writer (discovery may say so later on the node's side than on
+    // ours), by a plan whose state is repeated until it is answered.
+    let mut handshake = scenario.plan.clone();
+    handshake.plan_id = "behind-handshake".into();
+    stack
+        .plan(
+            &handshake,
+            &state_now(&scenario, 0),
+            Duration::from_secs(60),
+            |_| {},
+        )
+        .unwrap_or_else(|e| panic!("{e}:\n{}", node.log()));
 
     let delay_of = |info: &ros2_client::MessageInfo| {
         let source = info
@@ -396,7 +396,7 @@ fn samples_right_behind_a_large_trajectory_arrive_without_a_later_publication() 
             "round {round}: received trajectory, path, markers = {got:?} within 30 s:\n{}",
             node.log()
         );
-        while let Ok(Some(_)) = stack.reader.take() {}
+        while let Ok(Some(_)) = stack.trajectory_reader.take() {}
         // The node's next publication comes with the next round.
         std::thread::sleep(Duration::from_millis(500));
     }
@@ -436,12 +436,12 @@ const AFTER_LEASE: Duration = Duration::from_secs(62);
 
 /// The time from a plan to its trajectory at `stack`, less the solve: the median of
 /// five plans, in seconds.
-fn answer_delay(stack: &PlannerPeer, scenario: &Scenario, tag: &str, k: &mut u64) -> f64 {
+fn answer_delay(stack: &PlannerClient, scenario: &Scenario, tag: &str, k: &mut u64) -> f64 {
     let mut delays = vec![];
     for i in 0..5 {
         let mut plan = scenario.plan.clone();
         plan.plan_id = format!("{tag}-{i}");
-        while let Ok(Some(_)) = stack.reader.take() {}
+        while let Ok(Some(_)) = stack.trajectory_reader.take() {}
         stack.plan_writer.publish(plan.clone()).unwrap();
         let sent = Instant::now();
         let mut next_state = sent;
@@ -455,7 +455,7 @@ fn answer_delay(stack: &PlannerPeer, scenario: &Scenario, tag: &str, k: &mut u64
                 stack.state_writer.publish(state_now(scenario, *k)).unwrap();
                 next_state += Duration::from_millis(200);
             }
-            if let Ok(Some((t, _))) = stack.reader.take() {
+            if let Ok(Some((t, _))) = stack.trajectory_reader.take() {
                 if t.plan_id == plan.plan_id {
                     break sent.elapsed().as_secs_f64() - t.solve_time;
                 }
@@ -483,7 +483,7 @@ fn dead_peer_inner() {
     else {
         return;
     };
-    let _peer = PlannerPeer::new(domain, &format!("dead_{}", std::process::id()), Some(10));
+    let _peer = planner_client(domain, &format!("dead_{}", std::process::id()), Some(10));
     println!("peer up");
     std::thread::sleep(Duration::from_secs(600));
 }
@@ -492,9 +492,7 @@ fn dead_peer_inner() {
 fn dead_peers_cost_nothing_once_their_lease_expires() {
     let domain = random_domain(2);
     let node = NodeProcess::start(domain, "dead-peers", &[]);
-    let mut stack = PlannerPeer::new(domain, "dead_peers_stack", None);
-    stack.spin();
-    wait_matched(&stack, &node);
+    let stack = matched_client(domain, "dead_peers_stack", &node);
     let scenario = Scenario::load(&repo().join("scenarios/capture_double_support.yaml")).unwrap();
     let mut k = 0u64;
     let alone = answer_delay(&stack, &scenario, "alone", &mut k);
@@ -529,7 +527,7 @@ fn dead_peers_cost_nothing_once_their_lease_expires() {
         k += 1;
         stack.state_writer.publish(state_now(&scenario, k)).unwrap();
         std::thread::sleep(Duration::from_millis(100));
-        while let Ok(Some(_)) = stack.reader.take() {}
+        while let Ok(Some(_)) = stack.trajectory_reader.take() {}
     }
     let expired = answer_delay(&stack, &scenario, "dead-lease-expired", &mut k);
     let rss_expired = node.rss_kb();

@@ -10,14 +10,12 @@
 mod node_support;
 
 use centroidal_msgs::messages as msg;
+use centroidal_ros::client::PlannerClient;
 use centroidal_session::settings::NodeSettings;
 use centroidal_session::Scenario;
 use node_support::physics::{cone_violation, dynamics_residual, start_error};
 use node_support::*;
-use ros2_client::rcl_interfaces::{SetParametersRequest, SetParametersResponse};
-use ros2_client::{
-    Client, Name, Parameter, ParameterValue, QosProfile, ServiceMapping, ServiceTypeName,
-};
+use ros2_client::ParameterValue;
 use std::time::{Duration, Instant};
 
 const LIMIT: Duration = Duration::from_secs(120);
@@ -232,76 +230,27 @@ fn short_plan(s: &Scenario, id: &str) -> msg::ContactPlan {
 }
 
 struct Peer {
-    inner: PlannerPeer,
+    inner: PlannerClient,
     clock: ros2_client::Publisher<centroidal_ros::clock::Clock>,
-    parameters: Client<SetParametersRequest, SetParametersResponse>,
 }
 
 impl Peer {
-    fn new(domain: u16) -> Peer {
-        let mut inner = PlannerPeer::new(domain, "params_test_peer", Some(50));
-        let clock_topic = inner
-            .node
-            .create_topic(
-                &Name::new("/", "clock").unwrap(),
-                ros2_client::MessageTypeName::new("rosgraph_msgs", "Clock"),
-                &centroidal_ros::qos::state_writer(),
-            )
-            .unwrap();
-        let clock = inner.node.create_publisher(&clock_topic, None).unwrap();
-        let service_qos = QosProfile::publisher_default()
-            .history(ros2_client::qos::History::KeepLast { depth: 1 });
-        let parameters = inner
-            .node
-            .create_client(
-                ServiceMapping::Enhanced,
-                &Name::new("/centroidal_planner", "set_parameters").unwrap(),
-                &ServiceTypeName::new("rcl_interfaces", "SetParameters"),
-                service_qos.clone(),
-                service_qos,
-            )
-            .unwrap();
-        inner.spin();
-        Peer {
-            inner,
-            clock,
-            parameters,
-        }
+    /// The planner client with a SetParameters client and a /clock writer, once the
+    /// node's topics match it.
+    fn new(domain: u16, node: &NodeProcess) -> Peer {
+        let (inner, clock) =
+            planner_client_with(domain, "params_test_peer", Some(50), true, clock_writer);
+        wait_for_planner(&inner, node, LIMIT);
+        Peer { inner, clock }
     }
 
-    /// SetParameters of one parameter, retried until answered (a request sent before
-    /// discovery is lost). Returns (successful, reason).
+    /// SetParameters of one parameter (`PlannerClient::set_parameter`). Returns
+    /// (successful, reason).
     fn set(&self, node: &mut NodeProcess, name: &str, value: ParameterValue) -> (bool, String) {
-        let start = Instant::now();
-        loop {
-            node.assert_alive();
-            assert!(
-                start.elapsed() < LIMIT,
-                "no SetParameters reply:\n{}",
-                node.log()
-            );
-            let request = SetParametersRequest {
-                parameter: vec![Parameter {
-                    name: name.into(),
-                    value: value.clone(),
-                }
-                .into()],
-            };
-            let Ok(id) = self.parameters.send_request(request) else {
-                std::thread::sleep(Duration::from_millis(50));
-                continue;
-            };
-            let sent = Instant::now();
-            while sent.elapsed() < Duration::from_secs(1) {
-                if let Ok(Some((rid, response))) = self.parameters.receive_response() {
-                    if rid == id {
-                        let r = &response.results[0];
-                        return (r.successful, r.reason.clone());
-                    }
-                }
-                std::thread::sleep(Duration::from_millis(10));
-            }
-        }
+        node.assert_alive();
+        self.inner
+            .set_parameter(name, value, LIMIT)
+            .unwrap_or_else(|e| panic!("{e}:\n{}", node.log()))
     }
 
     /// Publishes `plan` and, every 100 ms until its final answer arrives, the wall time
@@ -330,7 +279,7 @@ impl Peer {
                 self.inner.state_writer.publish(state.clone()).unwrap();
                 last = Some(Instant::now());
             }
-            while let Ok(Some((t, _))) = self.inner.reader.take() {
+            while let Ok(Some((t, _))) = self.inner.trajectory_reader.take() {
                 if t.plan_id == plan.plan_id
                     && !t
                         .message
@@ -405,7 +354,7 @@ fn every_parameter_at_its_edges_and_inside_through_set_parameters() {
     let domain = random_domain(0);
     let dir = tmp("params-set");
     let mut node = NodeProcess::start(domain, "params-set", &[]);
-    let peer = Peer::new(domain);
+    let peer = Peer::new(domain, &node);
     let s = scenario();
     let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
     let names: Vec<&str> = NodeSettings::names().collect();
@@ -497,7 +446,7 @@ fn every_parameter_at_its_edges_and_inside_through_a_params_file() {
             &format!("params-file-{round}"),
             &["--params-file", file.to_str().unwrap()],
         );
-        let peer = Peer::new(domain);
+        let peer = Peer::new(domain, &node);
         let plan = short_plan(&s, &format!("file_round_{round}"));
         let (answer, state) = peer.answer(&mut node, &s, &plan);
         eprintln!(

@@ -19,6 +19,7 @@
 mod node_support;
 
 use centroidal_msgs::messages as msg;
+use centroidal_ros::client::PlannerClient;
 use centroidal_session::Scenario;
 use node_support::physics::{
     cone_violation, duration_ns, dynamics_residual, final_speed, ns, start_error,
@@ -71,7 +72,7 @@ fn plan(scenario: &Scenario, id: &str, start: f64, duration: f64) -> msg::Contac
 }
 
 struct Loop<'a> {
-    peer: &'a PlannerPeer,
+    peer: &'a PlannerClient,
     node: &'a mut NodeProcess,
     received: Vec<msg::CentroidalTrajectory>,
 }
@@ -95,7 +96,7 @@ impl Loop<'_> {
                     last = Some(Instant::now());
                 }
             }
-            while let Ok(Some((t, _))) = self.peer.reader.take() {
+            while let Ok(Some((t, _))) = self.peer.trajectory_reader.take() {
                 self.received.push(t.clone());
                 if done(&t) {
                     return t;
@@ -201,22 +202,14 @@ fn a_robot_stack_loop_follows_the_time_rules() {
         "    time_step: 0.1\n    replan_rate: 20.0\n    max_state_age: 0.5\n    clock_tolerance: 0.5\n",
     );
     let mut node = NodeProcess::start(domain, "time", &["--params-file", file.to_str().unwrap()]);
-    let mut peer = PlannerPeer::new(domain, "time_test_peer", Some(50));
-    peer.spin();
+    let peer = planner_client(domain, "time_test_peer", Some(50));
+    wait_for_planner(&peer, &node, LIMIT);
     let s = scenario();
     let mut lp = Loop {
         peer: &peer,
         node: &mut node,
         received: Vec::new(),
     };
-    let start = Instant::now();
-    while peer.state_writer.get_subscription_count(&peer.node) == 0 {
-        assert!(
-            start.elapsed() < LIMIT,
-            "the node's state reader never matched"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
 
     // 1. The previous session's last state, 4 s before the new plan's T0: not planned
     //    from; the node says why and waits, then plans from a fresh state.
@@ -292,7 +285,7 @@ fn a_robot_stack_loop_follows_the_time_rules() {
             );
             peer.state_writer.publish(state).unwrap();
         }
-        while let Ok(Some((t, _))) = peer.reader.take() {
+        while let Ok(Some((t, _))) = peer.trajectory_reader.take() {
             if t.plan_id != p2.plan_id || t.header.stamp == first.header.stamp {
                 continue;
             }
@@ -325,7 +318,7 @@ fn a_robot_stack_loop_follows_the_time_rules() {
     // the stale state below must be 0.2 s older than.
     let settle = Instant::now();
     while settle.elapsed() < Duration::from_millis(500) {
-        while let Ok(Some((t, _))) = peer.reader.take() {
+        while let Ok(Some((t, _))) = peer.trajectory_reader.take() {
             if t.plan_id == p2.plan_id && t.header.stamp.seconds() > latest.header.stamp.seconds() {
                 latest = t;
             }
@@ -414,31 +407,14 @@ fn with_use_sim_time_the_clock_is_the_clock_topic() {
         "simtime",
         &["--params-file", file.to_str().unwrap()],
     );
-    let mut peer = PlannerPeer::new(domain, "simtime_test_peer", Some(50));
-    let clock_topic = peer
-        .node
-        .create_topic(
-            &ros2_client::Name::new("/", "clock").unwrap(),
-            ros2_client::MessageTypeName::new("rosgraph_msgs", "Clock"),
-            &centroidal_ros::qos::state_writer(),
-        )
-        .unwrap();
-    let clock = peer
-        .node
-        .create_publisher::<Clock>(&clock_topic, None)
-        .unwrap();
-    peer.spin();
+    let (peer, clock) =
+        planner_client_with(domain, "simtime_test_peer", Some(50), false, clock_writer);
     let s = scenario();
-    let start = Instant::now();
-    while peer.state_writer.get_subscription_count(&peer.node) == 0
-        || clock.get_subscription_count(&peer.node) == 0
-    {
-        assert!(
-            start.elapsed() < LIMIT,
-            "the node's readers never matched:\n{}",
-            node.log()
-        );
-        std::thread::sleep(Duration::from_millis(20));
+    wait_for_planner(&peer, &node, LIMIT);
+    if let Err(e) = peer.wait_for(LIMIT, "the node's /clock reader did not match", |c| {
+        clock.get_subscription_count(&c.node) > 0
+    }) {
+        panic!("{e}:\n{}", node.log());
     }
     let mut lp = Loop {
         peer: &peer,
@@ -461,7 +437,7 @@ fn with_use_sim_time_the_clock_is_the_clock_topic() {
     let answer = loop {
         clock.publish(tick(1000.25)).unwrap();
         peer.state_writer.publish(unstamped.clone()).unwrap();
-        if let Ok(Some((t, _))) = peer.reader.take() {
+        if let Ok(Some((t, _))) = peer.trajectory_reader.take() {
             if t.plan_id == p1.plan_id {
                 break t;
             }

@@ -250,23 +250,62 @@ pub fn planner_client(
     name: &str,
     reader_depth: Option<usize>,
 ) -> centroidal_ros::client::PlannerClient {
+    planner_client_with(domain, name, reader_depth, false, |_| Ok(())).0
+}
+
+/// [`planner_client`], with a client of the node's `set_parameters` service when
+/// `parameters` (`PlannerClient::set_parameter`), and with entities of the test's own
+/// on its node (a /clock writer), made before its spinner starts
+/// (`PlannerClient::with_entities` says why).
+pub fn planner_client_with<T>(
+    domain: u16,
+    name: &str,
+    reader_depth: Option<usize>,
+    parameters: bool,
+    make: impl FnOnce(&mut ros2_client::Node) -> Result<T, ros2_client::CreateError>,
+) -> (centroidal_ros::client::PlannerClient, T) {
     use centroidal_ros::client::{ClientOptions, PlannerClient};
-    PlannerClient::with_options(
-        domain,
+    PlannerClient::with_entities(
+        ros2_client::ContextOptions::new().domain_id(domain),
         name,
         ClientOptions {
             trajectory_depth: reader_depth.unwrap_or(1),
             capture_region: false,
+            parameters_of: parameters.then(|| "/centroidal_planner".to_string()),
         },
+        make,
     )
     .unwrap()
 }
 
-// Tests that add entities of their own to the peer's node (a /clock writer, parameter
-// clients) keep this peer, which spins only once they are made: with the client's
-// spinner already running, creating a writer hung once in RustDDS
-// (`InnerPublisher::create_datawriter`, failing to hand the writer to the event loop,
-// drops it while holding the publisher's lock, which the writer's drop takes again).
+/// Waits (by discovery events) until `node` and `client` match both ways, or fails
+/// with the node's log.
+pub fn wait_for_planner(
+    client: &centroidal_ros::client::PlannerClient,
+    node: &NodeProcess,
+    limit: Duration,
+) {
+    if let Err(e) = client.wait_for_planner(limit) {
+        panic!("{e}:\n{}", node.log());
+    }
+}
+
+/// A `/clock` writer (rosgraph_msgs/Clock, best effort as rclcpp's ClockQoS), for
+/// [`planner_client_with`].
+pub fn clock_writer(
+    node: &mut ros2_client::Node,
+) -> Result<ros2_client::Publisher<centroidal_ros::clock::Clock>, ros2_client::CreateError> {
+    let topic = node.create_topic(
+        &ros2_client::Name::new("/", "clock").unwrap(),
+        ros2_client::MessageTypeName::new("rosgraph_msgs", "Clock"),
+        &centroidal_ros::qos::state_writer(),
+    )?;
+    node.create_publisher(&topic, None)
+}
+
+// node_sros2 keeps this peer: its participants are made with DDS-Security options and
+// it names the entity a permissions file forbids. Like the client, it makes its
+// entities before it spins (`PlannerClient::with_entities` says why).
 /// A ros2-client participant speaking the node's topics: plan and state writers and a
 /// trajectory reader with the node's QoS (the reader's history depth may be raised).
 pub struct PlannerPeer {
