@@ -483,8 +483,12 @@ fn dead_peer_inner() {
     else {
         return;
     };
-    let _peer = planner_client(domain, &format!("dead_{}", std::process::id()), Some(10));
-    println!("peer up");
+    let peer = planner_client(domain, &format!("dead_{}", std::process::id()), Some(10));
+    // Matched both ways, and the node's latched trajectory delivered: all that a live
+    // subscriber costs the node (the parent waits for this line).
+    peer.wait_for_planner(Duration::from_secs(60)).unwrap();
+    peer.next_trajectory(Duration::from_secs(60)).unwrap();
+    println!("dead peer up");
     std::thread::sleep(Duration::from_secs(600));
 }
 
@@ -505,16 +509,25 @@ fn dead_peers_cost_nothing_once_their_lease_expires() {
                     "--exact",
                     "dead_peer_inner",
                     "--test-threads=1",
+                    "--nocapture",
                 ])
                 .env("CENTROIDAL_HISTORY_PEER_DOMAIN", domain.to_string())
-                .stdout(std::process::Stdio::null())
+                .stdout(std::process::Stdio::piped())
                 .stderr(std::process::Stdio::null())
                 .spawn()
                 .unwrap()
         })
         .collect();
-    // Discovery both ways, and the latched samples delivered to each.
-    std::thread::sleep(Duration::from_secs(8));
+    // Discovery both ways, and the latched trajectory delivered to each: each says so
+    // (or exits, failing, within its own timeouts).
+    for p in &mut peers {
+        use std::io::BufRead;
+        let up = std::io::BufReader::new(p.stdout.take().unwrap())
+            .lines()
+            .map_while(Result::ok)
+            .any(|line| line.contains("dead peer up"));
+        assert!(up, "a dead peer never matched the node:\n{}", node.log());
+    }
     let rss_alive = node.rss_kb();
     for p in &mut peers {
         let _ = p.kill();
