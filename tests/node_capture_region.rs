@@ -85,13 +85,7 @@ fn session(
         .create_subscription::<PolygonStamped>(&topic, None)
         .unwrap();
 
-    let start = Instant::now();
-    while peer.state_writer.get_subscription_count(&peer.node) == 0
-        || peer.plan_writer.get_subscription_count(&peer.node) == 0
-    {
-        assert!(start.elapsed() < Duration::from_secs(30), "{}", node.log());
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    wait_for_planner(&peer, &node, Duration::from_secs(30));
     let scenario = Scenario::load(&repo().join("scenarios/capture_double_support.yaml")).unwrap();
     let mut state = scenario.state.clone();
     state.header.stamp = msg::Time::from_seconds(wall_time());
