@@ -368,10 +368,10 @@ impl Planner {
                 &mut ds,
             );
             let (dx, dy) = rhs.split_at(n);
-            let newton_com_step = max_com_of_step(&dx, layout);
+            let newton_com_step = max_com_of_step(dx, layout);
             // What the full Newton step changes: the momentum per unit mass (linearised,
             // eq. 37) at every knot, and the objective in the Gauss-Newton model.
-            let momentum_step = max_linearized_momentum_step(&it.x, &dx, layout);
+            let momentum_step = max_linearized_momentum_step(&it.x, dx, layout);
             let predicted_change = {
                 let p = cost.p();
                 let mut quad = 0.0;
