@@ -131,19 +131,12 @@ impl PlannerClient {
     /// `/clock` writer, parameter clients) made by `make` on the client's node, which
     /// returns them; wait for their matches with [`Self::wait_for`].
     ///
-    /// They are made, like the client's own, before the spinner starts, and no entity
-    /// should be added to [`Self::node`] afterwards: RustDDS's
-    /// `Publisher::create_datawriter` holds the publisher's lock (`Publisher::inner`,
-    /// a `std::sync::Mutex`) for the whole of `InnerPublisher::create_datawriter`, and
-    /// when that fails after the `DataWriter` is built (the writer cannot be handed to
-    /// the participant's event loop, the discovery database is poisoned, a security
-    /// check fails) the `DataWriter` is dropped inside the call; its `Drop` calls
-    /// `Publisher::remove_writer`, which takes the same lock again on the same thread:
-    /// `Publisher::inner` -> `Publisher::inner`, a hang instead of an error. The hang
-    /// was seen in the tests when a writer was made while the spinner was running
-    /// (the spinner creates its own readers as it starts, on the participant's event
-    /// loop); made before it, as the node makes its entities, it was never seen. The
-    /// lock itself is RustDDS's (vendor/rustdds, `src/dds/pubsub.rs`).
+    /// They are made, like the client's own, before the spinner starts. (RustDDS's
+    /// `Publisher::create_datawriter` held the publisher's lock while a writer whose
+    /// creation failed after it was built was dropped, and that drop took the same lock
+    /// again: a hang instead of an error, seen in the tests when a writer was made while
+    /// the spinner was running. vendor/rustdds-0.15.1-publisher-lock.patch makes the
+    /// creation without the lock, so such a failure is now returned.)
     pub fn with_entities<T>(
         context: ContextOptions,
         name: &str,
