@@ -188,3 +188,93 @@ fn docs_security_lists_the_permissions_the_keystore_grants_and_the_variables() {
         "docs/security.md's variables and those crates/ros/src/security.rs reads"
     );
 }
+
+/// A number written with as many digits as it is known to: the unit of its last digit.
+fn last_digit_unit(written: &str) -> f64 {
+    let (mantissa, exponent) = match written.split_once('e') {
+        Some((m, e)) => (m, e.parse::<i32>().expect("an exponent")),
+        None => (written, 0),
+    };
+    let decimals = mantissa.split_once('.').map_or(0, |(_, d)| d.len()) as i32;
+    10f64.powi(exponent - decimals)
+}
+
+/// README.md's scenario table is what `centroidal plan` prints for each shipped
+/// scenario with the default settings: knots, variables, iterations and the last
+/// iteration's cost (to the digits written), or an empty cell where it does not converge.
+#[test]
+fn readme_scenario_table_is_what_the_cli_gives() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
+    let section = readme
+        .split("\n## ")
+        .find(|s| s.starts_with("Scenario files\n"))
+        .expect("README.md has a section Scenario files");
+    let rows: Vec<Vec<String>> = section
+        .lines()
+        .filter(|l| l.starts_with("| `"))
+        .map(|l| l.split('|').map(|c| c.trim().to_string()).collect())
+        .collect();
+    let mut shipped: Vec<String> = std::fs::read_dir(root.join("scenarios"))
+        .unwrap()
+        .filter_map(|e| {
+            let name = e.unwrap().file_name().into_string().unwrap();
+            name.strip_suffix(".yaml").map(str::to_string)
+        })
+        .collect();
+    shipped.sort();
+    let mut listed: Vec<String> = rows.iter().map(|r| r[1].trim_matches('`').into()).collect();
+    listed.sort();
+    assert_eq!(
+        listed, shipped,
+        "README.md's table lists every shipped scenario once"
+    );
+    for row in &rows {
+        let name = row[1].trim_matches('`');
+        let (knots, variables, iterations, cost) = (&row[3], &row[4], &row[5], &row[6]);
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_centroidal"))
+            .arg("plan")
+            .arg(root.join("scenarios").join(format!("{name}.yaml")))
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&out.stdout).into_owned()
+            + &String::from_utf8_lossy(&out.stderr);
+        let first = text
+            .lines()
+            .find(|l| l.starts_with("plan '"))
+            .unwrap_or_else(|| panic!("{name}: no plan line:\n{text}"));
+        assert!(
+            first.contains(&format!(" {knots} knots, {variables} variables,")),
+            "{name}: README says {knots} knots, {variables} variables; the CLI: {first}"
+        );
+        let status = text
+            .lines()
+            .find_map(|l| l.strip_prefix("status: "))
+            .unwrap_or_else(|| panic!("{name}: no status:\n{text}"));
+        if iterations.is_empty() {
+            assert_ne!(
+                status, "CONVERGED",
+                "{name}: README says it does not converge"
+            );
+            continue;
+        }
+        assert_eq!(status, "CONVERGED", "{name}:\n{text}");
+        // The iteration rows: number, cost, step, QP ms, IPM iterations, residual.
+        let last = text
+            .lines()
+            .filter(|l| {
+                let cells: Vec<&str> = l.split_whitespace().collect();
+                cells.len() == 6 && cells[0].parse::<usize>().is_ok()
+            })
+            .last()
+            .unwrap_or_else(|| panic!("{name}: no iteration rows:\n{text}"));
+        let cells: Vec<&str> = last.split_whitespace().collect();
+        assert_eq!(cells[0], iterations, "{name}: P6 iterations:\n{text}");
+        let got: f64 = cells[1].parse().unwrap();
+        let written: f64 = cost.parse().unwrap();
+        assert!(
+            (got - written).abs() <= last_digit_unit(cost),
+            "{name}: README says cost {cost}, the CLI {got:e}"
+        );
+    }
+}
