@@ -23,14 +23,10 @@ use centroidal_msgs::{cdr, messages as msg};
 use centroidal_record::scan::{self, Event};
 use centroidal_record::writer::MessageTimes;
 use centroidal_record::{schema, BagOptions, FileNaming, Recorder, RecorderOptions};
-use centroidal_ros::{qos, type_name};
+use centroidal_ros::client::{ClientOptions, PlannerClient};
 use centroidal_session::replay;
 use centroidal_session::{convert, Scenario};
-use ros2_client::rcl_interfaces::{SetParametersRequest, SetParametersResponse};
-use ros2_client::{
-    Client, Context, ContextOptions, Name, Node, NodeName, NodeOptions, Parameter, ParameterValue,
-    Publisher, QosProfile, ServiceMapping, ServiceTypeName, Subscription,
-};
+use ros2_client::{ParameterValue, Subscription};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
@@ -77,71 +73,34 @@ fn wait_until(what: &str, limit: Duration, log: &dyn Fn() -> String, mut f: impl
     }
 }
 
-/// A ros2-client peer: writes plans and states, reads trajectories, sets parameters.
+/// A ros2-client peer (a [`PlannerClient`]): writes plans and states, reads
+/// trajectories, sets parameters.
 struct Peer {
-    plan_writer: Publisher<msg::ContactPlan>,
-    state_writer: Publisher<msg::CentroidalState>,
-    reader: Subscription<msg::CentroidalTrajectory>,
-    parameters: Client<SetParametersRequest, SetParametersResponse>,
+    client: PlannerClient,
     /// The stamp of every state published, in order (repeats included).
     sent_states: std::cell::RefCell<Vec<msg::Time>>,
-    node: Node,
-    _context: Context,
 }
 
 impl Peer {
     fn new(domain: u16) -> Peer {
-        let context = Context::with_options(ContextOptions::new().domain_id(domain)).unwrap();
-        let mut node = context
-            .new_node(
-                NodeName::new("/", "record_test_peer").unwrap(),
-                NodeOptions::new()
-                    .enable_rosout(false)
-                    .start_parameter_services(false),
-            )
-            .unwrap();
-        let topic = |node: &mut Node, base: &str, ty: &str, q: &QosProfile| {
-            node.create_topic(&Name::new("/centroidal", base).unwrap(), type_name(ty), q)
-                .unwrap()
-        };
-        let plan_topic = topic(&mut node, "contact_plan", "ContactPlan", &qos::latched());
-        let state_topic = topic(&mut node, "state", "CentroidalState", &qos::state_writer());
-        let trajectory_topic = topic(
-            &mut node,
-            "trajectory",
-            "CentroidalTrajectory",
-            &qos::latched(),
-        );
-        let service_qos = QosProfile::publisher_default()
-            .history(ros2_client::qos::History::KeepLast { depth: 1 });
-        let parameters = node
-            .create_client(
-                ServiceMapping::Enhanced,
-                &Name::new("/centroidal_planner", "set_parameters").unwrap(),
-                &ServiceTypeName::new("rcl_interfaces", "SetParameters"),
-                service_qos.clone(),
-                service_qos,
-            )
-            .unwrap();
-        let mut peer = Peer {
-            plan_writer: node.create_publisher(&plan_topic, None).unwrap(),
-            state_writer: node.create_publisher(&state_topic, None).unwrap(),
-            reader: node
-                .create_subscription(
-                    &trajectory_topic,
-                    Some(
-                        qos::latched().history(ros2_client::qos::History::KeepLast { depth: 100 }),
-                    ),
-                )
-                .unwrap(),
-            parameters,
+        let client = PlannerClient::with_options(
+            domain,
+            "record_test_peer",
+            ClientOptions {
+                trajectory_depth: 100,
+                capture_region: false,
+                parameters_of: Some("/centroidal_planner".into()),
+            },
+        )
+        .unwrap();
+        Peer {
+            client,
             sent_states: Default::default(),
-            node,
-            _context: context,
-        };
-        let spinner = peer.node.spinner().unwrap();
-        std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
-        peer
+        }
+    }
+
+    fn reader(&self) -> &Subscription<msg::CentroidalTrajectory> {
+        &self.client.trajectory_reader
     }
 
     fn wait_for_node(&self, log: &dyn Fn() -> String) {
@@ -149,7 +108,12 @@ impl Peer {
             "the node's state reader matched",
             Duration::from_secs(30),
             log,
-            || self.state_writer.get_subscription_count(&self.node) > 0,
+            || {
+                self.client
+                    .state_writer
+                    .get_subscription_count(&self.client.node)
+                    > 0
+            },
         );
     }
 
@@ -165,7 +129,7 @@ impl Peer {
     ) -> msg::CentroidalTrajectory {
         let mut plan = scenario.plan.clone();
         plan.plan_id = plan_id.into();
-        self.plan_writer.publish(plan).unwrap();
+        self.client.plan_writer.publish(plan).unwrap();
         let mut got = None;
         let mut last_state = Instant::now() - Duration::from_secs(1);
         wait_until(
@@ -177,7 +141,7 @@ impl Peer {
                     self.publish_state(state.clone());
                     last_state = Instant::now();
                 }
-                while let Ok(Some((t, _))) = self.reader.take() {
+                while let Ok(Some((t, _))) = self.reader().take() {
                     if t.plan_id == plan_id {
                         got = Some(t);
                     }
@@ -190,37 +154,16 @@ impl Peer {
 
     fn publish_state(&self, state: msg::CentroidalState) {
         self.sent_states.borrow_mut().push(state.header.stamp);
-        self.state_writer.publish(state).unwrap();
+        self.client.state_writer.publish(state).unwrap();
     }
 
-    /// SetParameters, as `ros2 param set` sends it; retried until answered (a request
-    /// sent before discovery is lost). Returns (successful, reason).
+    /// SetParameters, as `ros2 param set` sends it ([`PlannerClient::set_parameter`]:
+    /// waits for the service by discovery, resends until answered). Returns
+    /// (successful, reason).
     fn set(&self, name: &str, value: ParameterValue) -> (bool, String) {
-        let start = Instant::now();
-        loop {
-            assert!(
-                start.elapsed() < Duration::from_secs(30),
-                "no SetParameters reply"
-            );
-            let request = SetParametersRequest {
-                parameter: vec![Parameter {
-                    name: name.into(),
-                    value: value.clone(),
-                }
-                .into()],
-            };
-            let id = self.parameters.send_request(request).unwrap();
-            let sent = Instant::now();
-            while sent.elapsed() < Duration::from_secs(1) {
-                if let Ok(Some((rid, response))) = self.parameters.receive_response() {
-                    if rid == id {
-                        let r = &response.results[0];
-                        return (r.successful, r.reason.clone());
-                    }
-                }
-                std::thread::sleep(Duration::from_millis(10));
-            }
-        }
+        self.client
+            .set_parameter(name, value, Duration::from_secs(30))
+            .unwrap_or_else(|e| panic!("SetParameters {name}: {e}"))
     }
 }
 
@@ -412,7 +355,7 @@ fn a_killed_node_leaves_its_closed_chunks_and_recover_makes_the_file_valid() {
         // The pace of a state estimator (50 Hz), not a wait for the node.
         std::thread::sleep(Duration::from_millis(20));
     }
-    while let Ok(Some(_)) = peer.reader.take() {}
+    while let Ok(Some(_)) = peer.reader().take() {}
     node.assert_alive();
     // SAFETY: kill(2) on our own child's pid.
     assert_eq!(
@@ -845,7 +788,7 @@ fn realtime_replay_drives_a_running_node_at_the_recorded_pace() {
         "the node's trajectory writer matched",
         Duration::from_secs(30),
         &log,
-        || peer.reader.get_publisher_count(&peer.node) > 0,
+        || peer.reader().get_publisher_count(&peer.client.node) > 0,
     );
     let started = Instant::now();
     let replay = Command::new(env!("CARGO_BIN_EXE_centroidal"))
@@ -875,7 +818,7 @@ fn realtime_replay_drives_a_running_node_at_the_recorded_pace() {
         Duration::from_secs(60),
         &log,
         || {
-            while let Ok(Some((t, _))) = peer.reader.take() {
+            while let Ok(Some((t, _))) = peer.reader().take() {
                 if t.plan_id == "realtime" {
                     got.push(t);
                 }
@@ -1022,7 +965,7 @@ fn replay_redoes_a_session_with_many_replans() {
         let sent = state.header.stamp;
         peer.publish_state(state);
         let take = |finals: &mut i32, latest: &mut msg::CentroidalTrajectory| {
-            while let Ok(Some((t, _))) = peer.reader.take() {
+            while let Ok(Some((t, _))) = peer.reader().take() {
                 if t.plan_id == "many_replans"
                     && !t
                         .message

@@ -18,6 +18,9 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
+/// The longest the match wait goes without rechecking the matches, events or not.
+const MATCH_RECHECK: Duration = Duration::from_millis(50);
+
 /// How the replay talks to the node.
 #[derive(Debug, Clone)]
 pub struct RealtimeOptions {
@@ -26,7 +29,8 @@ pub struct RealtimeOptions {
     pub remaps: Vec<Remap>,
     /// Longest wait for the node's subscriptions to be discovered.
     pub match_timeout: Duration,
-    /// Wait after discovery, so that the node's readers have matched the writers too.
+    /// Wait after discovery, so that the node's readers have matched the writers too
+    /// (the node's best-effort state reader sends nothing that would tell).
     pub settle: Duration,
     /// Wait after the last message before leaving.
     pub linger: Duration,
@@ -215,6 +219,18 @@ pub fn replay_realtime(
         .spinner()
         .map_err(|e| format!("cannot start the spinner: {e:?}"))?;
     let spinner_thread = std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
+    // Discovery events (as in PlannerClient::wait_for) wake the match wait below.
+    let (event_sender, events) = std::sync::mpsc::channel();
+    if let Some(status) = node.status_receiver() {
+        // Ends when the node drops its senders or the receiver below is gone.
+        std::thread::spawn(move || {
+            while status.recv_blocking().is_ok() {
+                if event_sender.send(()).is_err() {
+                    break;
+                }
+            }
+        });
+    }
 
     progress(&format!(
         "waiting for subscribers on {} (ROS domain {})",
@@ -236,14 +252,18 @@ pub fn replay_realtime(
             .or_else(|| states.map(|(t, _)| t.clone()))
     };
     while let Some(topic) = unmatched(&node) {
-        if started.elapsed() > options.match_timeout {
+        let left = options.match_timeout.saturating_sub(started.elapsed());
+        if left.is_zero() {
             return Err(format!(
                 "no subscriber on {topic} within {:?}: is `centroidal node` running on ROS domain {}?",
                 options.match_timeout, options.domain_id
             ));
         }
-        std::thread::sleep(Duration::from_millis(20));
+        // A discovery event or the recheck period, whichever comes first.
+        let _ = events.recv_timeout(left.min(MATCH_RECHECK));
     }
+    // Not an event: the node's state reader is best effort, so nothing (no ACKNACK)
+    // tells this writer that the node's reader has matched it in turn.
     std::thread::sleep(options.settle);
 
     progress(&format!(
