@@ -8,11 +8,13 @@
 //!   SetParameters call with rmw_fastrtps' request/reply mapping, which changes the next
 //!   trajectory's knot spacing (and a refused value, with its reason);
 //! - `large_trajectories_reach_fast_dds_and_cyclone_intact`: trajectories of 0.5 to 2 MB
-//!   from the node's publisher reach a Fast DDS reader and a Cyclone DDS reader at once,
-//!   each equal, field by field, to what was published (each listener serializes the
-//!   value it decoded again and the test decodes that with its own CDR reader);
-//! - `large_trajectories_survive_packet_loss`: the same reliable delivery, to Fast DDS
-//!   and to Cyclone DDS at once, with 5% of the UDP datagrams dropped at random, inside
+//!   from the node's publisher reach a Fast DDS 2.9 reader, an rclpy reader (ROS 2
+//!   Jazzy's rmw_fastrtps_cpp, Fast DDS 2.14, the pip venv of scripts/rclpy-env.sh) and a
+//!   Cyclone DDS reader at once, each equal, field by field, to what was published (each
+//!   listener serializes the value it decoded again and the test decodes that with its
+//!   own CDR reader);
+//! - `large_trajectories_survive_packet_loss`: the same reliable delivery, to the three
+//!   at once, with 5% of the UDP datagrams dropped at random, inside
 //!   a private network namespace (`unshare -n`, loss by an nftables rule, since this
 //!   kernel has no netem), with loopback's MTU of 65536 and with an Ethernet MTU of 1500:
 //!   trajectories of 10 and 200 kB, each within 1 s of publication (issue 16's bound);
@@ -23,7 +25,8 @@
 //! bound, the only time limits in these tests are hang guards (minutes), far above any
 //! delivery time.
 //!
-//! A missing tool (Fast DDS, unshare, nft) is a failure, not a skip: CI installs them.
+//! A missing tool (Fast DDS, the rclpy venv, unshare, nft) is a failure, not a skip: CI
+//! installs them.
 
 use centroidal_msgs::{cdr, messages as msg};
 use centroidal_ros::{qos, type_name};
@@ -44,6 +47,12 @@ use node_support::{
 /// The Fast DDS peer: $CENTROIDAL_FASTDDS_PEER (scripts/test.sh sets it), else built now.
 fn fastdds_peer() -> PathBuf {
     installed_path("CENTROIDAL_FASTDDS_PEER", "scripts/fastdds-peer.sh")
+}
+
+/// The interpreter of the pip ROS 2 Jazzy venv: $CENTROIDAL_RCLPY_PYTHON (scripts/test.sh
+/// sets it), else installed now by scripts/rclpy-env.sh.
+fn rclpy_python() -> PathBuf {
+    installed_path("CENTROIDAL_RCLPY_PYTHON", "scripts/rclpy-env.sh")
 }
 
 #[test]
@@ -127,6 +136,32 @@ impl Listener {
             .env("ROS_DOMAIN_ID", domain.to_string())
             .env("CENTROIDAL_LISTEN_DUMP", dump);
         Listener::start("fastdds", c, events)
+    }
+
+    /// rclpy on ROS 2 Jazzy's rmw_fastrtps_cpp (Fast DDS 2.14), the node's own users
+    /// (tests/python/rclpy_peer.py `dds-listen`), with its default transports (shared
+    /// memory and UDPv4) but a /dev/shm of its own (a private mount namespace): Fast DDS
+    /// 2.9 and 2.14 name their shared-memory segments alike (`fastrtps_port<port>`, the
+    /// domain's ports) in incompatible layouts, and the 2.9 peer, opening the one 2.14
+    /// had made, aborted (boost::interprocess `segment_manager` assertion). A host runs
+    /// one Fast DDS version; the node, which speaks only UDP, is not involved.
+    fn rclpy(domain: u16, events: mpsc::Sender<Event>, dump: &Path) -> Listener {
+        let mut c = Command::new("unshare");
+        c.args([
+            "-m",
+            "sh",
+            "-c",
+            "mount -t tmpfs tmpfs /dev/shm && exec \"$@\"",
+            "sh",
+        ])
+        .arg(rclpy_python())
+        .arg(repo().join("tests/python/rclpy_peer.py"))
+        .arg("dds-listen")
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .env_remove("RMW_IMPLEMENTATION")
+        .env("PYTHONUNBUFFERED", "1")
+        .env("CENTROIDAL_LISTEN_DUMP", dump);
+        Listener::start("rclpy", c, events)
     }
 
     fn cyclone(domain: u16, events: mpsc::Sender<Event>, dump: &Path) -> Listener {
@@ -250,23 +285,24 @@ impl Publisher {
     }
 }
 
-/// A Fast DDS and a Cyclone DDS listener and the node's publisher on a domain of their
-/// own, matched on both sides.
+/// A Fast DDS 2.9, an rclpy (Fast DDS 2.14) and a Cyclone DDS listener and the node's
+/// publisher on a domain of their own, matched on both sides.
 struct DeliveryRig {
     publisher: Publisher,
     events: mpsc::Receiver<Event>,
     dumps: HashMap<&'static str, PathBuf>,
-    _listeners: [Listener; 2],
+    _listeners: [Listener; 3],
 }
 
 impl DeliveryRig {
     fn start(test: &str) -> DeliveryRig {
         let domain = random_domain(1);
-        let names = ["fastdds", "cyclone"];
+        let names = ["fastdds", "rclpy", "cyclone"];
         let dumps = dump_dirs(test, &names);
         let (tx, events) = mpsc::channel();
         let listeners = [
             Listener::fastdds(domain, tx.clone(), &dumps["fastdds"]),
+            Listener::rclpy(domain, tx.clone(), &dumps["rclpy"]),
             Listener::cyclone(domain, tx, &dumps["cyclone"]),
         ];
         let publisher = Publisher::new(domain);
@@ -426,6 +462,7 @@ fn in_lossy_namespace(inner: &str, loss_percent: u32, mtu: u32) {
         .arg(&exe)
         .env("CENTROIDAL_FASTDDS_PEER", fastdds_peer())
         .env("CENTROIDAL_PYTHON", python())
+        .env("CENTROIDAL_RCLPY_PYTHON", rclpy_python())
         .output()
         .expect("unshare runs (util-linux; needs root)");
     let text = format!(

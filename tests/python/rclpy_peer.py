@@ -23,6 +23,16 @@ physics); nothing is judged here except what only rclpy can see.
                             received, less the solve time; JSON on stdout.
     latency-service         from this fresh process: the first GetParameters request
                             -> its answer; JSON on stdout.
+    dds-listen              the delivery listener of tests/node_fastdds.rs and
+                            benches/dds_delivery.rs, as tests/python/dds_listen.py is
+                            for Cyclone DDS: a RELIABLE TRANSIENT_LOCAL KEEP_LAST(10)
+                            trajectory subscription printing "RECV <plan_id> <unix ns>
+                            <knots>" per sample, the time taken when rclpy hands over
+                            the serialized sample (raw=True), before it is decoded;
+                            "MATCHED n" when the matched writers change. With
+                            CENTROIDAL_LISTEN_DUMP=DIR the decoded sample, serialized
+                            again by rclpy, goes to DIR/<plan_id>.cdr before its RECV
+                            line. Ends when standard input closes.
 """
 
 import array
@@ -314,6 +324,43 @@ def latency_service():
                       "time_step": answer.values[0].double_value}), flush=True)
 
 
+def dds_listen():
+    import threading
+
+    from rclpy.event_handler import SubscriptionEventCallbacks
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    dump = os.environ.get("CENTROIDAL_LISTEN_DUMP", "")
+    node = rclpy.create_node("rclpy_delivery_listener")
+
+    def on_sample(raw):
+        now = time.time_ns()
+        t = deserialize_message(raw, CentroidalTrajectory)
+        if dump:
+            with open(os.path.join(dump, t.plan_id + ".cdr"), "wb") as f:
+                f.write(serialize_message(t))
+        print(f"RECV {t.plan_id} {now} {len(t.knots)}", flush=True)
+
+    def on_matched(status):
+        print(f"MATCHED {status.current_count}", flush=True)
+
+    node.create_subscription(
+        CentroidalTrajectory, "/centroidal/trajectory", on_sample, LATE, raw=True,
+        event_callbacks=SubscriptionEventCallbacks(matched=on_matched),
+    )
+    stdin_closed = threading.Event()
+
+    def wait_stdin():
+        for _ in sys.stdin:
+            pass
+        stdin_closed.set()
+
+    threading.Thread(target=wait_stdin, daemon=True).start()
+    while not stdin_closed.is_set():
+        rclpy.spin_once(node, timeout_sec=0.05)
+    node.destroy_node()
+
+
 def main():
     rclpy.init()
     try:
@@ -330,6 +377,8 @@ def main():
             latency_plan(args[0])
         elif mode == "latency-service":
             latency_service()
+        elif mode == "dds-listen":
+            dds_listen()
         else:
             sys.exit(f"unknown mode {mode}")
     finally:
