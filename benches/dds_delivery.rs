@@ -1,28 +1,39 @@
 //! `cargo bench --bench dds_delivery`: how long a CentroidalTrajectory takes from the
-//! node's publisher to a Fast DDS subscriber and to a Cyclone DDS subscriber, side by
-//! side, for trajectories from 10 kB to 2 MB (transport only: no solve is involved).
+//! node's publisher to a Fast DDS 2.9 subscriber, an rclpy subscriber (Fast DDS 2.14), a
+//! Cyclone DDS subscriber and a RustDDS one, side by side, for trajectories from 10 kB
+//! to 2 MB (transport only: no solve is involved).
 //!
 //! The publisher is the node's (ros2-client, default participant, the trajectory
-//! topic's QoS `qos::latched()`: reliable, transient local, keep last 1). The two
-//! subscribers run as their own processes on the same random ROS domain, both at once
-//! as in a mixed ROS 2 graph:
+//! topic's QoS `qos::latched()`: reliable, transient local, keep last 1). The
+//! subscribers run on the same random ROS domain, all at once as in a mixed ROS 2 graph:
 //! - Fast DDS 2.9 (tests/fastdds/peer.cpp `listen`, built by scripts/fastdds-peer.sh):
 //!   types from msg/ under rmw_fastrtps' names, default transports (SHM + UDPv4);
+//! - rclpy, ROS 2 Jazzy from PyPI with its default middleware rmw_fastrtps_cpp (Fast DDS
+//!   2.14, default transports), centroidal_msgs built by scripts/rclpy-env.sh
+//!   (tests/python/rclpy_peer.py `dds-listen`), with a /dev/shm of its own (a private
+//!   mount namespace, so it needs root), since Fast DDS 2.9 aborts on 2.14's
+//!   shared-memory segments of the same domain (tests/node_fastdds.rs);
 //! - Cyclone DDS (Python `cyclonedds`, tests/python/dds_listen.py);
 //! - RustDDS (ros2-client, a second participant in this process, over UDP like any
 //!   other; its time includes decoding the sample, which the others exclude).
 //!
-//! Each subscriber takes the time in its on_data_available listener, before decoding
-//! (CLOCK_REALTIME, the same clock as the publisher's), so the figure is the time from
-//! `publish()` to the sample being in the subscriber's reader: serialization,
-//! fragmentation, loopback, reassembly and any reliable repair. Each size is published
-//! `--reps` times (default 5) with the next publish only after both subscribers have the
-//! previous one; the table gives the median and the maximum.
+//! Each subscriber takes the time when it has the sample, before decoding
+//! (CLOCK_REALTIME, the same clock as the publisher's): Fast DDS and Cyclone in their
+//! on_data_available listener, rclpy in a raw (serialized) subscription's callback,
+//! after its executor's wake-up and take. So the figure is the time from `publish()` to
+//! the sample being in the subscriber's hands: serialization, fragmentation, loopback,
+//! reassembly and any reliable repair. Each size is published `--reps` times (default 5)
+//! with the next publish only after every subscriber has the previous one; the table
+//! gives the median and the maximum.
 //!
 //! Options: `--reps N`, `--sizes 10,20,...` (kB), `--label TEXT` (a heading, e.g. the
-//! RustDDS revision the binary was built with). In the benches' smoke mode
-//! (benches/support/smoke.rs: `CENTROIDAL_BENCH_SMOKE=1`, or no `--bench` argument as
-//! under `cargo test --all-targets`) one publish each of two sizes.
+//! RustDDS revision the binary was built with), `--loss PERCENT` and `--mtu BYTES`: the
+//! bench re-runs itself in a private network namespace (`unshare -n`, root) whose
+//! loopback has that MTU (default 65536) and drops that share of UDP datagrams at random
+//! (an nftables rule, as tests/node_fastdds.rs's packet-loss tests), and prints the count
+//! dropped. In the benches' smoke mode (benches/support/smoke.rs:
+//! `CENTROIDAL_BENCH_SMOKE=1`, or no `--bench` argument as under `cargo test
+//! --all-targets`) one publish each of two sizes, without loss.
 
 use centroidal_msgs::{cdr, messages as msg};
 use centroidal_ros::{qos, type_name};
@@ -159,7 +170,7 @@ fn knots_for(bytes: usize) -> usize {
     (bytes.saturating_sub(base) / per_knot).max(1)
 }
 
-const SUBSCRIBERS: [&str; 3] = ["fastdds", "cyclone", "rustdds"];
+const SUBSCRIBERS: [&str; 4] = ["fastdds", "rclpy", "cyclone", "rustdds"];
 
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -174,7 +185,44 @@ fn arg<T: std::str::FromStr>(name: &str) -> Option<T> {
         .and_then(|s| s.parse().ok())
 }
 
+/// With `--loss P` (and `--mtu M`), runs this bench again, with the same arguments,
+/// inside a private network namespace whose loopback has MTU M and drops P % of UDP
+/// datagrams at random on input, and returns true (the caller is done). The run inside
+/// is marked by CENTROIDAL_BENCH_NETNS.
+fn ran_in_lossy_namespace() -> bool {
+    let Some(loss) = arg::<u32>("--loss") else {
+        return false;
+    };
+    if std::env::var_os("CENTROIDAL_BENCH_NETNS").is_some() {
+        return false;
+    }
+    let mtu: u32 = arg("--mtu").unwrap_or(65536);
+    let script = format!(
+        "set -e; ip link set lo mtu {mtu} up; \
+         nft add table inet lossy; \
+         nft add chain inet lossy in '{{ type filter hook input priority 0; }}'; \
+         nft add rule inet lossy in meta l4proto udp numgen random mod 100 '<' {loss} counter drop; \
+         \"$0\" \"$@\"; \
+         echo \"$(nft list chain inet lossy in | grep -o 'packets [0-9]*') UDP datagrams dropped ({loss}%, MTU {mtu})\""
+    );
+    let status = Command::new("unshare")
+        .args(["-n", "sh", "-c", &script])
+        .arg(std::env::current_exe().unwrap())
+        .args(std::env::args().skip(1))
+        .env("CENTROIDAL_BENCH_NETNS", "1")
+        .status()
+        .expect("unshare runs (util-linux; needs root)");
+    assert!(
+        status.success(),
+        "the bench in the lossy namespace: {status}"
+    );
+    true
+}
+
 fn main() {
+    if ran_in_lossy_namespace() {
+        return;
+    }
     let measuring = !smoke::smoke();
     let reps: usize = arg("--reps").unwrap_or(if measuring { 5 } else { 1 });
     let sizes_kb: Vec<usize> = arg::<String>("--sizes")
@@ -192,6 +240,7 @@ fn main() {
 
     let peer = script_output("fastdds-peer.sh");
     let python = script_output("python-env.sh");
+    let rclpy_python = script_output("rclpy-env.sh");
     let nanos = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .unwrap()
@@ -208,8 +257,24 @@ fn main() {
         .env("ROS_DOMAIN_ID", domain.to_string())
         .env("CYCLONEDDS_URI", CYCLONEDDS_URI)
         .env("PYTHONPATH", repo().join("tests/python"));
+    let mut rclpy = Command::new("unshare");
+    rclpy
+        .args([
+            "-m",
+            "sh",
+            "-c",
+            "mount -t tmpfs tmpfs /dev/shm && exec \"$@\"",
+            "sh",
+        ])
+        .arg(&rclpy_python)
+        .arg(repo().join("tests/python/rclpy_peer.py"))
+        .arg("dds-listen")
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .env_remove("RMW_IMPLEMENTATION")
+        .env("PYTHONUNBUFFERED", "1");
     let _subscribers = [
         Subscriber::start("fastdds", fast, events_tx.clone()),
+        Subscriber::start("rclpy", rclpy, events_tx.clone()),
         Subscriber::start("cyclone", cyclone, events_tx),
     ];
 
@@ -269,10 +334,11 @@ fn main() {
         })
     });
 
-    // Both subscribers matched (each says so once its reader matched our writer).
+    // The three processes' subscribers matched (each says so once its reader matched
+    // our writer).
     let mut matched: HashMap<&str, bool> = HashMap::new();
     let start = Instant::now();
-    while matched.len() < 2 {
+    while matched.len() < 3 {
         let left = Duration::from_secs(60).saturating_sub(start.elapsed());
         match events.recv_timeout(left) {
             Ok((who, what, _)) if what.starts_with("MATCHED") && what != "MATCHED 0" => {
@@ -305,18 +371,20 @@ fn main() {
         println!("{label}");
     }
     println!(
-        "{:>9} {:>6} | {:>12} {:>12} | {:>12} {:>12} | {:>7} | {:>12} {:>12}",
+        "{:>9} {:>6} | {:>12} {:>12} | {:>12} {:>12} | {:>12} {:>12} | {:>7} | {:>12} {:>12}",
         "size kB",
         "knots",
         "FastDDS med",
         "FastDDS max",
+        "rclpy med",
+        "rclpy max",
         "Cyclone med",
         "Cyclone max",
         "ratio",
         "RustDDS med",
         "RustDDS max"
     );
-    println!("{}", "-".repeat(114));
+    println!("{}", "-".repeat(142));
     let mut worst_ratio: f64 = 0.0;
     for &kb in &sizes_kb {
         let knots = knots_for(kb * 1000);
@@ -349,19 +417,27 @@ fn main() {
             std::thread::sleep(Duration::from_millis(200));
         }
         let mut fast = times.remove("fastdds").unwrap();
+        let mut py = times.remove("rclpy").unwrap();
         let mut cyc = times.remove("cyclone").unwrap();
         let mut rust = times.remove("rustdds").unwrap();
         let max = |v: &[f64]| v.iter().cloned().fold(0.0, f64::max);
-        let (fmax, cmax, rmax) = (max(&fast), max(&cyc), max(&rust));
-        let (fmed, cmed, rmed) = (median(&mut fast), median(&mut cyc), median(&mut rust));
+        let (fmax, pmax, cmax, rmax) = (max(&fast), max(&py), max(&cyc), max(&rust));
+        let (fmed, pmed, cmed, rmed) = (
+            median(&mut fast),
+            median(&mut py),
+            median(&mut cyc),
+            median(&mut rust),
+        );
         let ratio = fmed / cmed;
         worst_ratio = worst_ratio.max(ratio);
         println!(
-            "{:>9.1} {:>6} | {:>9.2} ms {:>9.2} ms | {:>9.2} ms {:>9.2} ms | {:>6.2}x | {:>9.2} ms {:>9.2} ms",
+            "{:>9.1} {:>6} | {:>9.2} ms {:>9.2} ms | {:>9.2} ms {:>9.2} ms | {:>9.2} ms {:>9.2} ms | {:>6.2}x | {:>9.2} ms {:>9.2} ms",
             bytes as f64 / 1000.0,
             knots,
             fmed,
             fmax,
+            pmed,
+            pmax,
             cmed,
             cmax,
             ratio,
@@ -374,7 +450,9 @@ fn main() {
     if !measuring {
         smoke::done(
             "dds_delivery",
-            &format!("sizes {sizes_kb:?} kB reached Fast DDS, Cyclone DDS and RustDDS"),
+            &format!(
+                "sizes {sizes_kb:?} kB reached Fast DDS 2.9, rclpy (Fast DDS 2.14), Cyclone DDS and RustDDS"
+            ),
         );
     }
 }
