@@ -18,8 +18,11 @@
 //!   a private network namespace (`unshare -n`, loss by an nftables rule, since this
 //!   kernel has no netem), with loopback's MTU of 65536 and with an Ethernet MTU of 1500:
 //!   trajectories of 10 and 200 kB, each within 1 s of publication (issue 16's bound);
-//!   `largest_trajectories_survive_packet_loss` (a known failure, ignored) the same for 1
-//!   and 2 MB, within the hang guard.
+//!   `largest_trajectories_survive_packet_loss` the same for 1 and 2 MB, within the hang
+//!   guard;
+//! - `readers_back_after_their_lease_expired_get_the_next_sample`: the three listeners
+//!   stopped (SIGSTOP) past their participants' leases, then continued, get the next
+//!   sample.
 //!
 //! How fast they arrive is measured by benches/dds_delivery.rs, not here: but for that
 //! bound, the only time limits in these tests are hang guards (minutes), far above any
@@ -175,6 +178,18 @@ impl Listener {
     }
 }
 
+impl Listener {
+    /// Stops the listener's process (SIGSTOP) for `d`, then lets it go on (SIGCONT): a
+    /// participant that falls silent, as a stalled process or a cut link does.
+    fn pause(&self, d: Duration) {
+        let pid = self.child.id() as libc::pid_t;
+        // SAFETY: kill(2) on our own child's pid.
+        assert_eq!(unsafe { libc::kill(pid, libc::SIGSTOP) }, 0);
+        std::thread::sleep(d);
+        assert_eq!(unsafe { libc::kill(pid, libc::SIGCONT) }, 0);
+    }
+}
+
 impl Drop for Listener {
     fn drop(&mut self) {
         drop(self.stdin.take());
@@ -291,7 +306,7 @@ struct DeliveryRig {
     publisher: Publisher,
     events: mpsc::Receiver<Event>,
     dumps: HashMap<&'static str, PathBuf>,
-    _listeners: [Listener; 3],
+    listeners: [Listener; 3],
 }
 
 impl DeliveryRig {
@@ -312,7 +327,7 @@ impl DeliveryRig {
             publisher,
             events,
             dumps,
-            _listeners: listeners,
+            listeners,
         }
     }
 }
@@ -444,6 +459,42 @@ fn large_trajectories_reach_fast_dds_and_cyclone_intact() {
     }
 }
 
+/// Readers whose participants fell silent for longer than their lease (Cyclone DDS's is
+/// 10 s, Fast DDS's 20 s) and then came back, with the same GUIDs, as a stalled process
+/// or a cut link does: the writer's participant dropped them at the lease's end and
+/// must match them again when they announce themselves. Every listener gets the next
+/// sample (the topic is transient local, so one matched again late still gets it; the
+/// hang guard fails a reader never matched again).
+#[test]
+fn readers_back_after_their_lease_expired_get_the_next_sample() {
+    let rig = DeliveryRig::start("lease");
+    let (publisher, events, dumps) = (&rig.publisher, &rig.events, &rig.dumps);
+    deliver(
+        publisher,
+        events,
+        dumps,
+        &[10_000],
+        1,
+        Duration::from_secs(120),
+    );
+    std::thread::scope(|s| {
+        for listener in &rig.listeners {
+            s.spawn(|| listener.pause(Duration::from_secs(23)));
+        }
+    });
+    deliver(
+        publisher,
+        events,
+        dumps,
+        &[20_000],
+        1,
+        Duration::from_secs(120),
+    );
+    for dir in dumps.values() {
+        let _ = std::fs::remove_dir_all(dir);
+    }
+}
+
 /// Runs `inner` (an ignored test of this binary) in a private network namespace whose
 /// loopback drops `loss_percent` % of UDP datagrams at random on input (silently, as a
 /// network would) and has the given MTU.
@@ -491,13 +542,13 @@ fn large_trajectories_survive_packet_loss() {
     in_lossy_namespace("lossy_delivery_inner", 5, 1500);
 }
 
-// Known failure, left out of the suite: 1 and 2 MB under the same loss. After the
-// writer-locators patch, a 2 MB sample that Fast DDS got did not reach Cyclone DDS within
-// 120 s at MTU 1500 in 1 of 10 runs (each three of each size at both MTUs); not
-// diagnosed. `cargo test --release --test node_fastdds -- --ignored
-// largest_trajectories_survive_packet_loss` runs it.
+// 1 and 2 MB under the same loss, within the hang guard. Out of the suite as a known
+// failure until a 2 MB sample never reached Cyclone DDS (1 run in 10, then the first run
+// of two loops once rclpy was added): the Cyclone listener, busy with the sample before,
+// sent no SPDP past its lease, and RustDDS never matched it again when it came back
+// (vendor/rustdds-0.15.1-rediscovery-after-lease.patch; deterministically,
+// readers_back_after_their_lease_expired_get_the_next_sample).
 #[test]
-#[ignore = "known failure: a 2 MB sample under 5% loss at MTU 1500 once not delivered to Cyclone (issue 16)"]
 fn largest_trajectories_survive_packet_loss() {
     in_lossy_namespace("lossy_large_delivery_inner", 5, 65536);
     in_lossy_namespace("lossy_large_delivery_inner", 5, 1500);
