@@ -15,6 +15,11 @@
 //!   trajectory's permission is planned);
 //! - on the wire (a capture of every interface), the authorised plan's id is never in
 //!   plaintext under ENCRYPT, and is under SIGN (the capture's control);
+//! - the node's recording holds the authorised peers' plans and their trajectories,
+//!   decrypted, says the session was secured, and holds no key or certificate (RustDDS
+//!   and Fast DDS robot stacks);
+//! - fragmented samples (~100 kB and ~1 MB trajectories) arrive intact, field by field,
+//!   from secure RustDDS to secure Fast DDS, Fast DDS to RustDDS, and RustDDS to RustDDS;
 //! - Enforce refuses bad enclaves at start, naming the file; Permissive starts
 //!   unsecured and says so.
 
@@ -288,9 +293,14 @@ fn secure_node_serves_only_authorised_peers(protection: &str, offset: u16, set_p
     secure_node_serves(protection, protection, offset, set_parameters)
 }
 
-fn secure_node_serves(protection: &str, metadata: &str, offset: u16, set_parameters: bool) {
+/// RustDDS's and ros2-client's log on stderr with SROS2_DEBUG set (info and above).
+fn debug_log() {
     let _ = log::set_logger(&DEBUG_LOG);
     log::set_max_level(log::LevelFilter::Info);
+}
+
+fn secure_node_serves(protection: &str, metadata: &str, offset: u16, set_parameters: bool) {
+    debug_log();
     let keys = Keystores::with_metadata(
         // Its own per test: the tests of this process run at once.
         &format!("{protection}-{metadata}-{offset}").to_lowercase(),
@@ -478,26 +488,98 @@ fn secure_node_serves(protection: &str, metadata: &str, offset: u16, set_paramet
     // The recording: what the node received and sent, decrypted (the authorised plan
     // and its trajectory), its metadata saying the session was secured, and no key or
     // certificate in the file.
-    let mut plans = Vec::new();
-    let mut trajectories = Vec::new();
+    let recorded = check_secure_recording(
+        &record,
+        &Keystores::enclave(&keys.main, "/centroidal_planner"),
+    );
+    assert!(recorded.plans.contains(&authorised_id), "{recorded:?}");
+    assert!(
+        recorded.trajectories.contains(&authorised_id),
+        "{recorded:?}"
+    );
+    assert!(
+        !recorded.plans.iter().any(|p| p.contains("intruder")),
+        "{recorded:?}"
+    );
+}
+
+/// The plan ids of the plans and trajectories a secure session recorded.
+#[derive(Debug)]
+struct Recorded {
+    plans: Vec<String>,
+    trajectories: Vec<String>,
+}
+
+/// The output of `openssl ARGS` (the enclave's key and certificate in DER, for the
+/// recording's check).
+fn openssl(args: &[&str]) -> Vec<u8> {
+    let out = Command::new("openssl").args(args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "openssl {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out.stdout
+}
+
+/// Reads a recording of the secure node (enclave `enclave`): every record decodes, the
+/// `centroidal` metadata say the session was secured, and nothing in it (messages,
+/// metadata, attachments) holds PEM text, the enclave's certificate or private key in
+/// DER, or the private key's 32-byte scalar.
+fn check_secure_recording(record: &Path, enclave: &Path) -> Recorded {
+    let key = enclave.join("key.pem");
+    let cert = enclave.join("cert.pem");
+    let key_der = openssl(&["pkey", "-in", key.to_str().unwrap(), "-outform", "DER"]);
+    let cert_der = openssl(&["x509", "-in", cert.to_str().unwrap(), "-outform", "DER"]);
+    // The EC private key's scalar: the 32 bytes after the OCTET STRING tag 04 20 of
+    // its SEC1 form.
+    let sec1 = openssl(&["ec", "-in", key.to_str().unwrap(), "-outform", "DER"]);
+    let at = sec1
+        .windows(2)
+        .position(|w| w == [0x04, 0x20])
+        .expect("an EC private key");
+    let scalar = sec1[at + 2..at + 34].to_vec();
+    let secrets: Vec<(&str, Vec<u8>)> = vec![
+        ("PEM text", b"-----BEGIN".to_vec()),
+        ("the private key (DER)", key_der),
+        ("the certificate (DER)", cert_der),
+        ("the private key's scalar", scalar),
+    ];
+    let mut found = Vec::new();
+    let mut check = |what: &str, bytes: &[u8]| {
+        for (name, secret) in &secrets {
+            if bytes.windows(secret.len()).any(|w| w == secret.as_slice()) {
+                found.push(format!("{name} in {what}"));
+            }
+        }
+    };
+    let mut recorded = Recorded {
+        plans: Vec::new(),
+        trajectories: Vec::new(),
+    };
     let mut security = Vec::new();
-    let mut pem = false;
-    scan::scan(&record, |e| {
-        let has_pem = |b: &[u8]| b.windows(10).any(|w| w == b"-----BEGIN");
+    scan::scan(record, |e| {
         match &e {
-            Event::Message(m) => pem |= has_pem(&m.data),
-            Event::Metadata(m) => pem |= m.metadata.values().any(|v| has_pem(v.as_bytes())),
+            Event::Message(m) => check(&format!("a message on {}", m.channel.topic), &m.data),
+            Event::Metadata(m) => {
+                for (k, v) in &m.metadata {
+                    check(&format!("metadata {} {k}", m.name), v.as_bytes());
+                }
+            }
+            Event::Attachment(a) => check(&format!("attachment {}", a.name), &a.data),
             _ => {}
         }
         match e {
-            Event::Message(m) if m.channel.topic == "/centroidal/contact_plan" => {
-                plans.push(cdr::from_cdr::<msg::ContactPlan>(&m.data).unwrap().plan_id)
+            Event::Message(m) if m.channel.topic == "/centroidal/contact_plan" => recorded
+                .plans
+                .push(cdr::from_cdr::<msg::ContactPlan>(&m.data).unwrap().plan_id),
+            Event::Message(m) if m.channel.topic == "/centroidal/trajectory" => {
+                recorded.trajectories.push(
+                    cdr::from_cdr::<msg::CentroidalTrajectory>(&m.data)
+                        .unwrap()
+                        .plan_id,
+                )
             }
-            Event::Message(m) if m.channel.topic == "/centroidal/trajectory" => trajectories.push(
-                cdr::from_cdr::<msg::CentroidalTrajectory>(&m.data)
-                    .unwrap()
-                    .plan_id,
-            ),
             Event::Metadata(m) if m.name == "centroidal" => {
                 security.push(m.metadata.get("dds_security").cloned())
             }
@@ -506,16 +588,14 @@ fn secure_node_serves(protection: &str, metadata: &str, offset: u16, set_paramet
         Ok(())
     })
     .unwrap();
-    assert!(plans.contains(&authorised_id), "{plans:?}");
-    assert!(trajectories.contains(&authorised_id), "{trajectories:?}");
-    assert!(!plans.iter().any(|p| p.contains("intruder")), "{plans:?}");
     assert!(
         !security.is_empty()
             && security.iter().all(|s| s.as_deref()
                 == Some("SROS2 enclave /centroidal_planner (CN=/centroidal_planner): the messages are recorded decrypted")),
         "{security:?}"
     );
-    assert!(!pem, "PEM text (a key or certificate) in the recording");
+    assert!(found.is_empty(), "in the recording: {found:?}");
+    recorded
 }
 
 #[test]
@@ -572,10 +652,16 @@ fn secure_node_serves_fast_dds_peers(protection: &str, offset: u16) {
     std::fs::write(&plan, cdr::to_cdr(&scenario.plan)).unwrap();
     std::fs::write(&state_file, cdr::to_cdr(&state(&scenario))).unwrap();
     let peer = fastdds_peer();
+    let record = keys.root.join("session.mcap");
     let node = start_node(
         domain,
         &format!("sros2-fastdds-{protection}"),
-        &["--enclave", "/centroidal_planner"],
+        &[
+            "--enclave",
+            "/centroidal_planner",
+            "--record",
+            record.to_str().unwrap(),
+        ],
         &secure_env(&keys.main, "Enforce"),
     );
     wait_for(
@@ -714,6 +800,31 @@ fn secure_node_serves_fast_dds_peers(protection: &str, offset: u16) {
         wrong.join("\n"),
         report.join("\n")
     );
+
+    // The recording: the Fast DDS robot stack's plans and the node's trajectories for
+    // them, decrypted; the plan of the one peer allowed to plan without reading the
+    // trajectory, not those of the others; no key or certificate.
+    let recorded = check_secure_recording(
+        &record,
+        &Keystores::enclave(&keys.main, "/centroidal_planner"),
+    );
+    for id in [
+        "fastdds_peer_good_1",
+        "fastdds_peer_invalid",
+        "fastdds_peer_good_2",
+    ] {
+        let id = format!("{id}{suffix}");
+        assert!(recorded.plans.contains(&id), "{id}: {recorded:?}");
+        assert!(recorded.trajectories.contains(&id), "{id}: {recorded:?}");
+    }
+    for (name, _, (answered, _, _)) in &probes {
+        let id = format!("fastdds_probe_{name}{suffix}");
+        assert_eq!(
+            recorded.plans.contains(&id),
+            *answered,
+            "{name}: its plan recorded: {recorded:?}"
+        );
+    }
 }
 
 #[test]
@@ -815,4 +926,498 @@ fn enforce_refuses_bad_enclaves_naming_the_file_permissive_starts_unsecured() {
             && log.contains("truncated/cert.pem"),
         "{log}"
     );
+}
+
+/// A trajectory of about `bytes` serialized bytes (four contacts per knot), its values
+/// all distinct, so that a fragment misplaced or lost shows in the comparison.
+fn big_trajectory(plan_id: &str, bytes: usize) -> msg::CentroidalTrajectory {
+    let knot = |k: usize| {
+        let t = k as f64 * 0.005;
+        let v = |a: f64| msg::Vector3 {
+            x: a.sin(),
+            y: a.cos(),
+            z: a,
+        };
+        msg::CentroidalKnot {
+            time_from_start: msg::Duration::from_seconds(t),
+            com: msg::Point {
+                x: t,
+                y: -t,
+                z: 0.9,
+            },
+            com_velocity: v(t),
+            angular_momentum: v(2.0 * t),
+            wrenches: (0..4)
+                .map(|c| msg::Wrench {
+                    force: v(t + c as f64),
+                    torque: v(t - c as f64),
+                })
+                .collect(),
+        }
+    };
+    let per_knot = cdr::to_cdr(&knot(0)).len() - 4;
+    msg::CentroidalTrajectory {
+        plan_id: plan_id.into(),
+        contact_names: (0..4).map(|c| format!("contact_{c}")).collect(),
+        knots: (0..bytes / per_knot).map(knot).collect(),
+        ..Default::default()
+    }
+}
+
+/// `got` equal to `sent` in every field (the knots' floats bit for bit).
+fn assert_intact(who: &str, got: &msg::CentroidalTrajectory, sent: &msg::CentroidalTrajectory) {
+    assert_eq!(
+        got.knots.len(),
+        sent.knots.len(),
+        "{who}: {} knots",
+        sent.plan_id
+    );
+    if let Some(k) = (0..sent.knots.len()).find(|&k| got.knots[k] != sent.knots[k]) {
+        panic!(
+            "{who}: {} knot {k} differs:\n got {:?}\nsent {:?}",
+            sent.plan_id, got.knots[k], sent.knots[k]
+        );
+    }
+    let (mut got_rest, mut sent_rest) = (got.clone(), sent.clone());
+    got_rest.knots.clear();
+    sent_rest.knots.clear();
+    assert_eq!(
+        got_rest, sent_rest,
+        "{who}: {} outside the knots",
+        sent.plan_id
+    );
+}
+
+/// A secure ros2-client participant with the trajectory writer of the node (its
+/// enclave, QoS and type), on `domain`.
+struct SecureTrajectoryWriter {
+    publisher: ros2_client::Publisher<msg::CentroidalTrajectory>,
+    node: ros2_client::Node,
+    _context: ros2_client::Context,
+}
+
+impl SecureTrajectoryWriter {
+    fn new(domain: u16, enclave: &Path, name: &str) -> SecureTrajectoryWriter {
+        use centroidal_ros::{qos, type_name};
+        let context = ros2_client::Context::with_options(secure_options(domain, enclave)).unwrap();
+        let mut node = context
+            .new_node(
+                ros2_client::NodeName::new("/", name).unwrap(),
+                ros2_client::NodeOptions::new()
+                    .enable_rosout(false)
+                    .start_parameter_services(false),
+            )
+            .unwrap();
+        let topic = node
+            .create_topic(
+                &Name::new("/centroidal", "trajectory").unwrap(),
+                type_name("CentroidalTrajectory"),
+                &qos::latched(),
+            )
+            .unwrap();
+        let publisher = node.create_publisher(&topic, None).unwrap();
+        let spinner = node.spinner().unwrap();
+        std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
+        SecureTrajectoryWriter {
+            publisher,
+            node,
+            _context: context,
+        }
+    }
+
+    fn wait_subscribers(&self, n: usize, limit: Duration) {
+        let start = Instant::now();
+        while self.publisher.get_subscription_count(&self.node) < n {
+            assert!(
+                start.elapsed() < limit,
+                "the secure trajectory writer matched {} of {n} readers within {limit:?}",
+                self.publisher.get_subscription_count(&self.node)
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+/// The sizes of the large-sample tests: one DATA_FRAG datagram's worth and more
+/// (~100 kB, 2 datagrams), and ~1 MB (16 datagrams, hundreds of fragments).
+const LARGE_SIZES: [usize; 2] = [100_000, 1_000_000];
+
+/// Large trajectories from a secure RustDDS writer (the node's enclave) to a secure
+/// Fast DDS 2.9 reader (the robot stack's; tests/fastdds/peer.cpp `listen`, which
+/// writes each sample it decoded back to a file), compared field by field with what was
+/// published.
+fn secure_large_trajectories_reach_fast_dds(protection: &str, offset: u16) {
+    debug_log();
+    use std::io::{BufRead, BufReader};
+    let keys = Keystores::new(
+        &format!("large-fastdds-{}", protection.to_lowercase()),
+        protection,
+    );
+    let domain = random_domain(offset);
+    let dump = keys.root.join("dump");
+    std::fs::create_dir_all(&dump).unwrap();
+    let mut listener = Command::new(fastdds_peer())
+        .arg("listen")
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .env("CENTROIDAL_LISTEN_DUMP", &dump)
+        .env(
+            "CENTROIDAL_FASTDDS_ENCLAVE",
+            Keystores::enclave(&keys.main, "/robot_stack"),
+        )
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (tx, events) = std::sync::mpsc::channel::<String>();
+    let stdout = listener.stdout.take().unwrap();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+            let _ = tx.send(line);
+        }
+    });
+    let writer = SecureTrajectoryWriter::new(
+        domain,
+        &Keystores::enclave(&keys.main, "/centroidal_planner"),
+        "sros2_large_writer",
+    );
+    writer.wait_subscribers(1, Duration::from_secs(60));
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        for (i, &size) in LARGE_SIZES.iter().enumerate() {
+            let sent = big_trajectory(&format!("sros2_large_{size}_{i}"), size);
+            let bytes = cdr::to_cdr(&sent).len();
+            let start = Instant::now();
+            writer.publisher.publish(sent.clone()).unwrap();
+            let limit = Duration::from_secs(30);
+            loop {
+                let left = limit.saturating_sub(start.elapsed());
+                match events.recv_timeout(left) {
+                    Ok(line) if line.starts_with(&format!("RECV {} ", sent.plan_id)) => break,
+                    Ok(_) => {}
+                    Err(_) => panic!(
+                        "{protection}: {} ({bytes} B) did not reach the secure Fast DDS reader within {limit:?}",
+                        sent.plan_id
+                    ),
+                }
+            }
+            eprintln!(
+                "{protection}: {bytes} B to Fast DDS in {:.1} ms",
+                start.elapsed().as_secs_f64() * 1e3
+            );
+            let path = dump.join(format!("{}.cdr", sent.plan_id));
+            let got: msg::CentroidalTrajectory =
+                cdr::from_cdr(&std::fs::read(&path).unwrap()).unwrap();
+            assert_intact("Fast DDS", &got, &sent);
+        }
+    }));
+    drop(listener.stdin.take());
+    let _ = listener.wait();
+    if let Err(e) = result {
+        std::panic::resume_unwind(e);
+    }
+}
+
+#[test]
+fn secure_large_trajectories_reach_fast_dds_encrypt() {
+    secure_large_trajectories_reach_fast_dds("ENCRYPT", 8);
+}
+
+#[test]
+fn secure_large_trajectories_reach_fast_dds_sign() {
+    secure_large_trajectories_reach_fast_dds("SIGN", 9);
+}
+
+/// The same from one secure RustDDS participant to another (ros2-client both).
+fn secure_large_trajectories_rustdds_to_rustdds(protection: &str, offset: u16) {
+    debug_log();
+    use centroidal_ros::{qos, type_name};
+    let keys = Keystores::new(
+        &format!("large-rustdds-{}", protection.to_lowercase()),
+        protection,
+    );
+    let domain = random_domain(offset);
+    let context = ros2_client::Context::with_options(secure_options(
+        domain,
+        &Keystores::enclave(&keys.main, "/robot_stack"),
+    ))
+    .unwrap();
+    let mut node = context
+        .new_node(
+            ros2_client::NodeName::new("/", "sros2_large_reader").unwrap(),
+            ros2_client::NodeOptions::new()
+                .enable_rosout(false)
+                .start_parameter_services(false),
+        )
+        .unwrap();
+    let topic = node
+        .create_topic(
+            &Name::new("/centroidal", "trajectory").unwrap(),
+            type_name("CentroidalTrajectory"),
+            &qos::latched(),
+        )
+        .unwrap();
+    let reader = node
+        .create_subscription::<msg::CentroidalTrajectory>(&topic, None)
+        .unwrap();
+    let spinner = node.spinner().unwrap();
+    std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
+    let writer = SecureTrajectoryWriter::new(
+        domain,
+        &Keystores::enclave(&keys.main, "/centroidal_planner"),
+        "sros2_large_writer",
+    );
+    writer.wait_subscribers(1, Duration::from_secs(60));
+    for (i, &size) in LARGE_SIZES.iter().enumerate() {
+        let sent = big_trajectory(&format!("sros2_large_{size}_{i}"), size);
+        let bytes = cdr::to_cdr(&sent).len();
+        let start = Instant::now();
+        writer.publisher.publish(sent.clone()).unwrap();
+        let got = loop {
+            assert!(
+                start.elapsed() < Duration::from_secs(30),
+                "{protection}: {} ({bytes} B) did not reach the secure RustDDS reader within 30 s",
+                sent.plan_id
+            );
+            match reader.take() {
+                Ok(Some((t, _))) if t.plan_id == sent.plan_id => break t,
+                _ => std::thread::sleep(Duration::from_millis(2)),
+            }
+        };
+        eprintln!(
+            "{protection}: {bytes} B to RustDDS in {:.1} ms",
+            start.elapsed().as_secs_f64() * 1e3
+        );
+        assert_intact("RustDDS", &got, &sent);
+    }
+}
+
+#[test]
+fn secure_large_trajectories_rustdds_to_rustdds_encrypt() {
+    secure_large_trajectories_rustdds_to_rustdds("ENCRYPT", 10);
+}
+
+#[test]
+fn secure_large_trajectories_rustdds_to_rustdds_sign() {
+    secure_large_trajectories_rustdds_to_rustdds("SIGN", 11);
+}
+
+/// Large trajectories from a secure Fast DDS 2.9 writer (the node's enclave;
+/// tests/fastdds/peer.cpp `talk`) to a secure RustDDS reader (the robot stack's),
+/// compared field by field with what the files held.
+fn secure_large_trajectories_from_fast_dds(protection: &str, offset: u16) {
+    debug_log();
+    use centroidal_ros::{qos, type_name};
+    use std::io::{BufRead, BufReader};
+    let keys = Keystores::new(
+        &format!("large-from-fastdds-{}", protection.to_lowercase()),
+        protection,
+    );
+    let domain = random_domain(offset);
+    let sent: Vec<msg::CentroidalTrajectory> = LARGE_SIZES
+        .iter()
+        .enumerate()
+        .map(|(i, &size)| big_trajectory(&format!("sros2_fastdds_large_{size}_{i}"), size))
+        .collect();
+    let files: Vec<PathBuf> = sent
+        .iter()
+        .map(|t| {
+            let f = keys.root.join(format!("{}.cdr", t.plan_id));
+            std::fs::write(&f, cdr::to_cdr(t)).unwrap();
+            f
+        })
+        .collect();
+    let context = ros2_client::Context::with_options(secure_options(
+        domain,
+        &Keystores::enclave(&keys.main, "/robot_stack"),
+    ))
+    .unwrap();
+    let mut node = context
+        .new_node(
+            ros2_client::NodeName::new("/", "sros2_large_reader").unwrap(),
+            ros2_client::NodeOptions::new()
+                .enable_rosout(false)
+                .start_parameter_services(false),
+        )
+        .unwrap();
+    let topic = node
+        .create_topic(
+            &Name::new("/centroidal", "trajectory").unwrap(),
+            type_name("CentroidalTrajectory"),
+            &qos::latched(),
+        )
+        .unwrap();
+    let reader = node
+        .create_subscription::<msg::CentroidalTrajectory>(
+            &topic,
+            Some(qos::latched().history(ros2_client::qos::History::KeepLast { depth: 10 })),
+        )
+        .unwrap();
+    let spinner = node.spinner().unwrap();
+    std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
+    let mut talker = Command::new(fastdds_peer())
+        .arg("talk")
+        .arg("trajectory")
+        .args(&files)
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .env(
+            "CENTROIDAL_FASTDDS_ENCLAVE",
+            Keystores::enclave(&keys.main, "/centroidal_planner"),
+        )
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stdout = talker.stdout.take().unwrap();
+    let lines = std::thread::spawn(move || {
+        BufReader::new(stdout)
+            .lines()
+            .map_while(Result::ok)
+            .collect::<Vec<String>>()
+    });
+    let start = Instant::now();
+    let mut got = std::collections::HashMap::new();
+    while got.len() < sent.len() && start.elapsed() < Duration::from_secs(90) {
+        match reader.take() {
+            Ok(Some((t, _))) => {
+                eprintln!(
+                    "{protection}: {} from Fast DDS after {:.1} s",
+                    t.plan_id,
+                    start.elapsed().as_secs_f64()
+                );
+                got.insert(t.plan_id.clone(), t);
+            }
+            _ => std::thread::sleep(Duration::from_millis(2)),
+        }
+    }
+    drop(talker.stdin.take());
+    let _ = talker.wait();
+    let out = lines.join().unwrap().join("\n");
+    for t in &sent {
+        let g = got.get(&t.plan_id).unwrap_or_else(|| {
+            panic!(
+                "{protection}: {} ({} B) from the secure Fast DDS writer did not reach the secure RustDDS reader within 90 s; the writer said:\n{out}",
+                t.plan_id,
+                cdr::to_cdr(t).len()
+            )
+        });
+        assert_intact("RustDDS from Fast DDS", g, t);
+    }
+}
+
+#[test]
+fn secure_large_trajectories_from_fast_dds_encrypt() {
+    secure_large_trajectories_from_fast_dds("ENCRYPT", 12);
+}
+
+#[test]
+fn secure_large_trajectories_from_fast_dds_sign() {
+    secure_large_trajectories_from_fast_dds("SIGN", 13);
+}
+
+/// A plan of ~100 kB (fragmented) from a secure Fast DDS 2.9 writer (the robot stack's
+/// enclave; peer.cpp `talk plan`) reaches the secure node, which plans it: a RustDDS
+/// robot stack sends the state and gets the trajectory for it. The scenario's plan is
+/// ~1 kB; its plan_id is what makes it large (a real plan that size would have
+/// thousands of phases), and the trajectory carries that id back (also fragmented).
+fn secure_large_plan_from_fast_dds(protection: &str, offset: u16) {
+    use std::io::{BufRead, BufReader};
+    debug_log();
+    let keys = Keystores::new(
+        &format!("large-plan-{}", protection.to_lowercase()),
+        protection,
+    );
+    let domain = random_domain(offset);
+    let scenario = Scenario::load(&repo().join("scenarios/capture_double_support.yaml")).unwrap();
+    let mut plan = scenario.plan.clone();
+    plan.plan_id = format!("sros2_large_plan_{}_", protection.to_lowercase());
+    while plan.plan_id.len() < 100_000 {
+        let n = plan.plan_id.len();
+        plan.plan_id.push_str(&format!("{n:08}"));
+    }
+    let plan_file = keys.root.join("large_plan.cdr");
+    let bytes = cdr::to_cdr(&plan);
+    assert!(bytes.len() > 100_000);
+    std::fs::write(&plan_file, &bytes).unwrap();
+    let node = start_node(
+        domain,
+        &format!("sros2-large-plan-{protection}"),
+        &["--enclave", "/centroidal_planner"],
+        &secure_env(&keys.main, "Enforce"),
+    );
+    let mut robot = PlannerPeer::try_with_options(
+        secure_options(domain, &Keystores::enclave(&keys.main, "/robot_stack")),
+        "sros2_large_plan_robot",
+        Some(10),
+    )
+    .unwrap();
+    robot.spin();
+    let mut talker = Command::new(fastdds_peer())
+        .args(["talk", "plan"])
+        .arg(&plan_file)
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .env(
+            "CENTROIDAL_FASTDDS_ENCLAVE",
+            Keystores::enclave(&keys.main, "/robot_stack"),
+        )
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stdout = talker.stdout.take().unwrap();
+    let lines = std::thread::spawn(move || {
+        BufReader::new(stdout)
+            .lines()
+            .map_while(Result::ok)
+            .collect::<Vec<String>>()
+    });
+    let start = Instant::now();
+    let mut last_state = Instant::now() - Duration::from_secs(1);
+    let mut got = None;
+    while got.is_none() && start.elapsed() < Duration::from_secs(90) {
+        if last_state.elapsed() > Duration::from_millis(200) {
+            let _ = robot.state_writer.publish(state(&scenario));
+            last_state = Instant::now();
+        }
+        while let Ok(Some((t, _))) = robot.reader.take() {
+            if t.plan_id == plan.plan_id {
+                got = Some(t);
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    drop(talker.stdin.take());
+    let _ = talker.wait();
+    let out = lines.join().unwrap().join("\n");
+    let log = node.terminate(Duration::from_secs(15));
+    let t = got.unwrap_or_else(|| {
+        panic!(
+            "{protection}: no trajectory for the {} B plan from Fast DDS within 90 s; Fast DDS said:\n{out}\nnode log (cut):\n{}",
+            bytes.len(),
+            log.chars().take(4000).collect::<String>()
+        )
+    });
+    assert_eq!(
+        t.status,
+        msg::CentroidalTrajectory::CONVERGED,
+        "{}",
+        t.message
+    );
+    use node_support::physics::*;
+    assert!(start_error(&t, &state(&scenario)) < 1e-8);
+    assert!(dynamics_residual(&t, &scenario.plan) < 1e-6);
+    eprintln!(
+        "{protection}: a {} B plan from Fast DDS answered with a {} B trajectory after {:.1} s",
+        bytes.len(),
+        cdr::to_cdr(&t).len(),
+        start.elapsed().as_secs_f64()
+    );
+}
+
+#[test]
+fn secure_large_plan_from_fast_dds_encrypt() {
+    secure_large_plan_from_fast_dds("ENCRYPT", 14);
+}
+
+#[test]
+fn secure_large_plan_from_fast_dds_sign() {
+    secure_large_plan_from_fast_dds("SIGN", 15);
 }
