@@ -8,22 +8,28 @@
 //!   SetParameters call with rmw_fastrtps' request/reply mapping, which changes the next
 //!   trajectory's knot spacing (and a refused value, with its reason);
 //! - `large_trajectories_reach_fast_dds_and_cyclone_intact`: trajectories of 0.5 to 2 MB
-//!   from the node's publisher reach a Fast DDS reader and a Cyclone DDS reader at once,
-//!   each equal, field by field, to what was published (each listener serializes the
-//!   value it decoded again and the test decodes that with its own CDR reader);
-//! - `large_trajectories_survive_packet_loss`: the same reliable delivery, to Fast DDS
-//!   and to Cyclone DDS at once, with 5% of the UDP datagrams dropped at random, inside
+//!   from the node's publisher reach a Fast DDS 2.9 reader, an rclpy reader (ROS 2
+//!   Jazzy's rmw_fastrtps_cpp, Fast DDS 2.14, the pip venv of scripts/rclpy-env.sh) and a
+//!   Cyclone DDS reader at once, each equal, field by field, to what was published (each
+//!   listener serializes the value it decoded again and the test decodes that with its
+//!   own CDR reader);
+//! - `large_trajectories_survive_packet_loss`: the same reliable delivery, to the three
+//!   at once, with 5% of the UDP datagrams dropped at random, inside
 //!   a private network namespace (`unshare -n`, loss by an nftables rule, since this
 //!   kernel has no netem), with loopback's MTU of 65536 and with an Ethernet MTU of 1500:
 //!   trajectories of 10 and 200 kB, each within 1 s of publication (issue 16's bound);
-//!   `largest_trajectories_survive_packet_loss` (a known failure, ignored) the same for 1
-//!   and 2 MB, within the hang guard.
+//!   `largest_trajectories_survive_packet_loss` the same for 1 and 2 MB, within the hang
+//!   guard;
+//! - `readers_back_after_their_lease_expired_get_the_next_sample`: the three listeners
+//!   stopped (SIGSTOP) past their participants' leases, then continued, get the next
+//!   sample.
 //!
 //! How fast they arrive is measured by benches/dds_delivery.rs, not here: but for that
 //! bound, the only time limits in these tests are hang guards (minutes), far above any
 //! delivery time.
 //!
-//! A missing tool (Fast DDS, unshare, nft) is a failure, not a skip: CI installs them.
+//! A missing tool (Fast DDS, the rclpy venv, unshare, nft) is a failure, not a skip: CI
+//! installs them.
 
 use centroidal_msgs::{cdr, messages as msg};
 use centroidal_ros::{qos, type_name};
@@ -44,6 +50,12 @@ use node_support::{
 /// The Fast DDS peer: $CENTROIDAL_FASTDDS_PEER (scripts/test.sh sets it), else built now.
 fn fastdds_peer() -> PathBuf {
     installed_path("CENTROIDAL_FASTDDS_PEER", "scripts/fastdds-peer.sh")
+}
+
+/// The interpreter of the pip ROS 2 Jazzy venv: $CENTROIDAL_RCLPY_PYTHON (scripts/test.sh
+/// sets it), else installed now by scripts/rclpy-env.sh.
+fn rclpy_python() -> PathBuf {
+    installed_path("CENTROIDAL_RCLPY_PYTHON", "scripts/rclpy-env.sh")
 }
 
 #[test]
@@ -129,6 +141,32 @@ impl Listener {
         Listener::start("fastdds", c, events)
     }
 
+    /// rclpy on ROS 2 Jazzy's rmw_fastrtps_cpp (Fast DDS 2.14), the node's own users
+    /// (tests/python/rclpy_peer.py `dds-listen`), with its default transports (shared
+    /// memory and UDPv4) but a /dev/shm of its own (a private mount namespace): Fast DDS
+    /// 2.9 and 2.14 name their shared-memory segments alike (`fastrtps_port<port>`, the
+    /// domain's ports) in incompatible layouts, and the 2.9 peer, opening the one 2.14
+    /// had made, aborted (boost::interprocess `segment_manager` assertion). A host runs
+    /// one Fast DDS version; the node, which speaks only UDP, is not involved.
+    fn rclpy(domain: u16, events: mpsc::Sender<Event>, dump: &Path) -> Listener {
+        let mut c = Command::new("unshare");
+        c.args([
+            "-m",
+            "sh",
+            "-c",
+            "mount -t tmpfs tmpfs /dev/shm && exec \"$@\"",
+            "sh",
+        ])
+        .arg(rclpy_python())
+        .arg(repo().join("tests/python/rclpy_peer.py"))
+        .arg("dds-listen")
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .env_remove("RMW_IMPLEMENTATION")
+        .env("PYTHONUNBUFFERED", "1")
+        .env("CENTROIDAL_LISTEN_DUMP", dump);
+        Listener::start("rclpy", c, events)
+    }
+
     fn cyclone(domain: u16, events: mpsc::Sender<Event>, dump: &Path) -> Listener {
         let mut c = Command::new(python());
         c.arg(repo().join("tests/python/dds_listen.py"))
@@ -137,6 +175,18 @@ impl Listener {
             .env("PYTHONPATH", repo().join("tests/python"))
             .env("CENTROIDAL_LISTEN_DUMP", dump);
         Listener::start("cyclone", c, events)
+    }
+}
+
+impl Listener {
+    /// Stops the listener's process (SIGSTOP) for `d`, then lets it go on (SIGCONT): a
+    /// participant that falls silent, as a stalled process or a cut link does.
+    fn pause(&self, d: Duration) {
+        let pid = self.child.id() as libc::pid_t;
+        // SAFETY: kill(2) on our own child's pid.
+        assert_eq!(unsafe { libc::kill(pid, libc::SIGSTOP) }, 0);
+        std::thread::sleep(d);
+        assert_eq!(unsafe { libc::kill(pid, libc::SIGCONT) }, 0);
     }
 }
 
@@ -250,23 +300,24 @@ impl Publisher {
     }
 }
 
-/// A Fast DDS and a Cyclone DDS listener and the node's publisher on a domain of their
-/// own, matched on both sides.
+/// A Fast DDS 2.9, an rclpy (Fast DDS 2.14) and a Cyclone DDS listener and the node's
+/// publisher on a domain of their own, matched on both sides.
 struct DeliveryRig {
     publisher: Publisher,
     events: mpsc::Receiver<Event>,
     dumps: HashMap<&'static str, PathBuf>,
-    _listeners: [Listener; 2],
+    listeners: [Listener; 3],
 }
 
 impl DeliveryRig {
     fn start(test: &str) -> DeliveryRig {
         let domain = random_domain(1);
-        let names = ["fastdds", "cyclone"];
+        let names = ["fastdds", "rclpy", "cyclone"];
         let dumps = dump_dirs(test, &names);
         let (tx, events) = mpsc::channel();
         let listeners = [
             Listener::fastdds(domain, tx.clone(), &dumps["fastdds"]),
+            Listener::rclpy(domain, tx.clone(), &dumps["rclpy"]),
             Listener::cyclone(domain, tx, &dumps["cyclone"]),
         ];
         let publisher = Publisher::new(domain);
@@ -276,7 +327,7 @@ impl DeliveryRig {
             publisher,
             events,
             dumps,
-            _listeners: listeners,
+            listeners,
         }
     }
 }
@@ -408,6 +459,42 @@ fn large_trajectories_reach_fast_dds_and_cyclone_intact() {
     }
 }
 
+/// Readers whose participants fell silent for longer than their lease (Cyclone DDS's is
+/// 10 s, Fast DDS's 20 s) and then came back, with the same GUIDs, as a stalled process
+/// or a cut link does: the writer's participant dropped them at the lease's end and
+/// must match them again when they announce themselves. Every listener gets the next
+/// sample (the topic is transient local, so one matched again late still gets it; the
+/// hang guard fails a reader never matched again).
+#[test]
+fn readers_back_after_their_lease_expired_get_the_next_sample() {
+    let rig = DeliveryRig::start("lease");
+    let (publisher, events, dumps) = (&rig.publisher, &rig.events, &rig.dumps);
+    deliver(
+        publisher,
+        events,
+        dumps,
+        &[10_000],
+        1,
+        Duration::from_secs(120),
+    );
+    std::thread::scope(|s| {
+        for listener in &rig.listeners {
+            s.spawn(|| listener.pause(Duration::from_secs(23)));
+        }
+    });
+    deliver(
+        publisher,
+        events,
+        dumps,
+        &[20_000],
+        1,
+        Duration::from_secs(120),
+    );
+    for dir in dumps.values() {
+        let _ = std::fs::remove_dir_all(dir);
+    }
+}
+
 /// Runs `inner` (an ignored test of this binary) in a private network namespace whose
 /// loopback drops `loss_percent` % of UDP datagrams at random on input (silently, as a
 /// network would) and has the given MTU.
@@ -426,6 +513,7 @@ fn in_lossy_namespace(inner: &str, loss_percent: u32, mtu: u32) {
         .arg(&exe)
         .env("CENTROIDAL_FASTDDS_PEER", fastdds_peer())
         .env("CENTROIDAL_PYTHON", python())
+        .env("CENTROIDAL_RCLPY_PYTHON", rclpy_python())
         .output()
         .expect("unshare runs (util-linux; needs root)");
     let text = format!(
@@ -454,13 +542,13 @@ fn large_trajectories_survive_packet_loss() {
     in_lossy_namespace("lossy_delivery_inner", 5, 1500);
 }
 
-// Known failure, left out of the suite: 1 and 2 MB under the same loss. After the
-// writer-locators patch, a 2 MB sample that Fast DDS got did not reach Cyclone DDS within
-// 120 s at MTU 1500 in 1 of 10 runs (each three of each size at both MTUs); not
-// diagnosed. `cargo test --release --test node_fastdds -- --ignored
-// largest_trajectories_survive_packet_loss` runs it.
+// 1 and 2 MB under the same loss, within the hang guard. Out of the suite as a known
+// failure until a 2 MB sample never reached Cyclone DDS (1 run in 10, then the first run
+// of two loops once rclpy was added): the Cyclone listener, busy with the sample before,
+// sent no SPDP past its lease, and RustDDS never matched it again when it came back
+// (vendor/rustdds-0.15.1-rediscovery-after-lease.patch; deterministically,
+// readers_back_after_their_lease_expired_get_the_next_sample).
 #[test]
-#[ignore = "known failure: a 2 MB sample under 5% loss at MTU 1500 once not delivered to Cyclone (issue 16)"]
 fn largest_trajectories_survive_packet_loss() {
     in_lossy_namespace("lossy_large_delivery_inner", 5, 65536);
     in_lossy_namespace("lossy_large_delivery_inner", 5, 1500);
