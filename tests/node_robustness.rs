@@ -219,8 +219,15 @@ fn a_peer_killed_mid_stream_is_replaced_by_a_new_one() {
         );
     };
     let t0 = line.split_whitespace().nth(1).unwrap().to_string();
-    // Mid-stream: no goodbye, no unregistering, the node's writers still match it.
-    std::thread::sleep(Duration::from_millis(700));
+    // Mid-stream (the node has answered a streamed state with a replan): no goodbye, no
+    // unregistering, the node's writers still match it.
+    if first.until("REPLANNED", Duration::from_secs(60)).is_none() {
+        let (_, out) = first.wait(Duration::from_secs(5));
+        panic!(
+            "the node never replanned from the streamed states:\n{out}\nnode log:\n{}",
+            node.log()
+        );
+    }
     first.kill();
     std::thread::sleep(Duration::from_millis(300));
     node.assert_alive();

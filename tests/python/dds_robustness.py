@@ -241,11 +241,17 @@ def stream(path):
     check(first.status == peer.CONVERGED, "the first answer")
     print(f"STREAMING {t0!r}", flush=True)
     k = 0
+    replanned = False
     while True:  # until SIGKILL
         k += 1
         # Within the plan's 1 s, so that the plan is still being followed afterwards.
         node.states.write(node.state(t0 + 0.01 * (k % 50)))
-        node.trajectories.take(N=100)
+        for sample in node.trajectories.take(N=100):
+            # The node answers the stream: a replan from a streamed state (mid-stream).
+            if (not replanned and sample.plan_id == plan.plan_id
+                    and sample.header.stamp != first.header.stamp):
+                replanned = True
+                print("REPLANNED", flush=True)
         time.sleep(0.01)
 
 
