@@ -262,11 +262,11 @@ fn readme_scenario_table_is_what_the_cli_gives() {
         // The iteration rows: number, cost, step, QP ms, IPM iterations, residual.
         let last = text
             .lines()
-            .filter(|l| {
+            .rev()
+            .find(|l| {
                 let cells: Vec<&str> = l.split_whitespace().collect();
                 cells.len() == 6 && cells[0].parse::<usize>().is_ok()
             })
-            .last()
             .unwrap_or_else(|| panic!("{name}: no iteration rows:\n{text}"));
         let cells: Vec<&str> = last.split_whitespace().collect();
         assert_eq!(cells[0], iterations, "{name}: P6 iterations:\n{text}");
