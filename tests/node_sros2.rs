@@ -20,6 +20,8 @@
 //!   and Fast DDS robot stacks);
 //! - fragmented samples (~100 kB and ~1 MB trajectories) arrive intact, field by field,
 //!   from secure RustDDS to secure Fast DDS, Fast DDS to RustDDS, and RustDDS to RustDDS;
+//!   so do fragmented MarkerArrays whose length is not a multiple of 4 (~150 kB, ~1 MB),
+//!   RustDDS to Fast DDS and Fast DDS to RustDDS;
 //! - Enforce refuses bad enclaves at start, naming the file; Permissive starts
 //!   unsecured and says so.
 
@@ -988,17 +990,26 @@ fn assert_intact(who: &str, got: &msg::CentroidalTrajectory, sent: &msg::Centroi
     );
 }
 
-/// A secure ros2-client participant with the trajectory writer of the node (its
-/// enclave, QoS and type), on `domain`.
-struct SecureTrajectoryWriter {
-    publisher: ros2_client::Publisher<msg::CentroidalTrajectory>,
+/// A secure ros2-client participant with one latched writer of the node (its enclave,
+/// QoS and type), on `domain`: by default the trajectory's.
+struct SecureWriter<M: serde::Serialize> {
+    publisher: ros2_client::Publisher<M>,
     node: ros2_client::Node,
     _context: ros2_client::Context,
 }
 
+type SecureTrajectoryWriter = SecureWriter<msg::CentroidalTrajectory>;
+
 impl SecureTrajectoryWriter {
     fn new(domain: u16, enclave: &Path, name: &str) -> SecureTrajectoryWriter {
-        use centroidal_ros::{qos, type_name};
+        SecureWriter::on(domain, enclave, name, "trajectory")
+    }
+}
+
+impl<M: centroidal_msgs::RosMessage + serde::Serialize> SecureWriter<M> {
+    /// The writer of topic /centroidal/`topic`, its type `M`'s.
+    fn on(domain: u16, enclave: &Path, name: &str, topic: &str) -> SecureWriter<M> {
+        use centroidal_ros::{message_type, qos};
         let context = ros2_client::Context::with_options(secure_options(domain, enclave)).unwrap();
         let mut node = context
             .new_node(
@@ -1010,15 +1021,15 @@ impl SecureTrajectoryWriter {
             .unwrap();
         let topic = node
             .create_topic(
-                &Name::new("/centroidal", "trajectory").unwrap(),
-                type_name("CentroidalTrajectory"),
+                &Name::new("/centroidal", topic).unwrap(),
+                message_type::<M>(),
                 &qos::latched(),
             )
             .unwrap();
         let publisher = node.create_publisher(&topic, None).unwrap();
         let spinner = node.spinner().unwrap();
         std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
-        SecureTrajectoryWriter {
+        SecureWriter {
             publisher,
             node,
             _context: context,
@@ -1030,7 +1041,7 @@ impl SecureTrajectoryWriter {
         while self.publisher.get_subscription_count(&self.node) < n {
             assert!(
                 start.elapsed() < limit,
-                "the secure trajectory writer matched {} of {n} readers within {limit:?}",
+                "the secure writer matched {} of {n} readers within {limit:?}",
                 self.publisher.get_subscription_count(&self.node)
             );
             std::thread::sleep(Duration::from_millis(20));
@@ -1420,4 +1431,264 @@ fn secure_large_plan_from_fast_dds_encrypt() {
 #[test]
 fn secure_large_plan_from_fast_dds_sign() {
     secure_large_plan_from_fast_dds("SIGN", 15);
+}
+
+/// A MarkerArray of about `bytes` serialized bytes whose length is not a multiple of 4
+/// (a Marker ends in a bool; the text's length sets the rest): `markers` LINE_STRIPs of
+/// distinct points, the last one's final bool true, so that a byte lost, misplaced or
+/// padded at the end shows in the comparison.
+fn odd_length_markers(id: &str, bytes: usize) -> centroidal_msgs::visualization::MarkerArray {
+    use centroidal_msgs::visualization::{Marker, MarkerArray};
+    let markers = 8;
+    let per_marker = bytes / markers / 24;
+    let mut array = MarkerArray {
+        markers: (0..markers)
+            .map(|m| Marker {
+                ns: format!("{id}_{m}"),
+                id: m as i32,
+                marker_type: Marker::LINE_STRIP,
+                points: (0..per_marker)
+                    .map(|i| {
+                        let a = (m * per_marker + i) as f64;
+                        msg::Point {
+                            x: a,
+                            y: a.sin(),
+                            z: -a,
+                        }
+                    })
+                    .collect(),
+                text: "t".repeat(m),
+                frame_locked: m % 2 == 1,
+                mesh_use_embedded_materials: m + 1 == markers,
+                ..Default::default()
+            })
+            .collect(),
+    };
+    // One to three bytes past a multiple of 4.
+    while cdr::to_cdr(&array).len() % 4 == 0 {
+        array.markers[0].text.push('x');
+    }
+    array
+}
+
+const MARKERS_TYPE: &str = "visualization_msgs::msg::dds_::MarkerArray_";
+
+/// Fragmented MarkerArrays whose length is not a multiple of 4 (~150 kB and ~1 MB) from
+/// a secure RustDDS writer (the node's enclave, its markers topic) to a secure Fast DDS
+/// 2.9 reader (peer.cpp `listen-raw`, the robot stack's enclave), each sample's bytes
+/// as Fast DDS delivered them compared with what was published.
+fn secure_odd_length_markers_reach_fast_dds(protection: &str, offset: u16) {
+    debug_log();
+    use centroidal_msgs::visualization::MarkerArray;
+    use std::io::{BufRead, BufReader};
+    let keys = Keystores::new(
+        &format!("odd-to-fastdds-{}", protection.to_lowercase()),
+        protection,
+    );
+    let domain = random_domain(offset);
+    let dump = keys.root.join("dump");
+    std::fs::create_dir_all(&dump).unwrap();
+    let mut listener = Command::new(fastdds_peer())
+        .args(["listen-raw", "rt/centroidal/markers", MARKERS_TYPE])
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .env("CENTROIDAL_LISTEN_DUMP", &dump)
+        .env(
+            "CENTROIDAL_FASTDDS_ENCLAVE",
+            Keystores::enclave(&keys.main, "/robot_stack"),
+        )
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (tx, events) = std::sync::mpsc::channel::<String>();
+    let stdout = listener.stdout.take().unwrap();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+            let _ = tx.send(line);
+        }
+    });
+    let writer = SecureWriter::<MarkerArray>::on(
+        domain,
+        &Keystores::enclave(&keys.main, "/centroidal_planner"),
+        "sros2_odd_writer",
+        "markers",
+    );
+    writer.wait_subscribers(1, Duration::from_secs(60));
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        for (i, size) in [150_000, 1_000_000].into_iter().enumerate() {
+            let sent = odd_length_markers(&format!("sros2_odd_{size}"), size);
+            let bytes = cdr::to_cdr(&sent);
+            assert!(bytes.len() > 100_000 && bytes.len() % 4 != 0);
+            let start = Instant::now();
+            writer.publisher.publish(sent.clone()).unwrap();
+            let limit = Duration::from_secs(30);
+            let line = loop {
+                match events.recv_timeout(limit.saturating_sub(start.elapsed())) {
+                    Ok(line) if line.starts_with(&format!("RECV {i} ")) => break line,
+                    Ok(_) => {}
+                    Err(_) => panic!(
+                        "{protection}: a {} B MarkerArray ({} mod 4) did not reach the secure Fast DDS reader within {limit:?}",
+                        bytes.len(),
+                        bytes.len() % 4
+                    ),
+                }
+            };
+            eprintln!(
+                "{protection}: {} B MarkerArray to Fast DDS in {:.1} ms ({line})",
+                bytes.len(),
+                start.elapsed().as_secs_f64() * 1e3
+            );
+            let got_bytes = std::fs::read(dump.join(format!("{i}.cdr"))).unwrap();
+            let got: MarkerArray = cdr::from_cdr(&got_bytes).unwrap();
+            assert!(
+                got == sent,
+                "{protection}: the MarkerArray Fast DDS got differs"
+            );
+            // Sent padded to a multiple of 4 (zeros, their count in the options).
+            let padding = got_bytes.len().wrapping_sub(bytes.len());
+            assert!(
+                padding < 4
+                    && got_bytes[..3] == bytes[..3]
+                    && got_bytes[4..bytes.len()] == bytes[4..]
+                    && got_bytes[bytes.len()..].iter().all(|&b| b == 0),
+                "{protection}: Fast DDS's {} bytes are not the {} sent, padded",
+                got_bytes.len(),
+                bytes.len()
+            );
+        }
+    }));
+    drop(listener.stdin.take());
+    let _ = listener.wait();
+    if let Err(e) = result {
+        std::panic::resume_unwind(e);
+    }
+}
+
+#[test]
+fn secure_odd_length_markers_reach_fast_dds_encrypt() {
+    secure_odd_length_markers_reach_fast_dds("ENCRYPT", 16);
+}
+
+#[test]
+fn secure_odd_length_markers_reach_fast_dds_sign() {
+    secure_odd_length_markers_reach_fast_dds("SIGN", 17);
+}
+
+/// The same from a secure Fast DDS 2.9 writer (peer.cpp `talk-raw`, the node's enclave,
+/// which sends the bytes as they are, unpadded) to a secure RustDDS reader (the robot
+/// stack's).
+fn secure_odd_length_markers_from_fast_dds(protection: &str, offset: u16) {
+    debug_log();
+    use centroidal_msgs::visualization::MarkerArray;
+    use centroidal_ros::{message_type, qos};
+    use std::io::{BufRead, BufReader};
+    let keys = Keystores::new(
+        &format!("odd-from-fastdds-{}", protection.to_lowercase()),
+        protection,
+    );
+    let domain = random_domain(offset);
+    let sent: Vec<MarkerArray> = [150_000, 1_000_000]
+        .into_iter()
+        .map(|size| odd_length_markers(&format!("sros2_fastdds_odd_{size}"), size))
+        .collect();
+    let files: Vec<PathBuf> = sent
+        .iter()
+        .enumerate()
+        .map(|(i, m)| {
+            let bytes = cdr::to_cdr(m);
+            assert!(bytes.len() > 100_000 && bytes.len() % 4 != 0);
+            let f = keys.root.join(format!("markers_{i}.cdr"));
+            std::fs::write(&f, bytes).unwrap();
+            f
+        })
+        .collect();
+    let context = ros2_client::Context::with_options(secure_options(
+        domain,
+        &Keystores::enclave(&keys.main, "/robot_stack"),
+    ))
+    .unwrap();
+    let mut node = context
+        .new_node(
+            ros2_client::NodeName::new("/", "sros2_odd_reader").unwrap(),
+            ros2_client::NodeOptions::new()
+                .enable_rosout(false)
+                .start_parameter_services(false),
+        )
+        .unwrap();
+    let topic = node
+        .create_topic(
+            &Name::new("/centroidal", "markers").unwrap(),
+            message_type::<MarkerArray>(),
+            &qos::latched(),
+        )
+        .unwrap();
+    let reader = node
+        .create_subscription::<MarkerArray>(
+            &topic,
+            Some(qos::latched().history(ros2_client::qos::History::KeepLast { depth: 10 })),
+        )
+        .unwrap();
+    let spinner = node.spinner().unwrap();
+    std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
+    let mut talker = Command::new(fastdds_peer())
+        .args(["talk-raw", "rt/centroidal/markers", MARKERS_TYPE])
+        .args(&files)
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .env(
+            "CENTROIDAL_FASTDDS_ENCLAVE",
+            Keystores::enclave(&keys.main, "/centroidal_planner"),
+        )
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stdout = talker.stdout.take().unwrap();
+    let lines = std::thread::spawn(move || {
+        BufReader::new(stdout)
+            .lines()
+            .map_while(Result::ok)
+            .collect::<Vec<String>>()
+    });
+    let start = Instant::now();
+    let mut got = std::collections::HashMap::new();
+    while got.len() < sent.len() && start.elapsed() < Duration::from_secs(90) {
+        match reader.take() {
+            Ok(Some((m, _))) => {
+                let ns = m.markers.first().map(|m| m.ns.clone()).unwrap_or_default();
+                eprintln!(
+                    "{protection}: MarkerArray {ns} from Fast DDS after {:.1} s",
+                    start.elapsed().as_secs_f64()
+                );
+                got.insert(ns, m);
+            }
+            _ => std::thread::sleep(Duration::from_millis(2)),
+        }
+    }
+    drop(talker.stdin.take());
+    let _ = talker.wait();
+    let out = lines.join().unwrap().join("\n");
+    for m in &sent {
+        let ns = &m.markers[0].ns;
+        let g = got.get(ns).unwrap_or_else(|| {
+            let bytes = cdr::to_cdr(m).len();
+            panic!(
+                "{protection}: the MarkerArray {ns} ({bytes} B, {} mod 4) from the secure Fast DDS writer did not reach the secure RustDDS reader within 90 s; the writer said:\n{out}",
+                bytes % 4
+            )
+        });
+        assert!(
+            g == m,
+            "{protection}: the MarkerArray {ns} RustDDS got differs"
+        );
+    }
+}
+
+#[test]
+fn secure_odd_length_markers_from_fast_dds_encrypt() {
+    secure_odd_length_markers_from_fast_dds("ENCRYPT", 18);
+}
+
+#[test]
+fn secure_odd_length_markers_from_fast_dds_sign() {
+    secure_odd_length_markers_from_fast_dds("SIGN", 19);
 }

@@ -40,6 +40,16 @@
 //       "MATCHED n" then "SENT <plan_id> <bytes>" for each, and stays (its writer
 //       serving repairs and late joiners) until its standard input closes.
 //
+//   peer listen-raw TOPIC TYPE
+//   peer talk-raw TOPIC TYPE FILE.cdr...
+//       The same with the samples as bytes, for a type the peer was not generated
+//       for (visualization_msgs/MarkerArray): the DDS topic and type names as given, each
+//       sample's serialized payload (encapsulation header + body) as it is, neither
+//       decoded nor padded. listen-raw prints "RECV <n> <bytes>" for the n-th sample
+//       (from 0) and, with CENTROIDAL_LISTEN_DUMP=DIR, first writes its bytes to
+//       DIR/<n>.cdr; talk-raw publishes the files as talk does and prints
+//       "SENT <n> <bytes>" for each.
+//
 // DDS-Security (SROS2): with CENTROIDAL_FASTDDS_ENCLAVE=DIR, an SROS2 enclave directory
 // (identity_ca.cert.pem, cert.pem, key.pem, permissions_ca.cert.pem, governance.p7s,
 // permissions.p7s), the participant runs Fast DDS's builtin plugins with the properties
@@ -680,16 +690,122 @@ static int talk(const std::string& kind, const std::vector<std::string>& files) 
   throw CheckFailed("talk: unknown kind " + kind);
 }
 
+// --- listen-raw / talk-raw ---------------------------------------------------------------
+// A sample of any type as its serialized payload, copied in and out unchanged.
+struct RawSample {
+  std::vector<unsigned char> bytes;
+};
+
+struct RawType : TopicDataType {
+  explicit RawType(const std::string& name) {
+    setName(name.c_str());
+    m_typeSize = 4 * 1024 * 1024;  // the largest sample the tests send, with room
+    m_isGetKeyDefined = false;
+    auto_fill_type_object(false);
+    auto_fill_type_information(false);
+  }
+  bool serialize(void* data, eprosima::fastrtps::rtps::SerializedPayload_t* payload) override {
+    const auto& b = static_cast<RawSample*>(data)->bytes;
+    if (payload->max_size < b.size()) payload->reserve(static_cast<uint32_t>(b.size()));
+    std::copy(b.begin(), b.end(), payload->data);
+    payload->length = static_cast<uint32_t>(b.size());
+    payload->encapsulation = b.size() > 1 && b[1] == 1 ? CDR_LE : CDR_BE;
+    return true;
+  }
+  bool deserialize(eprosima::fastrtps::rtps::SerializedPayload_t* payload, void* data) override {
+    static_cast<RawSample*>(data)->bytes.assign(payload->data, payload->data + payload->length);
+    return true;
+  }
+  std::function<uint32_t()> getSerializedSizeProvider(void* data) override {
+    return [data]() { return static_cast<uint32_t>(static_cast<RawSample*>(data)->bytes.size()); };
+  }
+  void* createData() override { return new RawSample(); }
+  void deleteData(void* data) override { delete static_cast<RawSample*>(data); }
+  bool getKey(void*, eprosima::fastrtps::rtps::InstanceHandle_t*, bool) override { return false; }
+};
+
+struct RawListenReader : DataReaderListener {
+  std::mutex out;
+  int n = 0;
+  std::string dump_dir = std::getenv("CENTROIDAL_LISTEN_DUMP") ? std::getenv("CENTROIDAL_LISTEN_DUMP") : "";
+  void on_data_available(DataReader* reader) override {
+    RawSample s;
+    SampleInfo info;
+    while (reader->take_next_sample(&s, &info) == ReturnCode_t::RETCODE_OK) {
+      if (!info.valid_data) continue;
+      std::lock_guard<std::mutex> lock(out);
+      if (!dump_dir.empty()) {
+        std::ofstream f(dump_dir + "/" + std::to_string(n) + ".cdr", std::ios::binary);
+        f.write(reinterpret_cast<const char*>(s.bytes.data()), static_cast<std::streamsize>(s.bytes.size()));
+        if (!f) throw CheckFailed("cannot write the sample to " + dump_dir);
+      }
+      std::cout << "RECV " << n++ << " " << s.bytes.size() << std::endl;
+    }
+  }
+  void on_subscription_matched(DataReader*, const SubscriptionMatchedStatus& s) override {
+    std::lock_guard<std::mutex> lock(out);
+    std::cout << "MATCHED " << s.current_count << std::endl;
+  }
+};
+
+static int listen_raw(const std::string& topic_name, const std::string& type_name) {
+  Participant p;
+  Topic* topic = p.topic(topic_name, new RawType(type_name));
+  RawListenReader listener;
+  DataReader* reader = p.sub->create_datareader(
+      topic, reader_qos(RELIABLE_RELIABILITY_QOS, TRANSIENT_LOCAL_DURABILITY_QOS, 10), &listener);
+  if (!reader) throw CheckFailed("cannot create the reader on " + topic_name);
+  std::string line;
+  while (std::getline(std::cin, line)) {
+  }
+  reader->set_listener(nullptr);
+  return 0;
+}
+
+static int talk_raw(const std::string& topic_name, const std::string& type_name,
+                    const std::vector<std::string>& files) {
+  std::vector<RawSample> samples;
+  for (const auto& path : files) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw CheckFailed("cannot read " + path);
+    samples.push_back({std::vector<unsigned char>((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>())});
+  }
+  Participant p;
+  Topic* topic = p.topic(topic_name, new RawType(type_name));
+  DataWriterQos q = writer_qos(RELIABLE_RELIABILITY_QOS, TRANSIENT_LOCAL_DURABILITY_QOS,
+                               static_cast<int>(samples.size()));
+  DataWriter* writer = p.pub->create_datawriter(topic, q);
+  if (!writer) throw CheckFailed("cannot create the writer on " + topic_name);
+  const auto deadline = Clock::now() + std::chrono::seconds(60);
+  PublicationMatchedStatus status;
+  while (writer->get_publication_matched_status(status) == ReturnCode_t::RETCODE_OK && status.current_count == 0) {
+    if (Clock::now() > deadline) throw CheckFailed("no reader of " + topic_name + " matched within 60 s");
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  std::cout << "MATCHED " << status.current_count << std::endl;
+  for (size_t i = 0; i < samples.size(); ++i) {
+    if (!writer->write(&samples[i])) throw CheckFailed("cannot write sample " + std::to_string(i));
+    std::cout << "SENT " << i << " " << samples[i].bytes.size() << std::endl;
+  }
+  std::string line;
+  while (std::getline(std::cin, line)) {
+  }
+  return 0;
+}
+
 int main(int argc, char** argv) {
   try {
     const std::string mode = argc > 1 ? argv[1] : "";
     if (mode == "session" && argc == 4) return session(argv[2], argv[3]);
     if (mode == "listen" && argc == 2) return listen();
+    if (mode == "listen-raw" && argc == 4) return listen_raw(argv[2], argv[3]);
+    if (mode == "talk-raw" && argc >= 5)
+      return talk_raw(argv[2], argv[3], std::vector<std::string>(argv + 4, argv + argc));
     if (mode == "talk" && argc >= 4) return talk(argv[2], std::vector<std::string>(argv + 3, argv + argc));
     if (mode == "probe" && argc == 7) return probe(argv[2], argv[3], argv[4], std::atof(argv[5]), std::atof(argv[6]));
     std::cerr << "usage: " << argv[0]
               << " session PLAN.cdr STATE.cdr | listen | probe PLAN.cdr STATE.cdr PLAN_ID SECONDS TIME_STEP"
-                 " | talk trajectory|plan FILE.cdr..."
+                 " | talk trajectory|plan FILE.cdr... | listen-raw TOPIC TYPE | talk-raw TOPIC TYPE FILE.cdr..."
               << std::endl;
     return 2;
   } catch (const CheckFailed& e) {
