@@ -1465,7 +1465,7 @@ fn odd_length_markers(id: &str, bytes: usize) -> centroidal_msgs::visualization:
             .collect(),
     };
     // One to three bytes past a multiple of 4.
-    while cdr::to_cdr(&array).len() % 4 == 0 {
+    while cdr::to_cdr(&array).len().is_multiple_of(4) {
         array.markers[0].text.push('x');
     }
     array
@@ -1518,7 +1518,7 @@ fn secure_odd_length_markers_reach_fast_dds(protection: &str, offset: u16) {
         for (i, size) in [150_000, 1_000_000].into_iter().enumerate() {
             let sent = odd_length_markers(&format!("sros2_odd_{size}"), size);
             let bytes = cdr::to_cdr(&sent);
-            assert!(bytes.len() > 100_000 && bytes.len() % 4 != 0);
+            assert!(bytes.len() > 100_000 && !bytes.len().is_multiple_of(4));
             let start = Instant::now();
             writer.publisher.publish(sent.clone()).unwrap();
             let limit = Duration::from_secs(30);
@@ -1596,7 +1596,7 @@ fn secure_odd_length_markers_from_fast_dds(protection: &str, offset: u16) {
         .enumerate()
         .map(|(i, m)| {
             let bytes = cdr::to_cdr(m);
-            assert!(bytes.len() > 100_000 && bytes.len() % 4 != 0);
+            assert!(bytes.len() > 100_000 && !bytes.len().is_multiple_of(4));
             let f = keys.root.join(format!("markers_{i}.cdr"));
             std::fs::write(&f, bytes).unwrap();
             f
