@@ -54,11 +54,16 @@ fn plan_writes_the_trajectory_with_the_message_field_names() {
     ]);
     assert_eq!(code, 0, "{stdout}\n{stderr}");
     assert!(stdout.contains("status: CONVERGED"), "{stdout}");
-    // one line per iteration, numbered from 1
-    assert!(
-        stdout.lines().any(|l| l.trim_start().starts_with("1 ")),
-        "{stdout}"
-    );
+    // One row per verified iterate, numbered by the Newton step (or QP) that made it.
+    let rows: Vec<u32> = stdout
+        .lines()
+        .filter_map(|l| {
+            let cells: Vec<&str> = l.split_whitespace().collect();
+            (cells.len() == 6).then(|| cells[0].parse().ok()).flatten()
+        })
+        .collect();
+    assert!(!rows.is_empty(), "{stdout}");
+    assert!(rows.windows(2).all(|w| w[0] < w[1]), "{stdout}");
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
     for key in [

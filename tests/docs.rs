@@ -259,7 +259,7 @@ fn readme_scenario_table_is_what_the_cli_gives() {
             continue;
         }
         assert_eq!(status, "CONVERGED", "{name}:\n{text}");
-        // The iteration rows: number, cost, step, QP ms, IPM iterations, residual.
+        // The iteration rows: number, cost, step, ms, IPM iterations or KKT factorisations, residual.
         let last = text
             .lines()
             .rev()
@@ -269,7 +269,10 @@ fn readme_scenario_table_is_what_the_cli_gives() {
             })
             .unwrap_or_else(|| panic!("{name}: no iteration rows:\n{text}"));
         let cells: Vec<&str> = last.split_whitespace().collect();
-        assert_eq!(cells[0], iterations, "{name}: P6 iterations:\n{text}");
+        assert_eq!(
+            cells[0], iterations,
+            "{name}: Newton steps or iterations:\n{text}"
+        );
         let got: f64 = cells[1].parse().unwrap();
         let written: f64 = cost.parse().unwrap();
         assert!(

@@ -93,9 +93,15 @@ pub fn plan(
         loaded.settings.integrator.name(),
         loaded.settings.time_step
     );
+    // One row per verified iterate: a QP of the sequence (its time and interior-point
+    // iterations), or a Newton step of gauss_newton (its time and KKT factorisations).
+    let (number, time, work) = match planner.settings.method {
+        centroidal_core::model::Method::Sequence => ("iter", "QP [ms]", "IPM it"),
+        centroidal_core::model::Method::GaussNewton => ("step", "ms", "KKT"),
+    };
     println!(
         "{:>4}  {:>14}  {:>10}  {:>8}  {:>7}  {:>10}",
-        "iter", "cost [sum|L|^2 dt]", "step [m]", "QP [ms]", "IPM it", "residual"
+        number, "cost [sum|L|^2 dt]", "step [m]", time, work, "residual"
     );
     let result = planner.solve(|it| {
         println!(

@@ -344,10 +344,13 @@ mod tests {
     fn a_job_publishes_iterates_then_the_converged_trajectory() {
         let s = scenario();
         let log = crate::StderrLog;
-        let settings = NodeSettings {
+        // `sequence`: one iterate per QP, numbered 1, 2, ... (gauss_newton's stride is
+        // the next test's).
+        let mut settings = NodeSettings {
             publish_iterations: true,
             ..Default::default()
         };
+        settings.planner.method = model::Method::Sequence;
         let (outcome, published) = publishing_job(&settings);
         assert_eq!(outcome, JobOutcome::Published(PlanStatus::Converged));
         let last = published.last().unwrap();

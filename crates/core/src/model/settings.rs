@@ -148,7 +148,7 @@ impl Default for PlannerSettings {
             weight_wrench_rate: DEFAULT_WEIGHT_WRENCH_RATE,
             max_solve_time: 0.0,
             qp_solver: QpSolverKind::Clarabel,
-            method: Method::Sequence,
+            method: Method::GaussNewton,
         }
     }
 }

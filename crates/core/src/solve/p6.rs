@@ -684,10 +684,17 @@ pub fn plan(
 mod tests {
     use super::*;
 
+    fn sequence() -> PlannerSettings {
+        PlannerSettings {
+            method: crate::model::Method::Sequence,
+            ..PlannerSettings::default()
+        }
+    }
+
     #[test]
     fn a_failing_fast_qp_is_solved_again_with_the_robust_settings() {
         let (plan, state) = crate::test_plans::jump();
-        let mut planner = Planner::new(plan, state, PlannerSettings::default()).unwrap();
+        let mut planner = Planner::new(plan, state, sequence()).unwrap();
         // Two interior-point iterations cannot solve anything: every fast attempt fails.
         planner.qp_options.max_iterations = 2;
         let result = planner.solve(|_| ControlFlow::Continue(()));
@@ -703,7 +710,7 @@ mod tests {
         use std::sync::atomic::{AtomicU32, Ordering};
         use std::sync::Arc;
         let (plan, state) = crate::test_plans::jump();
-        let planner = Planner::new(plan, state, PlannerSettings::default()).unwrap();
+        let planner = Planner::new(plan, state, sequence()).unwrap();
         let full = planner.solve(|_| ControlFlow::Continue(()));
         assert_eq!(full.status, PlanStatus::Converged, "{}", full.message);
         let first_qp = full.history[0].qp_iterations;
