@@ -3,7 +3,8 @@
 //! type and the default the code gives them. A setting added, renamed or given a new
 //! default without its documentation fails here. docs/security.md's permissions and
 //! variables are checked the same way, against scripts/sros2-keystore.sh and
-//! crates/ros/src/security.rs.
+//! crates/ros/src/security.rs. README.md's and scenarios/README.md's scenario tables are
+//! checked against what `centroidal plan` and `capturable` print.
 
 use centroidal_core::model::{SettingKind, SettingValue};
 use centroidal_session::NodeSettings;
@@ -277,4 +278,320 @@ fn readme_scenario_table_is_what_the_cli_gives() {
             "{name}: README says cost {cost}, the CLI {got:e}"
         );
     }
+}
+
+/// What one `centroidal plan` run printed and wrote.
+#[derive(Clone)]
+struct PlanRun {
+    phases: usize,
+    knots: usize,
+    status: String,
+    exit: i32,
+    /// The last iteration row: its number and its cost.
+    last: Option<(String, f64)>,
+    /// `--output`'s trajectory.
+    trajectory: Option<serde_json::Value>,
+}
+
+/// Runs `centroidal plan FILE --set weight_wrench_rate=A --output T.json` (no `--set`
+/// for `None`: the scenario's own settings).
+fn plan_run(file: &std::path::Path, wrench_rate: Option<&str>) -> PlanRun {
+    let output = std::env::temp_dir().join(format!(
+        "centroidal-docs-{}-{}-{}.json",
+        std::process::id(),
+        file.file_stem().unwrap().to_string_lossy(),
+        wrench_rate.unwrap_or("default")
+    ));
+    let mut command = std::process::Command::new(env!("CARGO_BIN_EXE_centroidal"));
+    command.arg("plan").arg(file).arg("--output").arg(&output);
+    if let Some(a) = wrench_rate {
+        command.arg("--set").arg(format!("weight_wrench_rate={a}"));
+    }
+    let out = command.output().unwrap();
+    let text =
+        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
+    let name = file.display();
+    let first = text
+        .lines()
+        .find(|l| l.starts_with("plan '"))
+        .unwrap_or_else(|| panic!("{name}: no plan line:\n{text}"));
+    let count = |what: &str| -> usize {
+        let words: Vec<&str> = first.split([' ', ',']).filter(|w| !w.is_empty()).collect();
+        let at = words
+            .iter()
+            .position(|w| *w == what)
+            .unwrap_or_else(|| panic!("{name}: no {what} in {first}"));
+        words[at - 1].parse().unwrap()
+    };
+    let status = text
+        .lines()
+        .find_map(|l| l.strip_prefix("status: "))
+        .unwrap_or_else(|| panic!("{name}: no status:\n{text}"))
+        .to_string();
+    // The iteration rows: number, cost, step, QP ms, IPM iterations, residual.
+    let last = text
+        .lines()
+        .map(|l| l.split_whitespace().collect::<Vec<_>>())
+        .filter(|c| c.len() == 6 && c[0].parse::<usize>().is_ok())
+        .last()
+        .map(|c| (c[0].to_string(), c[1].parse().unwrap()));
+    let trajectory = std::fs::read_to_string(&output)
+        .ok()
+        .map(|t| serde_json::from_str(&t).unwrap());
+    let _ = std::fs::remove_file(&output);
+    PlanRun {
+        phases: count("phases"),
+        knots: count("knots"),
+        status,
+        exit: out.status.code().unwrap_or(-1),
+        last,
+        trajectory,
+    }
+}
+
+/// Reversals of the total vertical force between consecutive intervals (each knot but
+/// the last holds its interval's wrenches): a rise then a fall, or a fall then a rise,
+/// both above 5 N; and the number of triples of intervals looked at.
+fn reversals(trajectory: &serde_json::Value) -> (usize, usize) {
+    let knots = trajectory["knots"].as_array().unwrap();
+    let force: Vec<f64> = knots[..knots.len() - 1]
+        .iter()
+        .map(|k| {
+            k["wrenches"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|w| w["force"]["z"].as_f64().unwrap())
+                .sum()
+        })
+        .collect();
+    let change: Vec<f64> = force.windows(2).map(|w| w[1] - w[0]).collect();
+    let count = change
+        .windows(2)
+        .filter(|d| d[0].abs() > 5.0 && d[1].abs() > 5.0 && d[0] * d[1] < 0.0)
+        .count();
+    (count, change.len() - 1)
+}
+
+/// Whether `got` is `written` to the digits written.
+fn agrees(written: &str, got: f64) -> bool {
+    let value: f64 = written.parse().unwrap();
+    (got - value).abs() <= last_digit_unit(written)
+}
+
+/// Every figure of scenarios/README.md's tables is what the command line gives: the
+/// scenarios' knots, phases, contacts and end condition; status, iterations, cost and
+/// `capturable` at the default settings; the planner's costs at alpha_5 = 1e-7 and 0
+/// (and the Ipopt optima as tests/independent.rs holds them); the alpha_5 table's
+/// iterations, costs, changes and force reversals.
+#[test]
+fn scenarios_readme_is_what_the_cli_gives() {
+    use std::collections::HashMap;
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("scenarios/README.md")).unwrap();
+    let sections: Vec<&str> = text.split("\n## ").collect();
+    let rows = |section: &str| -> Vec<Vec<String>> {
+        section
+            .lines()
+            .filter(|l| l.starts_with("| `") || l.starts_with("| tests/"))
+            .map(|l| {
+                l.split('|')
+                    .map(|c| c.trim().to_string())
+                    .filter(|c| !c.is_empty())
+                    .collect()
+            })
+            .collect()
+    };
+    let section = |heading: &str| -> &str {
+        sections
+            .iter()
+            .find(|s| s.starts_with(heading))
+            .unwrap_or_else(|| panic!("scenarios/README.md has no section {heading:?}"))
+    };
+    // `name.yaml`, `name` or tests/scenarios/`name`: the file.
+    let file = |cell: &str| -> std::path::PathBuf {
+        let name = cell.split('`').nth(1).unwrap().trim_end_matches(".yaml");
+        let folder = if cell.starts_with("tests/") {
+            "tests/scenarios"
+        } else {
+            "scenarios"
+        };
+        root.join(folder).join(format!("{name}.yaml"))
+    };
+    let mut runs: HashMap<(std::path::PathBuf, Option<String>), PlanRun> = HashMap::new();
+    let mut run = |path: &std::path::Path, a: Option<&str>| -> PlanRun {
+        runs.entry((path.to_path_buf(), a.map(str::to_string)))
+            .or_insert_with(|| plan_run(path, a))
+            .clone()
+    };
+    let mut shipped: Vec<std::path::PathBuf> = std::fs::read_dir(root.join("scenarios"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "yaml"))
+        .collect();
+    shipped.sort();
+    let mut problems = Vec::new();
+
+    // The first table: scenario, what, knots, contacts (phases), final.
+    let described = rows(sections[0]);
+    let mut listed: Vec<_> = described.iter().map(|r| file(&r[0])).collect();
+    listed.sort();
+    assert_eq!(
+        listed, shipped,
+        "the first table lists every shipped scenario once"
+    );
+    for row in &described {
+        let path = file(&row[0]);
+        let scenario = centroidal_session::Scenario::load(&path).unwrap();
+        let r = run(&path, None);
+        let (contacts, phases) = row[3].split_once('(').unwrap();
+        let contacts: usize = contacts
+            .split_whitespace()
+            .filter_map(|w| w.parse::<usize>().ok())
+            .sum();
+        let phases: usize = phases.trim_end_matches(')').parse().unwrap();
+        let fixed = scenario.plan.final_condition == 1;
+        if row[2] != r.knots.to_string()
+            || phases != r.phases
+            || contacts != scenario.plan.contacts.len()
+            || (row[4] == "fixed, at rest") != fixed
+        {
+            problems.push(format!(
+                "{}: knots {}, contacts {contacts}, phases {phases}, final {:?}; the CLI: {} knots, {} phases; the file: {} contacts, final_condition {}",
+                row[0], row[2], row[4], r.knots, r.phases, scenario.plan.contacts.len(),
+                scenario.plan.final_condition
+            ));
+        }
+    }
+
+    // Measured: scenario, status, iterations, final cost, capturable.
+    let measured = rows(section("Measured\n"));
+    let mut listed: Vec<_> = measured.iter().map(|r| file(&r[0])).collect();
+    listed.sort();
+    assert_eq!(
+        listed, shipped,
+        "\"Measured\" lists every shipped scenario once"
+    );
+    for row in &measured {
+        let path = file(&row[0]);
+        let r = run(&path, None);
+        let (status, exit) = match row[1].split_once(" (exit ") {
+            Some((s, e)) => (s, e.trim_end_matches(')').parse().unwrap()),
+            None => (row[1].as_str(), 0),
+        };
+        let figures_agree = match &r.last {
+            _ if row[2] == "-" => r.status != "CONVERGED" && row[3] == "-",
+            Some((iterations, cost)) => *iterations == row[2] && agrees(&row[3], *cost),
+            None => false,
+        };
+        if status != r.status || exit != r.exit || !figures_agree {
+            problems.push(format!(
+                "{}: {} {} {}; the CLI: {} (exit {}), last iteration {:?}",
+                row[0], row[1], row[2], row[3], r.status, r.exit, r.last
+            ));
+        }
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_centroidal"))
+            .arg("capturable")
+            .arg(&path)
+            .output()
+            .unwrap();
+        let answer = String::from_utf8_lossy(&out.stdout).trim().to_string();
+        if answer != row[4] {
+            problems.push(format!("{}: {}; `capturable`: {answer}", row[0], row[4]));
+        }
+    }
+
+    // Against Ipopt: scenario, Ipopt optimum, planner at 1e-7 (+x%), planner at 0.
+    // The alpha_5 table: scenario, then at A = 0 and at A = 1e-6 iterations, cost,
+    // reversals; the change between them after the A = 0 ones.
+    let independent = std::fs::read_to_string(root.join("tests/independent.rs")).unwrap();
+    let literals: Vec<f64> = independent
+        .split(|c: char| !(c.is_ascii_digit() || c == '.' || c == 'e' || c == '-'))
+        .filter_map(|w| w.parse().ok())
+        .collect();
+    let optima = rows(section("Optima with L != 0"));
+    let ipopt: Vec<_> = optima
+        .iter()
+        .filter(|r| r.len() == 4 || r.len() == 3)
+        .collect();
+    let rate: Vec<_> = optima.iter().filter(|r| r.len() == 8).collect();
+    assert!(
+        ipopt.len() >= 3 && rate.len() >= 3,
+        "both tables: {optima:?}"
+    );
+    for row in ipopt {
+        let path = file(&row[0]);
+        if !literals.iter().any(|v| agrees(&row[1], *v)) {
+            problems.push(format!(
+                "{}: Ipopt {} not in tests/independent.rs",
+                row[0], row[1]
+            ));
+        }
+        let (planner, percent) = row[2].split_once(" (").unwrap();
+        let percent: f64 = percent.trim_matches(['(', ')', '%', '+']).parse().unwrap();
+        let at_1e7 = run(&path, Some("1e-7")).last.clone();
+        let at_0 = row
+            .get(3)
+            .map(|cost| (cost, run(&path, Some("0")).last.clone()));
+        let ipopt: f64 = row[1].parse().unwrap();
+        let planner_value: f64 = planner.parse().unwrap();
+        if !at_1e7.as_ref().is_some_and(|(_, c)| agrees(planner, *c))
+            || (100.0 * (planner_value - ipopt) / ipopt - percent).abs() > 1.5e-3
+            || at_0
+                .as_ref()
+                .is_some_and(|(w, l)| !l.as_ref().is_some_and(|(_, c)| agrees(w, *c)))
+        {
+            problems.push(format!(
+                "{}: {} {} {:?}; the CLI at 1e-7 {at_1e7:?}, at 0 {at_0:?}",
+                row[0],
+                row[1],
+                row[2],
+                row.get(3)
+            ));
+        }
+    }
+    for row in rate {
+        let path = file(&row[0]);
+        let mut got = Vec::new();
+        // Iterations, cost and reversals: cells 1-3 at A = 0, 4, 5 and 7 at 1e-6.
+        for (a, [iterations_cell, cost_cell, reversals_cell]) in [
+            ("0", [&row[1], &row[2], &row[3]]),
+            ("1e-6", [&row[4], &row[5], &row[7]]),
+        ] {
+            let r = run(&path, Some(a));
+            let (iterations, cost) = r.last.clone().unwrap_or_default();
+            let (count, of) = reversals(r.trajectory.as_ref().expect("a trajectory"));
+            if *iterations_cell != iterations
+                || !agrees(cost_cell, cost)
+                || *reversals_cell != format!("{count}/{of}")
+            {
+                problems.push(format!(
+                    "{} at A = {a}: {iterations_cell} iterations, cost {cost_cell}, reversals {reversals_cell}; the CLI: {iterations}, {cost:e}, {count}/{of}",
+                    row[0]
+                ));
+            }
+            got.push(cost);
+        }
+        let change = &row[6];
+        let ok = match change.strip_suffix(" abs") {
+            Some(abs) => {
+                got[0].abs() < 1e-3 && agrees(abs.trim_start_matches('+'), got[1] - got[0])
+            }
+            None => {
+                let percent = change.trim_matches(['+', '%']);
+                got[0].abs() >= 1e-3 && agrees(percent, 100.0 * (got[1] - got[0]) / got[0])
+            }
+        };
+        if !ok {
+            problems.push(format!(
+                "{}: change {change}; the CLI: {} to {}",
+                row[0], got[0], got[1]
+            ));
+        }
+    }
+    assert!(
+        problems.is_empty(),
+        "scenarios/README.md and the CLI disagree:\n{}",
+        problems.join("\n")
+    );
 }
