@@ -1,7 +1,8 @@
 //! The settings documented for users (docs/settings.md) are the ones the node declares:
 //! the same names in the same table (planner settings, node parameters), with the
 //! type and the default the code gives them. A setting added, renamed or given a new
-//! default without its documentation fails here. docs/security.md's permissions and
+//! default without its documentation fails here, and so does a documented range that is
+//! not the one the code checks. docs/security.md's permissions and
 //! variables are checked the same way, against scripts/sros2-keystore.sh and
 //! crates/ros/src/security.rs. README.md's and scenarios/README.md's scenario tables are
 //! checked against what `centroidal plan` and `capturable` print.
@@ -14,6 +15,7 @@ use std::collections::BTreeMap;
 struct Row {
     kind: String,
     default: String,
+    accepted: String,
 }
 
 /// The rows of the table under `## {heading}` in docs/settings.md, by name.
@@ -35,6 +37,7 @@ fn table(heading: &str) -> BTreeMap<String, Row> {
         let row = Row {
             kind: cells[2].to_string(),
             default: cells[3].trim_matches('`').to_string(),
+            accepted: cells[4].to_string(),
         };
         assert!(rows.insert(name.clone(), row).is_none(), "{name} twice");
     }
@@ -97,6 +100,135 @@ fn docs_settings_lists_every_parameter_with_its_type_and_default() {
     assert!(
         problems.is_empty(),
         "docs/settings.md and the settings disagree:\n{}",
+        problems.join("\n")
+    );
+}
+
+/// What the "accepted" cell of a setting says, as values to try: those the code must
+/// take and those it must refuse.
+fn probes(name: &str, kind: SettingKind, accepted: &str) -> (Vec<SettingValue>, Vec<SettingValue>) {
+    use SettingValue::{Bool, Float, Int, Text};
+    let cell = accepted.trim();
+    match kind {
+        SettingKind::Bool => {
+            assert!(
+                cell.is_empty(),
+                "{name}: a bool takes true and false: {cell:?}"
+            );
+            (vec![Bool(true), Bool(false)], vec![Text("yes".into())])
+        }
+        SettingKind::Text if cell == "any path" => {
+            (vec![Text(String::new()), Text("a/b.mcap".into())], vec![])
+        }
+        SettingKind::Text => {
+            // `a`, `b`, ...: exactly these.
+            let values: Vec<SettingValue> = cell
+                .split(", ")
+                .map(|v| {
+                    assert!(v.starts_with('`') && v.ends_with('`'), "{name}: {cell:?}");
+                    Text(v.trim_matches('`').into())
+                })
+                .collect();
+            (
+                values,
+                vec![Text("no_such_value".into()), Text(String::new())],
+            )
+        }
+        SettingKind::Int => {
+            let int = |t: &str| -> i64 { t.trim().replace(',', "").parse().unwrap() };
+            if let Some(rest) = cell.strip_prefix("≥ ") {
+                let lo = int(rest.split_whitespace().next().unwrap());
+                (vec![Int(lo), Int(lo + 1_000_000)], vec![Int(lo - 1)])
+            } else {
+                let (lo, hi) = cell
+                    .split_once(" to ")
+                    .unwrap_or_else(|| panic!("{name}: \"A to B\" or \"≥ A\": {cell:?}"));
+                let (lo, hi) = (int(lo), int(hi));
+                (vec![Int(lo), Int(hi)], vec![Int(lo - 1), Int(hi + 1)])
+            }
+        }
+        SettingKind::Float => {
+            // [lo, hi] or (lo, hi], then a unit; "0, or [lo, hi]" also takes 0.
+            let (zero, interval) = match cell.strip_prefix("0, or ") {
+                Some(rest) => (true, rest),
+                None => (false, cell),
+            };
+            let close = interval
+                .find([']', ')'])
+                .unwrap_or_else(|| panic!("{name}: an interval: {cell:?}"));
+            let (open_lo, open_hi) = (interval.starts_with('('), &interval[close..=close] == ")");
+            let (lo, hi) = interval[1..close].split_once(',').unwrap();
+            let (lo, hi): (f64, f64) = (lo.trim().parse().unwrap(), hi.trim().parse().unwrap());
+            let nudge = |v: f64| v.abs().max(1.0) * 1e-9;
+            let mut take = vec![Float((lo + hi) / 2.0)];
+            let mut refuse = vec![
+                Float(f64::NAN),
+                Float(f64::INFINITY),
+                Float(f64::NEG_INFINITY),
+            ];
+            if open_lo {
+                take.push(Float(lo + nudge(lo)));
+                refuse.push(Float(lo));
+            } else {
+                take.push(Float(lo));
+                refuse.push(Float(lo - nudge(lo)));
+            }
+            if open_hi {
+                take.push(Float(hi - nudge(hi)));
+                refuse.push(Float(hi));
+            } else {
+                take.push(Float(hi));
+                refuse.push(Float(hi + nudge(hi)));
+            }
+            // Well outside too: below, above, and 0 where the cell leaves it out.
+            refuse.extend([Float(lo - 1.0), Float(hi + 1.0), Float(2.0 * hi + 1.0)]);
+            if lo > 0.0 {
+                refuse.push(Float(lo / 2.0));
+                if zero {
+                    take.push(Float(0.0));
+                } else {
+                    refuse.push(Float(0.0));
+                }
+            }
+            (take, refuse)
+        }
+    }
+}
+
+/// docs/settings.md's "accepted" column is the range the code checks: every edge it
+/// names is taken and every value just beyond it refused, by the settings table that
+/// the node, `--set` and scenario files all use.
+#[test]
+fn docs_settings_ranges_are_the_ranges_the_code_accepts() {
+    let mut problems = Vec::new();
+    for (heading, planner) in [("Planner settings", true), ("Node parameters", false)] {
+        let documented = table(heading);
+        for info in NodeSettings::parameters().filter(|p| p.planner == planner) {
+            let Some(row) = documented.get(info.name) else {
+                continue; // docs_settings_lists_every_parameter_... reports it
+            };
+            let (take, refuse) = probes(info.name, info.kind, &row.accepted);
+            for value in take {
+                if let Err(e) = NodeSettings::default().set(info.name, &value) {
+                    problems.push(format!(
+                        "{}: documented {:?}, {value} refused: {e}",
+                        info.name, row.accepted
+                    ));
+                }
+            }
+            for value in refuse {
+                if NodeSettings::default().set(info.name, &value).is_ok() {
+                    problems.push(format!(
+                        "{}: documented {:?}, {value} taken",
+                        info.name, row.accepted
+                    ));
+                }
+            }
+        }
+    }
+    assert!(
+        problems.is_empty(),
+        "docs/settings.md's ranges and the code's disagree:\n{}",
         problems.join("\n")
     );
 }
