@@ -5,7 +5,8 @@
 //! not the one the code checks. docs/security.md's permissions and
 //! variables are checked the same way, against scripts/sros2-keystore.sh and
 //! crates/ros/src/security.rs. README.md's and scenarios/README.md's scenario tables are
-//! checked against what `centroidal plan` and `capturable` print.
+//! checked against what `centroidal plan` and `capturable` print, and docs/cli.md's JSON
+//! keys against what `plan` and `capture-region` write.
 
 use centroidal_core::model::{SettingKind, SettingValue};
 use centroidal_session::NodeSettings;
@@ -726,4 +727,96 @@ fn scenarios_readme_is_what_the_cli_gives() {
         "scenarios/README.md and the CLI disagree:\n{}",
         problems.join("\n")
     );
+}
+
+/// The keys of the tables under `## {heading}` in docs/cli.md: each row's first cell,
+/// one or more backticked names.
+fn cli_keys(heading: &str) -> std::collections::BTreeSet<String> {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("docs/cli.md")).unwrap();
+    let section = text
+        .split("\n## ")
+        .find(|s| s.starts_with(&format!("{heading}\n")))
+        .unwrap_or_else(|| panic!("docs/cli.md has no section {heading:?}"));
+    section
+        .lines()
+        .filter(|l| l.starts_with("| `"))
+        .filter_map(|l| l.split('|').nth(1))
+        .filter(|cell| !cell.trim().starts_with("`--")) // a table of options
+        .flat_map(|cell| {
+            cell.split(',')
+                .map(|k| k.trim().trim_matches('`').to_string())
+        })
+        .collect()
+}
+
+/// The fields of a message of msg/ (constants left out).
+fn msg_fields(name: &str) -> std::collections::BTreeSet<String> {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    std::fs::read_to_string(root.join("msg").join(format!("{name}.msg")))
+        .unwrap()
+        .lines()
+        .map(|l| l.split('#').next().unwrap().trim())
+        .filter(|l| !l.is_empty() && !l.contains('='))
+        .map(|l| l.split_whitespace().nth(1).unwrap().to_string())
+        .collect()
+}
+
+/// docs/cli.md's JSON outputs are what the commands write: `plan --output` holds the
+/// fields of CentroidalTrajectory (knots with CentroidalKnot's) and the keys of its
+/// table; `capture-region --output` exactly the keys of its table.
+#[test]
+fn docs_cli_json_keys_are_what_the_cli_writes() {
+    use std::collections::BTreeSet;
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let scenario = root.join("scenarios/capture_double_support.yaml");
+    let dir = std::env::temp_dir().join(format!("centroidal-docs-json-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let written = |args: &[&str], file: &str| -> serde_json::Value {
+        let path = dir.join(file);
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_centroidal"))
+            .args(args)
+            .arg(&scenario)
+            .arg("--output")
+            .arg(&path)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap()
+    };
+    let keys = |v: &serde_json::Value| -> BTreeSet<String> {
+        v.as_object().unwrap().keys().cloned().collect()
+    };
+
+    let plan = written(&["plan", "--all-iterates"], "trajectory.json");
+    let mut documented = msg_fields("CentroidalTrajectory");
+    documented.extend(cli_keys("plan"));
+    assert_eq!(
+        keys(&plan),
+        documented,
+        "plan --output: the JSON's keys and docs/cli.md's"
+    );
+    assert_eq!(
+        keys(&plan["knots"][0]),
+        msg_fields("CentroidalKnot"),
+        "plan --output: a knot's keys"
+    );
+    let iterate = &plan["iterates"][0];
+    assert_eq!(
+        keys(iterate),
+        msg_fields("CentroidalTrajectory"),
+        "plan --output: an iterate is a trajectory object"
+    );
+
+    let region = written(&["capture-region"], "region.json");
+    assert_eq!(
+        keys(&region),
+        cli_keys("capture-region"),
+        "capture-region --output: the JSON's keys and docs/cli.md's"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }
