@@ -55,8 +55,12 @@ class Peer:
             if time.time() > deadline:
                 raise peer.CheckFailed("the node was not matched within 30 s")
             time.sleep(0.05)
-        # The best-effort state reader may match our writer after our writer matched it.
-        time.sleep(0.3)
+        # The node's best-effort state reader may match our writer after our writer
+        # matched it, and nothing tells us when: a state written before is lost. So no
+        # wait here: the first answer of every mode is awaited with its state
+        # republished every 0.2 s (wait_for's `republish`), as a state estimator keeps
+        # publishing; plans are reliable and transient local, and reach the node whenever
+        # its reader matches.
         self.received = []
 
     def plan(self, plan_id):
