@@ -566,13 +566,14 @@ fn scenarios_readme_is_what_the_cli_gives() {
     let mut problems = Vec::new();
 
     // The first table: scenario, what, knots, contacts (phases), final.
+    // A table of every shipped scenario lists each once.
+    let every_scenario_once = |table: &[Vec<String>], which: &str| {
+        let mut listed: Vec<_> = table.iter().map(|r| file(&r[0])).collect();
+        listed.sort();
+        assert_eq!(listed, shipped, "{which} lists every shipped scenario once");
+    };
     let described = rows(sections[0]);
-    let mut listed: Vec<_> = described.iter().map(|r| file(&r[0])).collect();
-    listed.sort();
-    assert_eq!(
-        listed, shipped,
-        "the first table lists every shipped scenario once"
-    );
+    every_scenario_once(&described, "the first table");
     for row in &described {
         let path = file(&row[0]);
         let scenario = centroidal_session::Scenario::load(&path).unwrap();
@@ -599,12 +600,7 @@ fn scenarios_readme_is_what_the_cli_gives() {
 
     // Measured: scenario, status, iterations, final cost, capturable.
     let measured = rows(section("Measured\n"));
-    let mut listed: Vec<_> = measured.iter().map(|r| file(&r[0])).collect();
-    listed.sort();
-    assert_eq!(
-        listed, shipped,
-        "\"Measured\" lists every shipped scenario once"
-    );
+    every_scenario_once(&measured, "\"Measured\"");
     for row in &measured {
         let path = file(&row[0]);
         let r = run(&path, None);
