@@ -3,9 +3,10 @@
 
 use super::commands::load_valid;
 use super::{EXIT_BAD_INPUT, EXIT_NO_PLAN, EXIT_OK};
+use centroidal_core::solve::capture_region::geometry::Point;
 use centroidal_core::solve::capture_region::{CaptureRegion, CaptureRegionOptions, Slice};
 use centroidal_core::solve::capture_region_with;
-use serde_json::{json, Value};
+use serde::Serialize;
 use std::path::Path;
 
 /// What the command line passes on.
@@ -54,7 +55,7 @@ pub fn capture_region(args: &CaptureRegionArgs) -> i32 {
     };
     print_summary(&plan.plan_id, &region);
     if let Some(out) = args.output {
-        let text = serde_json::to_string_pretty(&region_json(&plan.plan_id, &region))
+        let text = serde_json::to_string_pretty(&RegionFile::new(&plan.plan_id, &region))
             .expect("JSON values serialize");
         if let Err(e) = std::fs::write(out, text) {
             eprintln!("error: cannot write {}: {e}", out.display());
@@ -159,54 +160,104 @@ fn print_summary(plan_id: &str, region: &CaptureRegion) {
     );
 }
 
-fn points(poly: &[[f64; 2]]) -> Value {
-    json!(poly.iter().map(|p| vec![p[0], p[1]]).collect::<Vec<_>>())
+/// The JSON of `--output` (docs/cli.md, "capture-region": every key is listed there,
+/// and tests/docs.rs checks the list against what is written), field by field.
+#[derive(Serialize)]
+pub struct RegionFile<'a> {
+    slice: [String; 2],
+    inner: &'a [Point],
+    outer: &'a [Point],
+    /// `null` where no distance was reached (an empty region).
+    tolerance: Option<f64>,
+    empty: bool,
+    plan_id: &'a str,
+    requested_tolerance: f64,
+    converged: bool,
+    message: &'a str,
+    state_point: Point,
+    inner_area: f64,
+    outer_area: f64,
+    window: Window,
+    reaches_window: bool,
+    unbounded_directions: Vec<Point>,
+    beyond_window: Vec<Beyond>,
+    supports: Vec<Support>,
+    lp_count: usize,
+    ipm_iterations: u32,
+    lp_seconds: f64,
+    seconds: f64,
+    max_certificate_margin: f64,
+    max_verification_residual: f64,
+    knots: usize,
 }
 
-/// The JSON of `--output` (docs/cli.md, "capture-region": every key is listed there).
-pub fn region_json(plan_id: &str, region: &CaptureRegion) -> Value {
-    let [lo, hi] = region.window;
-    json!({
-        "slice": region.slice.names(),
-        "inner": points(&region.inner),
-        "outer": points(&region.outer),
-        "tolerance": finite_or_null(region.tolerance),
-        "empty": region.empty,
-        "plan_id": plan_id,
-        "requested_tolerance": region.requested_tolerance,
-        "converged": region.converged,
-        "message": region.message,
-        "state_point": [region.state_point[0], region.state_point[1]],
-        "inner_area": region.inner_area(),
-        "outer_area": region.outer_area(),
-        "window": {"lower": [lo[0], lo[1]], "upper": [hi[0], hi[1]]},
-        "reaches_window": region.reaches_window,
-        "unbounded_directions": points(&region.unbounded_directions()),
-        "beyond_window": region.beyond_window.iter().map(|b| json!({
-            "direction": [b.direction[0], b.direction[1]],
-            "support": b.support,
-            "point": b.point.map(|p| vec![p[0], p[1]]),
-        })).collect::<Vec<_>>(),
-        "supports": region.supports.iter().map(|s| json!({
-            "direction": [s.direction[0], s.direction[1]],
-            "point": [s.point[0], s.point[1]],
-            "offset": s.offset,
-            "verified": s.verified,
-        })).collect::<Vec<_>>(),
-        "lp_count": region.lp_count,
-        "ipm_iterations": region.ipm_iterations,
-        "lp_seconds": region.lp_seconds,
-        "seconds": region.seconds,
-        "max_certificate_margin": region.max_certificate_margin,
-        "max_verification_residual": region.max_verification_residual,
-        "knots": region.knots,
-    })
+#[derive(Serialize)]
+struct Window {
+    lower: Point,
+    upper: Point,
 }
 
-fn finite_or_null(v: f64) -> Value {
-    if v.is_finite() {
-        json!(v)
-    } else {
-        Value::Null
+#[derive(Serialize)]
+struct Beyond {
+    direction: Point,
+    /// `null`: unbounded in this direction.
+    support: Option<f64>,
+    point: Option<Point>,
+}
+
+#[derive(Serialize)]
+struct Support {
+    direction: Point,
+    point: Point,
+    offset: f64,
+    verified: bool,
+}
+
+impl<'a> RegionFile<'a> {
+    pub fn new(plan_id: &'a str, region: &'a CaptureRegion) -> Self {
+        let [lower, upper] = region.window;
+        RegionFile {
+            slice: region.slice.names(),
+            inner: &region.inner,
+            outer: &region.outer,
+            tolerance: Some(region.tolerance).filter(|t| t.is_finite()),
+            empty: region.empty,
+            plan_id,
+            requested_tolerance: region.requested_tolerance,
+            converged: region.converged,
+            message: &region.message,
+            state_point: region.state_point,
+            inner_area: region.inner_area(),
+            outer_area: region.outer_area(),
+            window: Window { lower, upper },
+            reaches_window: region.reaches_window,
+            unbounded_directions: region.unbounded_directions(),
+            beyond_window: region
+                .beyond_window
+                .iter()
+                .map(|b| Beyond {
+                    direction: b.direction,
+                    support: b.support,
+                    point: b.point,
+                })
+                .collect(),
+            supports: region
+                .supports
+                .iter()
+                .map(|s| Support {
+                    direction: s.direction,
+                    point: s.point,
+                    offset: s.offset,
+                    verified: s.verified,
+                })
+                .collect(),
+            lp_count: region.lp_count,
+            ipm_iterations: region.ipm_iterations,
+            lp_seconds: region.lp_seconds,
+            seconds: region.seconds,
+            max_certificate_margin: region.max_certificate_margin,
+            max_verification_residual: region.max_verification_residual,
+            knots: region.knots,
+        }
     }
 }
