@@ -63,6 +63,76 @@ impl fmt::Display for ClientError {
 
 impl std::error::Error for ClientError {}
 
+/// The discovery events of one node: starts the node's spinner (which keeps its matches,
+/// `get_subscription_count` / `get_publisher_count`, up to date) and forwards the
+/// node's status events to a channel, which [`Discovery::wait_for`] waits on. The
+/// client and `replay --realtime` wait for their matches through it.
+pub struct Discovery {
+    events: mpsc::Receiver<()>,
+    spinner: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Discovery {
+    /// Starts `node`'s spinner and the event forwarding. Make every entity of the node
+    /// first (see [`PlannerClient::with_entities`]). Both threads end when the node is
+    /// dropped.
+    pub fn start(node: &mut Node) -> Result<Self, ClientError> {
+        let spinner = node
+            .spinner()
+            .map_err(|e| ClientError::Dds(format!("the spinner: {e:?}")))?;
+        let spinner = std::thread::spawn(move || {
+            let _ = futures::executor::block_on(spinner.spin());
+        });
+        let (tx, events) = mpsc::channel();
+        if let Some(status) = node.status_receiver() {
+            // Ends when the node drops its senders or the receiver is gone.
+            std::thread::spawn(move || {
+                while status.recv_blocking().is_ok() {
+                    if tx.send(()).is_err() {
+                        break;
+                    }
+                }
+            });
+        }
+        Ok(Discovery {
+            events,
+            spinner: Some(spinner),
+        })
+    }
+
+    /// Blocks until `ready` holds, woken by discovery events (rechecked at least every
+    /// 50 ms), or `timeout` passes; the error names `what` did not happen.
+    pub fn wait_for(
+        &self,
+        timeout: Duration,
+        what: &str,
+        ready: impl Fn() -> bool,
+    ) -> Result<(), ClientError> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if ready() {
+                return Ok(());
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Err(ClientError::Timeout(format!(
+                    "{what} within {:.1} s",
+                    timeout.as_secs_f64()
+                )));
+            }
+            // An event or the recheck period, whichever comes first.
+            let _ = self.events.recv_timeout(left.min(RECHECK));
+        }
+    }
+
+    /// Waits for the spinner's thread, which ends once the node has been dropped.
+    pub fn join(mut self) {
+        if let Some(spinner) = self.spinner.take() {
+            let _ = spinner.join();
+        }
+    }
+}
+
 /// How the client subscribes.
 #[derive(Debug, Clone)]
 pub struct ClientOptions {
@@ -98,7 +168,7 @@ pub struct PlannerClient {
     /// With [`ClientOptions::parameters_of`].
     pub parameter_client: Option<Client<SetParametersRequest, SetParametersResponse>>,
     pub node: Node,
-    events: mpsc::Receiver<()>,
+    discovery: Discovery,
     // Last, so that the node and its endpoints are dropped before the context.
     _context: Context,
 }
@@ -234,20 +304,8 @@ impl PlannerClient {
         let extra = make(&mut node).map_err(|e| dds("the caller's entities", e))?;
         // The spinner keeps the matches (get_subscription_count) and the discovery
         // events; it ends when the node is dropped. Started last (see above).
-        let spinner = node.spinner().map_err(|e| dds("the spinner", e))?;
-        std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
-        let (tx, events) = mpsc::channel();
-        if let Some(status) = node.status_receiver() {
-            // Ends when the node drops its senders (the client is dropped) or the
-            // client's receiver is gone.
-            std::thread::spawn(move || {
-                while status.recv_blocking().is_ok() {
-                    if tx.send(()).is_err() {
-                        break;
-                    }
-                }
-            });
-        }
+        let discovery = Discovery::start(&mut node)
+            .map_err(|e| ClientError::Dds(format!("planner client: {e}")))?;
         Ok((
             PlannerClient {
                 plan_writer,
@@ -256,7 +314,7 @@ impl PlannerClient {
                 region_reader,
                 parameter_client,
                 node,
-                events,
+                discovery,
                 _context: context,
             },
             extra,
@@ -271,21 +329,7 @@ impl PlannerClient {
         what: &str,
         ready: impl Fn(&Self) -> bool,
     ) -> Result<(), ClientError> {
-        let deadline = Instant::now() + timeout;
-        loop {
-            if ready(self) {
-                return Ok(());
-            }
-            let left = deadline.saturating_duration_since(Instant::now());
-            if left.is_zero() {
-                return Err(ClientError::Timeout(format!(
-                    "{what} within {:.1} s",
-                    timeout.as_secs_f64()
-                )));
-            }
-            // An event or the recheck period, whichever comes first.
-            let _ = self.events.recv_timeout(left.min(RECHECK));
-        }
+        self.discovery.wait_for(timeout, what, || ready(self))
     }
 
     /// Waits until the node's plan and state readers match this client's writers and

@@ -9,6 +9,7 @@
 //! a volatile state sent in between is lost. After the last message it waits again,
 //! so that reliable samples are delivered before the participant leaves.
 
+use super::client::Discovery;
 use super::{message_type, qos, remapped, split_topic_name, Remap};
 use centroidal_msgs::{cdr, messages as msg};
 use centroidal_record::scan::{self, Event};
@@ -17,9 +18,6 @@ use ros2_client::{Context, Name, Node, NodeName, NodeOptions, Publisher};
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::{Duration, Instant};
-
-/// The longest the match wait goes without rechecking the matches, events or not.
-const MATCH_RECHECK: Duration = Duration::from_millis(50);
 
 /// How the replay talks to the node.
 #[derive(Debug, Clone)]
@@ -213,31 +211,15 @@ pub fn replay_realtime(
         .chain(writers.states.keys())
         .cloned()
         .collect();
-    // The spinner tracks matched readers (get_subscription_count); it ends when the
-    // node is dropped.
-    let spinner = node
-        .spinner()
-        .map_err(|e| format!("cannot start the spinner: {e:?}"))?;
-    let spinner_thread = std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
-    // Discovery events (as in PlannerClient::wait_for) wake the match wait below.
-    let (event_sender, events) = std::sync::mpsc::channel();
-    if let Some(status) = node.status_receiver() {
-        // Ends when the node drops its senders or the receiver below is gone.
-        std::thread::spawn(move || {
-            while status.recv_blocking().is_ok() {
-                if event_sender.send(()).is_err() {
-                    break;
-                }
-            }
-        });
-    }
+    // The spinner tracks matched readers (get_subscription_count) and the node's
+    // discovery events wake the match wait, as the planner client's do.
+    let discovery = Discovery::start(&mut node).map_err(|e| format!("replay: {e}"))?;
 
     progress(&format!(
         "waiting for subscribers on {} (ROS domain {})",
         report.topics.join(", "),
         options.domain_id
     ));
-    let started = Instant::now();
     let unmatched = |node: &Node| -> Option<String> {
         let plans = writers
             .plans
@@ -251,16 +233,18 @@ pub fn replay_realtime(
             .map(|(t, _)| t.clone())
             .or_else(|| states.map(|(t, _)| t.clone()))
     };
-    while let Some(topic) = unmatched(&node) {
-        let left = options.match_timeout.saturating_sub(started.elapsed());
-        if left.is_zero() {
-            return Err(format!(
-                "no subscriber on {topic} within {:?}: is `centroidal node` running on ROS domain {}?",
-                options.match_timeout, options.domain_id
-            ));
-        }
-        // A discovery event or the recheck period, whichever comes first.
-        let _ = events.recv_timeout(left.min(MATCH_RECHECK));
+    if discovery
+        .wait_for(options.match_timeout, "subscribers", || {
+            unmatched(&node).is_none()
+        })
+        .is_err()
+    {
+        return Err(format!(
+            "no subscriber on {} within {:?}: is `centroidal node` running on ROS domain {}?",
+            unmatched(&node).unwrap_or_default(),
+            options.match_timeout,
+            options.domain_id
+        ));
     }
     // Not an event: the node's state reader is best effort, so nothing (no ACKNACK)
     // tells this writer that the node's reader has matched it in turn.
@@ -303,6 +287,6 @@ pub fn replay_realtime(
     std::thread::sleep(options.linger);
     drop(writers);
     drop(node);
-    let _ = spinner_thread.join();
+    discovery.join();
     Ok(report)
 }
