@@ -502,7 +502,17 @@ fn an_unwritable_target_never_stops_planning_and_record_path_switches_files() {
         ParameterValue::String(under.display().to_string()),
     );
     assert!(ok, "{reason}");
-    std::thread::sleep(Duration::from_millis(300)); // the recorder thread fails to open
+    // The recorder thread fails to open it and logs why (once).
+    wait_until(
+        "the recorder's failure under a file",
+        Duration::from_secs(30),
+        &log,
+        || {
+            log()
+                .lines()
+                .any(|l| l.contains("recording stopped") && l.contains("regular_file"))
+        },
+    );
     let t = peer.solve(&scenario, "under_a_file", &state, &log);
     assert_eq!(
         t.status,
@@ -531,7 +541,10 @@ fn an_unwritable_target_never_stops_planning_and_record_path_switches_files() {
         ParameterValue::String(good.display().to_string()),
     );
     assert!(ok, "{reason}");
-    std::thread::sleep(Duration::from_millis(300));
+    // The recorder thread has opened it.
+    wait_until("good.mcap created", Duration::from_secs(30), &log, || {
+        good.exists()
+    });
     let t = peer.solve(&scenario, "recorded", &state, &log);
     assert!(!t.message.contains("recording"), "{}", t.message);
     let (ok, reason) = peer.set("time_step", ParameterValue::Double(0.025));
