@@ -464,9 +464,9 @@ fn plan_run(file: &std::path::Path, wrench_rate: Option<&str>) -> PlanRun {
     // The iteration rows: number, cost, step, QP ms, IPM iterations, residual.
     let last = text
         .lines()
+        .rev()
         .map(|l| l.split_whitespace().collect::<Vec<_>>())
-        .filter(|c| c.len() == 6 && c[0].parse::<usize>().is_ok())
-        .last()
+        .find(|c| c.len() == 6 && c[0].parse::<usize>().is_ok())
         .map(|c| (c[0].to_string(), c[1].parse().unwrap()));
     let trajectory = std::fs::read_to_string(&output)
         .ok()
