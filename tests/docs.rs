@@ -429,8 +429,9 @@ struct PlanRun {
     trajectory: Option<serde_json::Value>,
 }
 
-/// Runs `centroidal plan FILE --set weight_wrench_rate=A --output T.json` (no `--set`
-/// for `None`: the scenario's own settings).
+/// Runs `centroidal plan FILE --set method=sequence --set weight_wrench_rate=A --output
+/// T.json` (no alpha_5 `--set` for `None`: the scenario's own). scenarios/README.md's
+/// measurements are the paper's sequence's (they chose alpha_5's default).
 fn plan_run(file: &std::path::Path, wrench_rate: Option<&str>) -> PlanRun {
     let output = std::env::temp_dir().join(format!(
         "centroidal-docs-{}-{}-{}.json",
@@ -440,6 +441,7 @@ fn plan_run(file: &std::path::Path, wrench_rate: Option<&str>) -> PlanRun {
     ));
     let mut command = std::process::Command::new(env!("CARGO_BIN_EXE_centroidal"));
     command.arg("plan").arg(file).arg("--output").arg(&output);
+    command.arg("--set").arg("method=sequence");
     if let Some(a) = wrench_rate {
         command.arg("--set").arg(format!("weight_wrench_rate={a}"));
     }
