@@ -98,17 +98,14 @@ fn flight_is_ballistic_and_keeps_l_constant_with_the_exact_integrator() {
                 it.iteration,
                 (t.com[j] - ballistic).norm()
             );
-            // The interior point (the default method) hands out an iterate once its
-            // equality residual is below 1e-8 (scaled: m/s here; gauss_newton.rs,
-            // PRIMAL_TOLERANCE); measured 1.1e-9 on this plan's first one.
             let dv = (t.com_velocity[j] - (v0 + g * dt)).norm();
             assert!(
-                dv < 1e-8,
+                dv < 1e-9,
                 "iteration {}: knot {j} velocity off by {dv:e}",
                 it.iteration
             );
             assert!(
-                (t.angular_momentum[j] - l0).norm() < 1e-8 * (1.0 + l0.norm()),
+                (t.angular_momentum[j] - l0).norm() < 1e-9 * (1.0 + l0.norm()),
                 "iteration {}: L changed in flight at knot {j}",
                 it.iteration
             );

@@ -422,7 +422,11 @@ pub mod physics {
 
     /// Rotates a world vector into the frame of the quaternion (x, y, z, w).
     fn to_local(q: &msg::Quaternion, a: V) -> V {
-        let (x, y, z, s) = (q.x, q.y, q.z, q.w);
+        // Normalised first, as the planner does: scenario quaternions have six digits
+        // (|q| - 1 up to 3e-7), and an optimum on a cone's boundary would otherwise
+        // seem to leave it by 1e-6 body weights.
+        let n = (q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w).sqrt();
+        let (x, y, z, s) = (q.x / n, q.y / n, q.z / n, q.w / n);
         // Rows of R (body axes in world coordinates) applied as R^T a.
         let r = [
             [

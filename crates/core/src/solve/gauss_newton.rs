@@ -42,8 +42,13 @@ use std::ops::ControlFlow;
 use std::time::Instant;
 
 pub use crate::model::settings::NEWTON_STEPS_PER_ITERATION;
-/// Largest equality or inequality residual (scaled units) of a feasible iterate.
-const PRIMAL_TOLERANCE: f64 = 1e-8;
+/// Largest equality or inequality residual (scaled units) of a feasible iterate, the
+/// first one handed out included. The residual shrinks by (1 - alpha) per step, so a
+/// tight bound costs little: 1e-10 instead of 1e-8 changes no cold solve's Newton steps
+/// on the shipped scenarios and adds at most one to a warm replan
+/// (`examples/gn_trace.rs`, `WARM=0.3`), while 1e-8 let a replan's knot 0 sit 5e-8
+/// kg m^2/s off the measured momentum (scaled per unit mass, times 50 kg).
+const PRIMAL_TOLERANCE: f64 = 1e-10;
 /// s'z below this fraction of (objective + floor).
 const GAP_TOLERANCE: f64 = 1e-7;
 /// ... plus this fraction of the floor: the objective's uncertainty the complementarity
