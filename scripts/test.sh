@@ -18,7 +18,7 @@ status=0
 # versions and features agree instead of building them all again in debug.
 CARGO_PROFILE_RELEASE_DEBUG=1 cargo test --release --locked --manifest-path vendor/rustdds/Cargo.toml \
   --target-dir target --lib -- repair:: path_mtu_ preemptive_acknack writer_send_buffer:: writer_locators_ \
-  rediscovered_participant_ pubsub::tests:: \
+  rediscovered_participant_ pubsub::tests:: own_participant_reader_ \
   --skip repair_waits_for_control_backlog \
   2>&1 | tee "$log" || status=$?
 # The DDS-Security patches (issue 17), with the crate's `security` feature (crypto_transform::
