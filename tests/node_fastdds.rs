@@ -566,6 +566,77 @@ fn lossy_large_delivery_inner() {
     lossy_delivery(&[1_000_000, 2_000_000]);
 }
 
+/// In a network namespace whose only interface is loopback (where the packet-loss tests
+/// run, and any host without a network), a participant's writer reaches a reader of the
+/// same participant. Such a participant advertises only 127.0.0.1 locators, which RustDDS
+/// used only for a participant seen sending from a loopback address, never its own: the
+/// reader got nothing and never acknowledged, and the writer sent HEARTBEATs at its fast
+/// period to every reader for good (the node's ros_discovery_info writer, which its own
+/// Context reads, 10 a second to an rclpy reader that had acknowledged everything;
+/// vendor/rustdds-0.15.1-own-participant-loopback.patch).
+#[test]
+fn own_participant_reader_is_reached_on_a_loopback_only_host() {
+    let exe = std::env::current_exe().unwrap();
+    let out = Command::new("unshare")
+        .args([
+            "-n",
+            "sh",
+            "-c",
+            "set -e; ip link set lo up; \
+             \"$0\" --exact own_participant_reader_inner --ignored --nocapture --test-threads 1",
+        ])
+        .arg(&exe)
+        .output()
+        .expect("unshare runs (util-linux; needs root)");
+    let text = format!(
+        "{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(out.status.success() && text.contains("1 passed"), "{text}");
+}
+
+#[test]
+#[ignore = "run by own_participant_reader_is_reached_on_a_loopback_only_host in a namespace"]
+fn own_participant_reader_inner() {
+    let context = Context::with_options(ContextOptions::new().domain_id(random_domain(2))).unwrap();
+    let mut node = context
+        .new_node(
+            NodeName::new("/", "own_participant_reader_test").unwrap(),
+            NodeOptions::new()
+                .enable_rosout(false)
+                .start_parameter_services(false),
+        )
+        .unwrap();
+    let topic = node
+        .create_topic(
+            &Name::new("/centroidal", "trajectory").unwrap(),
+            type_name("CentroidalTrajectory"),
+            &qos::latched(),
+        )
+        .unwrap();
+    let subscription = node
+        .create_subscription::<msg::CentroidalTrajectory>(&topic, None)
+        .unwrap();
+    let publisher = node.create_publisher(&topic, None).unwrap();
+    // Transient local and reliable: the reader gets it once its writer has matched it.
+    let sent = trajectory("own_participant", 10_000);
+    publisher.publish(sent.clone()).unwrap();
+    let limit = Duration::from_secs(60); // a hang guard; on loopback it takes milliseconds
+    let start = Instant::now();
+    let got = loop {
+        if let Some((t, _)) = subscription.take().unwrap() {
+            break t;
+        }
+        assert!(
+            start.elapsed() < limit,
+            "a reader of the writer's own participant got nothing within {limit:?} (loopback only)"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    assert_eq!(got, sent);
+}
+
 /// Three trajectories of each size under loss: every one arrives, intact, at both
 /// listeners (the hang guard fails a stall), those up to 200 kB within 1 s.
 fn lossy_delivery(sizes: &[usize]) {
