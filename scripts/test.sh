@@ -25,7 +25,7 @@ CARGO_PROFILE_RELEASE_DEBUG=1 cargo test --release --locked --manifest-path vend
 # holds the fragmented-samples tests too: rustdds-0.15.1-security-fragmented-samples-tests.patch).
 CARGO_PROFILE_RELEASE_DEBUG=1 cargo test --release --locked --manifest-path vendor/rustdds/Cargo.toml \
   --target-dir target --features security --lib -- security::certificate:: crypto_transform:: \
-  protected_fragment_runs_ \
+  protected_fragment_runs_ handshake_resend_ \
   2>&1 | tee -a "$log" || status=$?
 # Every bench (benches/*.rs) runs in its smoke mode (benches/support/smoke.rs): a small
 # run that checks it works, not the measurement.
