@@ -36,34 +36,18 @@
 //! --all-targets`) one publish each of two sizes, without loss.
 
 use centroidal_msgs::{cdr, messages as msg};
-use centroidal_ros::{qos, type_name};
-use ros2_client::{Context, ContextOptions, Name, NodeName, NodeOptions};
 use std::collections::HashMap;
-use std::io::{BufRead, BufReader, Write};
-use std::path::PathBuf;
-use std::process::{Child, ChildStdin, Command, Stdio};
+use std::io::Write;
+use std::process::Command;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 #[path = "support/smoke.rs"]
 mod smoke;
 
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-const CYCLONEDDS_URI: &str = "<CycloneDDS><Domain><General><Interfaces><NetworkInterface name=\"lo\" multicast=\"true\"/></Interfaces></General><Discovery><ParticipantIndex>auto</ParticipantIndex><Peers><Peer address=\"127.0.0.1\"/></Peers></Discovery></Domain></CycloneDDS>";
-
-/// Runs a project script and returns the last line it printed (a path).
-fn script_output(script: &str) -> PathBuf {
-    let out = Command::new(repo().join("scripts").join(script))
-        .stderr(Stdio::inherit())
-        .output()
-        .unwrap_or_else(|e| panic!("scripts/{script}: {e}"));
-    assert!(out.status.success(), "scripts/{script} failed");
-    let text = String::from_utf8(out.stdout).unwrap();
-    PathBuf::from(text.lines().last().unwrap_or_default().trim())
-}
+#[path = "../tests/node_support/peers.rs"]
+mod peers;
+use peers::{installed_path, PeerProcess, RosPeer};
 
 fn unix_ns() -> i128 {
     std::time::SystemTime::now()
@@ -75,53 +59,21 @@ fn unix_ns() -> i128 {
 /// One received sample: (subscriber, plan_id, unix ns).
 type Event = (&'static str, String, i128);
 
-/// A subscriber process; its stdin is held open (closing it ends the process).
-struct Subscriber {
-    child: Child,
-    stdin: Option<ChildStdin>,
-}
-
-impl Subscriber {
-    fn start(name: &'static str, mut command: Command, events: mpsc::Sender<Event>) -> Self {
-        let mut child = command
-            .stdin(Stdio::piped())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .unwrap_or_else(|e| panic!("the {name} subscriber starts: {e}"));
-        let stdout = child.stdout.take().unwrap();
-        std::thread::spawn(move || {
-            for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-                let parts: Vec<&str> = line.split_whitespace().collect();
-                match parts.as_slice() {
-                    ["RECV", plan_id, ns, _knots] => {
-                        let _ = events.send((name, plan_id.to_string(), ns.parse().unwrap()));
-                    }
-                    ["MATCHED", n] => {
-                        let _ = events.send((name, format!("MATCHED {n}"), 0));
-                    }
-                    _ => eprintln!("[{name}] {line}"),
-                }
+/// A subscriber process printing "RECV plan_id unix_ns knots" and "MATCHED n" lines,
+/// each sent as an [`Event`]; its stdin is held open (closing it ends the process).
+fn subscriber(name: &'static str, command: Command, events: mpsc::Sender<Event>) -> PeerProcess {
+    PeerProcess::start(name, command, move |line| {
+        let parts: Vec<&str> = line.split_whitespace().collect();
+        match parts.as_slice() {
+            ["RECV", plan_id, ns, _knots] => {
+                let _ = events.send((name, plan_id.to_string(), ns.parse().unwrap()));
             }
-        });
-        let stdin = child.stdin.take();
-        Subscriber { child, stdin }
-    }
-}
-
-impl Drop for Subscriber {
-    fn drop(&mut self) {
-        drop(self.stdin.take());
-        let start = Instant::now();
-        while start.elapsed() < Duration::from_secs(5) {
-            if let Ok(Some(_)) = self.child.try_wait() {
-                return;
+            ["MATCHED", n] => {
+                let _ = events.send((name, format!("MATCHED {n}"), 0));
             }
-            std::thread::sleep(Duration::from_millis(20));
+            _ => eprintln!("[{name}] {line}"),
         }
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
+    })
 }
 
 /// A trajectory of `knots` knots with six contacts (a biped with hands on two
@@ -238,9 +190,8 @@ fn main() {
         });
     let label: String = arg("--label").unwrap_or_default();
 
-    let peer = script_output("fastdds-peer.sh");
-    let python = script_output("python-env.sh");
-    let rclpy_python = script_output("rclpy-env.sh");
+    let python = installed_path("CENTROIDAL_PYTHON", "scripts/python-env.sh");
+    let rclpy_python = installed_path("CENTROIDAL_RCLPY_PYTHON", "scripts/rclpy-env.sh");
     let nanos = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .unwrap()
@@ -249,79 +200,31 @@ fn main() {
 
     let (events_tx, events) = mpsc::channel::<Event>();
     let events_tx_rustdds = events_tx.clone();
-    let mut fast = Command::new(&peer);
-    fast.arg("listen").env("ROS_DOMAIN_ID", domain.to_string());
-    let mut cyclone = Command::new(&python);
-    cyclone
-        .arg(repo().join("tests/python/dds_listen.py"))
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .env("CYCLONEDDS_URI", CYCLONEDDS_URI)
-        .env("PYTHONPATH", repo().join("tests/python"));
-    let mut rclpy = Command::new("unshare");
-    rclpy
-        .args([
-            "-m",
-            "sh",
-            "-c",
-            "mount -t tmpfs tmpfs /dev/shm && exec \"$@\"",
-            "sh",
-        ])
-        .arg(&rclpy_python)
-        .arg(repo().join("tests/python/rclpy_peer.py"))
-        .arg("dds-listen")
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .env_remove("RMW_IMPLEMENTATION")
-        .env("PYTHONUNBUFFERED", "1");
     let _subscribers = [
-        Subscriber::start("fastdds", fast, events_tx.clone()),
-        Subscriber::start("rclpy", rclpy, events_tx.clone()),
-        Subscriber::start("cyclone", cyclone, events_tx),
+        subscriber(
+            "fastdds",
+            peers::fastdds(&["listen"], domain, None),
+            events_tx.clone(),
+        ),
+        subscriber(
+            "rclpy",
+            peers::rclpy_listener(&rclpy_python, domain),
+            events_tx.clone(),
+        ),
+        subscriber(
+            "cyclone",
+            peers::cyclone_listener(&python, domain),
+            events_tx,
+        ),
     ];
 
     // The node's publisher.
-    let context = Context::with_options(ContextOptions::new().domain_id(domain)).unwrap();
-    let mut node = context
-        .new_node(
-            NodeName::new("/", "dds_delivery_bench").unwrap(),
-            NodeOptions::new()
-                .enable_rosout(false)
-                .start_parameter_services(false),
-        )
-        .unwrap();
-    let topic = node
-        .create_topic(
-            &Name::new("/centroidal", "trajectory").unwrap(),
-            type_name("CentroidalTrajectory"),
-            &qos::latched(),
-        )
-        .unwrap();
-    let publisher = node
-        .create_publisher::<msg::CentroidalTrajectory>(&topic, None)
-        .unwrap();
+    let mut node = RosPeer::new(domain, None, "dds_delivery_bench");
+    let publisher = node.writer::<msg::CentroidalTrajectory>("trajectory");
 
     // A RustDDS subscriber: its own participant, over loopback UDP like the others.
-    let rustdds_context = Context::with_options(ContextOptions::new().domain_id(domain)).unwrap();
-    let mut rustdds_node = rustdds_context
-        .new_node(
-            NodeName::new("/", "dds_delivery_rustdds_subscriber").unwrap(),
-            NodeOptions::new()
-                .enable_rosout(false)
-                .start_parameter_services(false),
-        )
-        .unwrap();
-    let rustdds_topic = rustdds_node
-        .create_topic(
-            &Name::new("/centroidal", "trajectory").unwrap(),
-            type_name("CentroidalTrajectory"),
-            &qos::latched(),
-        )
-        .unwrap();
-    let subscription = rustdds_node
-        .create_subscription::<msg::CentroidalTrajectory>(
-            &rustdds_topic,
-            Some(qos::latched().history(ros2_client::qos::History::KeepLast { depth: 10 })),
-        )
-        .unwrap();
+    let mut rustdds = RosPeer::new(domain, None, "dds_delivery_rustdds_subscriber");
+    let subscription = rustdds.reader::<msg::CentroidalTrajectory>("trajectory", 10);
     let rustdds_events = events_tx_rustdds;
     std::thread::spawn(move || {
         futures::executor::block_on(async {

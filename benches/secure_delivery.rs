@@ -27,7 +27,7 @@
 use centroidal_msgs::{cdr, messages as msg};
 use centroidal_ros::{qos, type_name};
 use centroidal_session::Scenario;
-use ros2_client::{Context, ContextOptions, Name, NodeName, NodeOptions};
+use ros2_client::{Context, Name, NodeName, NodeOptions};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -35,9 +35,9 @@ use std::time::{Duration, Instant};
 #[path = "support/smoke.rs"]
 mod smoke;
 
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+#[path = "../tests/node_support/peers.rs"]
+mod peers;
+use peers::{participant_options as options, repo, PeerProcess, RosPeer};
 
 struct Node(Child);
 
@@ -67,14 +67,6 @@ fn domain(offset: u16) -> u16 {
         .unwrap()
         .subsec_nanos();
     100 + ((nanos ^ std::process::id()) % 30) as u16 * 4 + offset
-}
-
-fn options(domain: u16, enclave: Option<&Path>) -> ContextOptions {
-    let o = ContextOptions::new().domain_id(domain);
-    match enclave {
-        Some(dir) => o.enable_security(dir, String::new()),
-        None => o,
-    }
 }
 
 /// Sorted (latency, latency - solve_time) of `count` states at `period`.
@@ -249,38 +241,20 @@ fn delivery(keystore: Option<&Path>, bytes: usize, count: usize, offset: u16) ->
     let domain = domain(offset);
     let enclave = |name: &str| keystore.map(|k| k.join("enclaves").join(name));
     // The node's enclave may publish the trajectory, the robot's read it.
-    let writer_context =
-        Context::with_options(options(domain, enclave("centroidal_planner").as_deref())).unwrap();
-    let reader_context =
-        Context::with_options(options(domain, enclave("robot_stack").as_deref())).unwrap();
-    let node = |c: &Context, name: &str| {
-        c.new_node(
-            NodeName::new("/", name).unwrap(),
-            NodeOptions::new()
-                .enable_rosout(false)
-                .start_parameter_services(false),
-        )
-        .unwrap()
-    };
-    let mut wn = node(&writer_context, "secure_bench_writer");
-    let mut rn = node(&reader_context, "secure_bench_reader");
-    let name = Name::new("/centroidal", "trajectory").unwrap();
-    let wt = wn
-        .create_topic(&name, type_name("CentroidalTrajectory"), &qos::latched())
-        .unwrap();
-    let rt = rn
-        .create_topic(&name, type_name("CentroidalTrajectory"), &qos::latched())
-        .unwrap();
-    let writer = wn
-        .create_publisher::<msg::CentroidalTrajectory>(&wt, None)
-        .unwrap();
-    let reader = rn
-        .create_subscription::<msg::CentroidalTrajectory>(&rt, None)
-        .unwrap();
-    let ws = wn.spinner().unwrap();
-    std::thread::spawn(move || futures::executor::block_on(ws.spin()));
-    let rs = rn.spinner().unwrap();
-    std::thread::spawn(move || futures::executor::block_on(rs.spin()));
+    let mut wp = RosPeer::new(
+        domain,
+        enclave("centroidal_planner").as_deref(),
+        "secure_bench_writer",
+    );
+    let mut rp = RosPeer::new(
+        domain,
+        enclave("robot_stack").as_deref(),
+        "secure_bench_reader",
+    );
+    let writer = wp.writer::<msg::CentroidalTrajectory>("trajectory");
+    let reader = rp.reader::<msg::CentroidalTrajectory>("trajectory", 1);
+    wp.spin();
+    rp.spin();
     let mut sample = big_trajectory(bytes);
     let size = cdr::to_cdr(&sample).len();
     // Warm-up: until one sample arrives (matching, authentication, keys).
@@ -356,49 +330,23 @@ fn fastdds_delivery(
     count: usize,
     offset: u16,
 ) -> (Vec<f64>, usize) {
-    use std::io::{BufRead, BufReader};
     let domain = domain(offset);
     let enclave = |name: &str| keystore.map(|k| k.join("enclaves").join(name));
     let mut listen = Command::new(peer);
     listen
         .arg("listen")
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null());
+        .env("ROS_DOMAIN_ID", domain.to_string());
     if let Some(e) = enclave("robot_stack") {
         listen.env("CENTROIDAL_FASTDDS_ENCLAVE", e);
     }
-    let mut child = listen.spawn().expect("the Fast DDS peer starts");
-    let (tx, lines) = std::sync::mpsc::channel::<String>();
-    let stdout = child.stdout.take().unwrap();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-            let _ = tx.send(line);
-        }
-    });
-    let context =
-        Context::with_options(options(domain, enclave("centroidal_planner").as_deref())).unwrap();
-    let mut node = context
-        .new_node(
-            NodeName::new("/", "secure_bench_fastdds_writer").unwrap(),
-            NodeOptions::new()
-                .enable_rosout(false)
-                .start_parameter_services(false),
-        )
-        .unwrap();
-    let topic = node
-        .create_topic(
-            &Name::new("/centroidal", "trajectory").unwrap(),
-            type_name("CentroidalTrajectory"),
-            &qos::latched(),
-        )
-        .unwrap();
-    let writer = node
-        .create_publisher::<msg::CentroidalTrajectory>(&topic, None)
-        .unwrap();
-    let spinner = node.spinner().unwrap();
-    std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
+    let (child, lines) = PeerProcess::with_lines("Fast DDS", listen);
+    let mut wp = RosPeer::new(
+        domain,
+        enclave("centroidal_planner").as_deref(),
+        "secure_bench_fastdds_writer",
+    );
+    let writer = wp.writer::<msg::CentroidalTrajectory>("trajectory");
+    wp.spin();
     let mut sample = big_trajectory(bytes);
     let size = cdr::to_cdr(&sample).len();
     let mut latencies = Vec::new();
@@ -411,10 +359,7 @@ fn fastdds_delivery(
         }
     };
     if matched {
-        while writer.get_subscription_count(&node) == 0 && start.elapsed() < Duration::from_secs(60)
-        {
-            std::thread::sleep(Duration::from_millis(20));
-        }
+        let _ = wp.wait_subscribers(&writer, 1, Duration::from_secs(60));
         // The first sample (keys, the first repair) is not counted.
         for i in 0..=count {
             sample.plan_id = format!("fastdds_bench_{i}");
@@ -440,8 +385,7 @@ fn fastdds_delivery(
             std::thread::sleep(Duration::from_millis(50));
         }
     }
-    drop(child.stdin.take());
-    let _ = child.wait();
+    child.finish();
     latencies.sort_by(f64::total_cmp);
     (latencies, size)
 }

@@ -32,25 +32,16 @@
 //! installs them.
 
 use centroidal_msgs::{cdr, messages as msg};
-use centroidal_ros::{qos, type_name};
 use centroidal_session::Scenario;
-use ros2_client::{Context, ContextOptions, Name, NodeName, NodeOptions};
 use std::collections::HashMap;
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, ChildStdin, Command, Stdio};
+use std::process::Command;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 mod node_support;
-use node_support::{
-    installed_path, python, random_domain, repo, run_to_completion, NodeProcess, CYCLONEDDS_URI,
-};
-
-/// The Fast DDS peer: $CENTROIDAL_FASTDDS_PEER (scripts/test.sh sets it), else built now.
-fn fastdds_peer() -> PathBuf {
-    installed_path("CENTROIDAL_FASTDDS_PEER", "scripts/fastdds-peer.sh")
-}
+use node_support::peers::{self, PeerProcess, RosPeer};
+use node_support::{installed_path, python, random_domain, repo, run_to_completion, NodeProcess};
 
 /// The interpreter of the pip ROS 2 Jazzy venv: $CENTROIDAL_RCLPY_PYTHON (scripts/test.sh
 /// sets it), else installed now by scripts/rclpy-env.sh.
@@ -69,10 +60,8 @@ fn node_serves_a_fast_dds_peer() {
     std::fs::write(&plan, cdr::to_cdr(&scenario.plan)).unwrap();
     std::fs::write(&state, cdr::to_cdr(&scenario.state)).unwrap();
 
-    let mut peer = Command::new(fastdds_peer());
-    peer.arg("session")
-        .args([&plan, &state])
-        .env("ROS_DOMAIN_ID", domain.to_string());
+    let mut peer = peers::fastdds(&["session"], domain, None);
+    peer.args([&plan, &state]);
     let limit = Duration::from_secs(180);
     let (status, out, err) = run_to_completion(peer, limit);
     let Some(status) = status else {
@@ -94,86 +83,48 @@ fn node_serves_a_fast_dds_peer() {
 }
 
 /// A subscriber process printing "RECV plan_id unix_ns knots" and "MATCHED n" lines.
-struct Listener {
-    child: Child,
-    stdin: Option<ChildStdin>,
-}
+struct Listener(PeerProcess);
 
 /// (listener name, plan_id or "MATCHED n", unix ns, knots)
 type Event = (&'static str, String, i128, usize);
 
 impl Listener {
-    fn start(name: &'static str, mut command: Command, events: mpsc::Sender<Event>) -> Listener {
-        let mut child = command
-            .stdin(Stdio::piped())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .unwrap_or_else(|e| panic!("the {name} listener starts: {e}"));
-        let stdout = child.stdout.take().unwrap();
-        std::thread::spawn(move || {
-            for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-                let p: Vec<&str> = line.split_whitespace().collect();
-                let event = match p.as_slice() {
-                    ["RECV", id, ns, knots] => (
-                        name,
-                        id.to_string(),
-                        ns.parse().unwrap(),
-                        knots.parse().unwrap(),
-                    ),
-                    ["MATCHED", n] => (name, format!("MATCHED {n}"), 0, 0),
-                    _ => continue,
-                };
-                let _ = events.send(event);
-            }
-        });
-        let stdin = child.stdin.take();
-        Listener { child, stdin }
+    fn start(name: &'static str, command: Command, events: mpsc::Sender<Event>) -> Listener {
+        Listener(PeerProcess::start(name, command, move |line| {
+            let p: Vec<&str> = line.split_whitespace().collect();
+            let event = match p.as_slice() {
+                ["RECV", id, ns, knots] => (
+                    name,
+                    id.to_string(),
+                    ns.parse().unwrap(),
+                    knots.parse().unwrap(),
+                ),
+                ["MATCHED", n] => (name, format!("MATCHED {n}"), 0, 0),
+                _ => return,
+            };
+            let _ = events.send(event);
+        }))
     }
 
     /// Each listener writes every sample it decoded, serialized again, to
     /// `dump/<plan_id>.cdr` before reporting it (CENTROIDAL_LISTEN_DUMP).
     fn fastdds(domain: u16, events: mpsc::Sender<Event>, dump: &Path) -> Listener {
-        let mut c = Command::new(fastdds_peer());
-        c.arg("listen")
-            .env("ROS_DOMAIN_ID", domain.to_string())
-            .env("CENTROIDAL_LISTEN_DUMP", dump);
+        let mut c = peers::fastdds(&["listen"], domain, None);
+        c.env("CENTROIDAL_LISTEN_DUMP", dump);
         Listener::start("fastdds", c, events)
     }
 
-    /// rclpy on ROS 2 Jazzy's rmw_fastrtps_cpp (Fast DDS 2.14), the node's own users
-    /// (tests/python/rclpy_peer.py `dds-listen`), with its default transports (shared
-    /// memory and UDPv4) but a /dev/shm of its own (a private mount namespace): Fast DDS
-    /// 2.9 and 2.14 name their shared-memory segments alike (`fastrtps_port<port>`, the
-    /// domain's ports) in incompatible layouts, and the 2.9 peer, opening the one 2.14
-    /// had made, aborted (boost::interprocess `segment_manager` assertion). A host runs
-    /// one Fast DDS version; the node, which speaks only UDP, is not involved.
+    /// rclpy (ROS 2 Jazzy, Fast DDS 2.14) with a /dev/shm of its own
+    /// ([`peers::rclpy_listener`] says why).
     fn rclpy(domain: u16, events: mpsc::Sender<Event>, dump: &Path) -> Listener {
-        let mut c = Command::new("unshare");
-        c.args([
-            "-m",
-            "sh",
-            "-c",
-            "mount -t tmpfs tmpfs /dev/shm && exec \"$@\"",
-            "sh",
-        ])
-        .arg(rclpy_python())
-        .arg(repo().join("tests/python/rclpy_peer.py"))
-        .arg("dds-listen")
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .env_remove("RMW_IMPLEMENTATION")
-        .env("PYTHONUNBUFFERED", "1")
-        .env("CENTROIDAL_LISTEN_DUMP", dump);
+        let mut c = peers::rclpy_listener(&rclpy_python(), domain);
+        c.env("CENTROIDAL_LISTEN_DUMP", dump);
         Listener::start("rclpy", c, events)
     }
 
     fn cyclone(domain: u16, events: mpsc::Sender<Event>, dump: &Path) -> Listener {
-        let mut c = Command::new(python());
-        c.arg(repo().join("tests/python/dds_listen.py"))
-            .env("ROS_DOMAIN_ID", domain.to_string())
-            .env("CYCLONEDDS_URI", CYCLONEDDS_URI)
-            .env("PYTHONPATH", repo().join("tests/python"))
-            .env("CENTROIDAL_LISTEN_DUMP", dump);
+        let mut c = peers::cyclone_listener(&python(), domain);
+        c.env("CENTROIDAL_LISTEN_DUMP", dump);
         Listener::start("cyclone", c, events)
     }
 }
@@ -182,26 +133,11 @@ impl Listener {
     /// Stops the listener's process (SIGSTOP) for `d`, then lets it go on (SIGCONT): a
     /// participant that falls silent, as a stalled process or a cut link does.
     fn pause(&self, d: Duration) {
-        let pid = self.child.id() as libc::pid_t;
+        let pid = self.0.pid() as libc::pid_t;
         // SAFETY: kill(2) on our own child's pid.
         assert_eq!(unsafe { libc::kill(pid, libc::SIGSTOP) }, 0);
         std::thread::sleep(d);
         assert_eq!(unsafe { libc::kill(pid, libc::SIGCONT) }, 0);
-    }
-}
-
-impl Drop for Listener {
-    fn drop(&mut self) {
-        drop(self.stdin.take());
-        let start = Instant::now();
-        while start.elapsed() < Duration::from_secs(5) {
-            if let Ok(Some(_)) = self.child.try_wait() {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        let _ = self.child.kill();
-        let _ = self.child.wait();
     }
 }
 
@@ -250,37 +186,15 @@ fn trajectory(plan_id: &str, bytes: usize) -> msg::CentroidalTrajectory {
 /// The node's trajectory publisher (its participant settings and QoS), on `domain`.
 struct Publisher {
     publisher: ros2_client::Publisher<msg::CentroidalTrajectory>,
-    _node: ros2_client::Node,
-    _context: Context,
+    peer: RosPeer,
 }
 
 impl Publisher {
     fn new(domain: u16) -> Publisher {
-        let context = Context::with_options(ContextOptions::new().domain_id(domain)).unwrap();
-        let mut node = context
-            .new_node(
-                NodeName::new("/", "fastdds_delivery_test").unwrap(),
-                NodeOptions::new()
-                    .enable_rosout(false)
-                    .start_parameter_services(false),
-            )
-            .unwrap();
-        let topic = node
-            .create_topic(
-                &Name::new("/centroidal", "trajectory").unwrap(),
-                type_name("CentroidalTrajectory"),
-                &qos::latched(),
-            )
-            .unwrap();
-        let publisher = node.create_publisher(&topic, None).unwrap();
-        // The spinner keeps the node's matched-reader counts (wait_subscribers).
-        let spinner = node.spinner().unwrap();
-        std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
-        Publisher {
-            publisher,
-            _node: node,
-            _context: context,
-        }
+        let mut peer = RosPeer::new(domain, None, "fastdds_delivery_test");
+        let publisher = peer.writer("trajectory");
+        peer.spin();
+        Publisher { publisher, peer }
     }
 
     /// Waits until the writer has matched `n` readers. Under packet loss a sample
@@ -288,14 +202,11 @@ impl Publisher {
     /// 4, though the topic is transient local): that is discovery, not the delivery of
     /// large samples these tests are about, so they wait for both sides of the match.
     fn wait_subscribers(&self, n: usize) {
-        let start = Instant::now();
-        while self.publisher.get_subscription_count(&self._node) < n {
-            assert!(
-                start.elapsed() < Duration::from_secs(60),
-                "the writer matched {} of {n} readers within 60 s",
-                self.publisher.get_subscription_count(&self._node)
-            );
-            std::thread::sleep(Duration::from_millis(20));
+        if let Err(e) = self
+            .peer
+            .wait_subscribers(&self.publisher, n, Duration::from_secs(60))
+        {
+            panic!("{e}");
         }
     }
 }
@@ -511,7 +422,7 @@ fn in_lossy_namespace(inner: &str, loss_percent: u32, mtu: u32) {
     let out = Command::new("unshare")
         .args(["-n", "sh", "-c", &script])
         .arg(&exe)
-        .env("CENTROIDAL_FASTDDS_PEER", fastdds_peer())
+        .env("CENTROIDAL_FASTDDS_PEER", peers::fastdds_peer())
         .env("CENTROIDAL_PYTHON", python())
         .env("CENTROIDAL_RCLPY_PYTHON", rclpy_python())
         .output()

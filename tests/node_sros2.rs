@@ -37,9 +37,8 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 mod node_support;
-use node_support::{
-    installed_path, random_domain, repo, run_to_completion, NodeProcess, PlannerPeer,
-};
+use node_support::peers::{self, said, wait_line, PeerProcess, RosPeer};
+use node_support::{random_domain, repo, run_to_completion, NodeProcess, PlannerPeer};
 
 /// Two keystores (the second has another CA) with the enclaves the tests use.
 struct Keystores {
@@ -108,9 +107,7 @@ fn start_node(domain: u16, name: &str, extra: &[&str], env: &[(&str, String)]) -
 }
 
 fn secure_options(domain: u16, enclave_dir: &Path) -> ContextOptions {
-    ContextOptions::new()
-        .domain_id(domain)
-        .enable_security(enclave_dir, String::new())
+    peers::participant_options(domain, Some(enclave_dir))
 }
 
 fn wait_for(node: &NodeProcess, what: &str, limit: Duration, mut f: impl FnMut() -> bool) {
@@ -631,12 +628,6 @@ fn secure_set_parameters_reply_without_metadata_protection() {
 /// (plan answered, trajectory received, parameter set)
 type Outcome = (bool, bool, bool);
 
-/// The Fast DDS peer (tests/fastdds/peer.cpp, Debian's Fast DDS 2.9 with its builtin
-/// security plugins): $CENTROIDAL_FASTDDS_PEER (scripts/test.sh sets it), else built now.
-fn fastdds_peer() -> PathBuf {
-    installed_path("CENTROIDAL_FASTDDS_PEER", "scripts/fastdds-peer.sh")
-}
-
 /// The secure node against Fast DDS peers, each a process of its own: the authorised
 /// robot stack runs the peer's whole session (plan and state in, trajectory checked,
 /// replan, invalid plan, SetParameters refused and accepted, a plan at the new
@@ -653,7 +644,6 @@ fn secure_node_serves_fast_dds_peers(protection: &str, offset: u16) {
     let (plan, state_file) = (keys.root.join("plan.cdr"), keys.root.join("state.cdr"));
     std::fs::write(&plan, cdr::to_cdr(&scenario.plan)).unwrap();
     std::fs::write(&state_file, cdr::to_cdr(&state(&scenario))).unwrap();
-    let peer = fastdds_peer();
     let record = keys.root.join("session.mcap");
     let node = start_node(
         domain,
@@ -685,16 +675,11 @@ fn secure_node_serves_fast_dds_peers(protection: &str, offset: u16) {
     );
     let needle = format!("fastdds_peer_good_1{suffix}");
     let capture = Capture::start(needle.as_bytes());
-    let mut session = Command::new(&peer);
+    let robot_stack = Keystores::enclave(&keys.main, "/robot_stack");
+    let mut session = peers::fastdds(&["session"], domain, Some(&robot_stack));
     session
-        .arg("session")
         .args([&plan, &state_file])
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .env("CENTROIDAL_FASTDDS_PLAN_SUFFIX", &suffix)
-        .env(
-            "CENTROIDAL_FASTDDS_ENCLAVE",
-            Keystores::enclave(&keys.main, "/robot_stack"),
-        );
+        .env("CENTROIDAL_FASTDDS_PLAN_SUFFIX", &suffix);
     let limit = Duration::from_secs(120);
     let (status, out, err) = run_to_completion(session, limit);
     let (packets, bytes, hits) = capture.finish();
@@ -751,16 +736,11 @@ fn secure_node_serves_fast_dds_peers(protection: &str, offset: u16) {
         .iter()
         .enumerate()
         .map(|(i, (name, enclave, _))| {
-            let mut c = Command::new(&peer);
-            c.arg("probe")
-                .args([&plan, &state_file])
+            let mut c = peers::fastdds(&["probe"], domain, enclave.as_deref());
+            c.args([&plan, &state_file])
                 .arg(format!("fastdds_probe_{name}{suffix}"))
                 .arg(seconds.to_string())
-                .arg(format!("{}", 0.041 + 0.001 * i as f64))
-                .env("ROS_DOMAIN_ID", domain.to_string());
-            if let Some(e) = enclave {
-                c.env("CENTROIDAL_FASTDDS_ENCLAVE", e);
-            }
+                .arg(format!("{}", 0.041 + 0.001 * i as f64));
             std::thread::spawn(move || run_to_completion(c, Duration::from_secs(60)))
         })
         .collect();
@@ -990,63 +970,58 @@ fn assert_intact(who: &str, got: &msg::CentroidalTrajectory, sent: &msg::Centroi
     );
 }
 
-/// A secure ros2-client participant with one latched writer of the node (its enclave,
-/// QoS and type), on `domain`: by default the trajectory's.
-struct SecureWriter<M: serde::Serialize> {
-    publisher: ros2_client::Publisher<M>,
-    node: ros2_client::Node,
-    _context: ros2_client::Context,
+/// A secure ros2-client participant (`enclave`) with a writer of /centroidal/`topic`
+/// (the node's QoS, type `M`), matched with `readers` readers.
+fn secure_writer<M>(
+    domain: u16,
+    enclave: &Path,
+    name: &str,
+    topic: &str,
+    readers: usize,
+) -> (RosPeer, ros2_client::Publisher<M>)
+where
+    M: centroidal_msgs::RosMessage + serde::Serialize,
+{
+    let mut peer = RosPeer::new(domain, Some(enclave), name);
+    let writer = peer.writer::<M>(topic);
+    peer.spin();
+    if let Err(e) = peer.wait_subscribers(&writer, readers, Duration::from_secs(60)) {
+        panic!("the secure writer {name}: {e}");
+    }
+    (peer, writer)
 }
 
-type SecureTrajectoryWriter = SecureWriter<msg::CentroidalTrajectory>;
-
-impl SecureTrajectoryWriter {
-    fn new(domain: u16, enclave: &Path, name: &str) -> SecureTrajectoryWriter {
-        SecureWriter::on(domain, enclave, name, "trajectory")
-    }
+/// A secure ros2-client participant (`enclave`) with a reader of /centroidal/`topic`
+/// (the node's QoS, a history 10 deep, type `M`).
+fn secure_reader<M>(
+    domain: u16,
+    enclave: &Path,
+    name: &str,
+    topic: &str,
+) -> (RosPeer, ros2_client::Subscription<M>)
+where
+    M: centroidal_msgs::RosMessage + serde::de::DeserializeOwned + 'static,
+{
+    let mut peer = RosPeer::new(domain, Some(enclave), name);
+    let reader = peer.reader::<M>(topic, 10);
+    peer.spin();
+    (peer, reader)
 }
 
-impl<M: centroidal_msgs::RosMessage + serde::Serialize> SecureWriter<M> {
-    /// The writer of topic /centroidal/`topic`, its type `M`'s.
-    fn on(domain: u16, enclave: &Path, name: &str, topic: &str) -> SecureWriter<M> {
-        use centroidal_ros::{message_type, qos};
-        let context = ros2_client::Context::with_options(secure_options(domain, enclave)).unwrap();
-        let mut node = context
-            .new_node(
-                ros2_client::NodeName::new("/", name).unwrap(),
-                ros2_client::NodeOptions::new()
-                    .enable_rosout(false)
-                    .start_parameter_services(false),
-            )
-            .unwrap();
-        let topic = node
-            .create_topic(
-                &Name::new("/centroidal", topic).unwrap(),
-                message_type::<M>(),
-                &qos::latched(),
-            )
-            .unwrap();
-        let publisher = node.create_publisher(&topic, None).unwrap();
-        let spinner = node.spinner().unwrap();
-        std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
-        SecureWriter {
-            publisher,
-            node,
-            _context: context,
-        }
+/// The Fast DDS peer (tests/fastdds/peer.cpp, Debian's Fast DDS 2.9 with its builtin
+/// security plugins) in mode `args`, secure with `enclave`, writing what it receives
+/// to `dump` (CENTROIDAL_LISTEN_DUMP) when given, its stdout lines to the receiver.
+fn fastdds_peer<S: AsRef<std::ffi::OsStr>>(
+    args: &[S],
+    domain: u16,
+    enclave: &Path,
+    dump: Option<&Path>,
+) -> (PeerProcess, std::sync::mpsc::Receiver<String>) {
+    let mut command = peers::fastdds(args, domain, Some(enclave));
+    if let Some(dir) = dump {
+        command.env("CENTROIDAL_LISTEN_DUMP", dir);
     }
-
-    fn wait_subscribers(&self, n: usize, limit: Duration) {
-        let start = Instant::now();
-        while self.publisher.get_subscription_count(&self.node) < n {
-            assert!(
-                start.elapsed() < limit,
-                "the secure writer matched {} of {n} readers within {limit:?}",
-                self.publisher.get_subscription_count(&self.node)
-            );
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
+    PeerProcess::with_lines("Fast DDS", command)
 }
 
 /// The sizes of the large-sample tests: one DATA_FRAG datagram's worth and more
@@ -1059,7 +1034,6 @@ const LARGE_SIZES: [usize; 2] = [100_000, 1_000_000];
 /// published.
 fn secure_large_trajectories_reach_fast_dds(protection: &str, offset: u16) {
     debug_log();
-    use std::io::{BufRead, BufReader};
     let keys = Keystores::new(
         &format!("large-fastdds-{}", protection.to_lowercase()),
         protection,
@@ -1067,48 +1041,32 @@ fn secure_large_trajectories_reach_fast_dds(protection: &str, offset: u16) {
     let domain = random_domain(offset);
     let dump = keys.root.join("dump");
     std::fs::create_dir_all(&dump).unwrap();
-    let mut listener = Command::new(fastdds_peer())
-        .arg("listen")
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .env("CENTROIDAL_LISTEN_DUMP", &dump)
-        .env(
-            "CENTROIDAL_FASTDDS_ENCLAVE",
-            Keystores::enclave(&keys.main, "/robot_stack"),
-        )
-        .stdin(std::process::Stdio::piped())
-        .stdout(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let (tx, events) = std::sync::mpsc::channel::<String>();
-    let stdout = listener.stdout.take().unwrap();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-            let _ = tx.send(line);
-        }
-    });
-    let writer = SecureTrajectoryWriter::new(
+    let (listener, events) = fastdds_peer(
+        &["listen"],
+        domain,
+        &Keystores::enclave(&keys.main, "/robot_stack"),
+        Some(&dump),
+    );
+    let (_peer, writer) = secure_writer::<msg::CentroidalTrajectory>(
         domain,
         &Keystores::enclave(&keys.main, "/centroidal_planner"),
         "sros2_large_writer",
+        "trajectory",
+        1,
     );
-    writer.wait_subscribers(1, Duration::from_secs(60));
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         for (i, &size) in LARGE_SIZES.iter().enumerate() {
             let sent = big_trajectory(&format!("sros2_large_{size}_{i}"), size);
             let bytes = cdr::to_cdr(&sent).len();
             let start = Instant::now();
-            writer.publisher.publish(sent.clone()).unwrap();
+            writer.publish(sent.clone()).unwrap();
             let limit = Duration::from_secs(30);
-            loop {
-                let left = limit.saturating_sub(start.elapsed());
-                match events.recv_timeout(left) {
-                    Ok(line) if line.starts_with(&format!("RECV {} ", sent.plan_id)) => break,
-                    Ok(_) => {}
-                    Err(_) => panic!(
-                        "{protection}: {} ({bytes} B) did not reach the secure Fast DDS reader within {limit:?}",
-                        sent.plan_id
-                    ),
-                }
+            let recv = format!("RECV {} ", sent.plan_id);
+            if wait_line(&events, limit, |l| l.starts_with(&recv)).is_none() {
+                panic!(
+                    "{protection}: {} ({bytes} B) did not reach the secure Fast DDS reader within {limit:?}",
+                    sent.plan_id
+                );
             }
             eprintln!(
                 "{protection}: {bytes} B to Fast DDS in {:.1} ms",
@@ -1120,8 +1078,7 @@ fn secure_large_trajectories_reach_fast_dds(protection: &str, offset: u16) {
             assert_intact("Fast DDS", &got, &sent);
         }
     }));
-    drop(listener.stdin.take());
-    let _ = listener.wait();
+    listener.finish();
     if let Err(e) = result {
         std::panic::resume_unwind(e);
     }
@@ -1140,48 +1097,29 @@ fn secure_large_trajectories_reach_fast_dds_sign() {
 /// The same from one secure RustDDS participant to another (ros2-client both).
 fn secure_large_trajectories_rustdds_to_rustdds(protection: &str, offset: u16) {
     debug_log();
-    use centroidal_ros::{qos, type_name};
     let keys = Keystores::new(
         &format!("large-rustdds-{}", protection.to_lowercase()),
         protection,
     );
     let domain = random_domain(offset);
-    let context = ros2_client::Context::with_options(secure_options(
+    let (_reader_peer, reader) = secure_reader::<msg::CentroidalTrajectory>(
         domain,
         &Keystores::enclave(&keys.main, "/robot_stack"),
-    ))
-    .unwrap();
-    let mut node = context
-        .new_node(
-            ros2_client::NodeName::new("/", "sros2_large_reader").unwrap(),
-            ros2_client::NodeOptions::new()
-                .enable_rosout(false)
-                .start_parameter_services(false),
-        )
-        .unwrap();
-    let topic = node
-        .create_topic(
-            &Name::new("/centroidal", "trajectory").unwrap(),
-            type_name("CentroidalTrajectory"),
-            &qos::latched(),
-        )
-        .unwrap();
-    let reader = node
-        .create_subscription::<msg::CentroidalTrajectory>(&topic, None)
-        .unwrap();
-    let spinner = node.spinner().unwrap();
-    std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
-    let writer = SecureTrajectoryWriter::new(
+        "sros2_large_reader",
+        "trajectory",
+    );
+    let (_writer_peer, writer) = secure_writer::<msg::CentroidalTrajectory>(
         domain,
         &Keystores::enclave(&keys.main, "/centroidal_planner"),
         "sros2_large_writer",
+        "trajectory",
+        1,
     );
-    writer.wait_subscribers(1, Duration::from_secs(60));
     for (i, &size) in LARGE_SIZES.iter().enumerate() {
         let sent = big_trajectory(&format!("sros2_large_{size}_{i}"), size);
         let bytes = cdr::to_cdr(&sent).len();
         let start = Instant::now();
-        writer.publisher.publish(sent.clone()).unwrap();
+        writer.publish(sent.clone()).unwrap();
         let got = loop {
             assert!(
                 start.elapsed() < Duration::from_secs(30),
@@ -1216,8 +1154,6 @@ fn secure_large_trajectories_rustdds_to_rustdds_sign() {
 /// compared field by field with what the files held.
 fn secure_large_trajectories_from_fast_dds(protection: &str, offset: u16) {
     debug_log();
-    use centroidal_ros::{qos, type_name};
-    use std::io::{BufRead, BufReader};
     let keys = Keystores::new(
         &format!("large-from-fastdds-{}", protection.to_lowercase()),
         protection,
@@ -1236,54 +1172,20 @@ fn secure_large_trajectories_from_fast_dds(protection: &str, offset: u16) {
             f
         })
         .collect();
-    let context = ros2_client::Context::with_options(secure_options(
+    let (_reader_peer, reader) = secure_reader::<msg::CentroidalTrajectory>(
         domain,
         &Keystores::enclave(&keys.main, "/robot_stack"),
-    ))
-    .unwrap();
-    let mut node = context
-        .new_node(
-            ros2_client::NodeName::new("/", "sros2_large_reader").unwrap(),
-            ros2_client::NodeOptions::new()
-                .enable_rosout(false)
-                .start_parameter_services(false),
-        )
-        .unwrap();
-    let topic = node
-        .create_topic(
-            &Name::new("/centroidal", "trajectory").unwrap(),
-            type_name("CentroidalTrajectory"),
-            &qos::latched(),
-        )
-        .unwrap();
-    let reader = node
-        .create_subscription::<msg::CentroidalTrajectory>(
-            &topic,
-            Some(qos::latched().history(ros2_client::qos::History::KeepLast { depth: 10 })),
-        )
-        .unwrap();
-    let spinner = node.spinner().unwrap();
-    std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
-    let mut talker = Command::new(fastdds_peer())
-        .arg("talk")
-        .arg("trajectory")
-        .args(&files)
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .env(
-            "CENTROIDAL_FASTDDS_ENCLAVE",
-            Keystores::enclave(&keys.main, "/centroidal_planner"),
-        )
-        .stdin(std::process::Stdio::piped())
-        .stdout(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let stdout = talker.stdout.take().unwrap();
-    let lines = std::thread::spawn(move || {
-        BufReader::new(stdout)
-            .lines()
-            .map_while(Result::ok)
-            .collect::<Vec<String>>()
-    });
+        "sros2_large_reader",
+        "trajectory",
+    );
+    let mut args = vec!["talk".into(), "trajectory".into()];
+    args.extend(files.iter().map(|f| f.clone().into_os_string()));
+    let (talker, lines) = fastdds_peer(
+        &args,
+        domain,
+        &Keystores::enclave(&keys.main, "/centroidal_planner"),
+        None,
+    );
     let start = Instant::now();
     let mut got = std::collections::HashMap::new();
     while got.len() < sent.len() && start.elapsed() < Duration::from_secs(90) {
@@ -1299,9 +1201,8 @@ fn secure_large_trajectories_from_fast_dds(protection: &str, offset: u16) {
             _ => std::thread::sleep(Duration::from_millis(2)),
         }
     }
-    drop(talker.stdin.take());
-    let _ = talker.wait();
-    let out = lines.join().unwrap().join("\n");
+    talker.finish();
+    let out = said(&lines);
     for t in &sent {
         let g = got.get(&t.plan_id).unwrap_or_else(|| {
             panic!(
@@ -1330,7 +1231,6 @@ fn secure_large_trajectories_from_fast_dds_sign() {
 /// ~1 kB; its plan_id is what makes it large (a real plan that size would have
 /// thousands of phases), and the trajectory carries that id back (also fragmented).
 fn secure_large_plan_from_fast_dds(protection: &str, offset: u16) {
-    use std::io::{BufRead, BufReader};
     debug_log();
     let keys = Keystores::new(
         &format!("large-plan-{}", protection.to_lowercase()),
@@ -1361,25 +1261,12 @@ fn secure_large_plan_from_fast_dds(protection: &str, offset: u16) {
     )
     .unwrap();
     robot.spin();
-    let mut talker = Command::new(fastdds_peer())
-        .args(["talk", "plan"])
-        .arg(&plan_file)
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .env(
-            "CENTROIDAL_FASTDDS_ENCLAVE",
-            Keystores::enclave(&keys.main, "/robot_stack"),
-        )
-        .stdin(std::process::Stdio::piped())
-        .stdout(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let stdout = talker.stdout.take().unwrap();
-    let lines = std::thread::spawn(move || {
-        BufReader::new(stdout)
-            .lines()
-            .map_while(Result::ok)
-            .collect::<Vec<String>>()
-    });
+    let (talker, lines) = fastdds_peer(
+        &["talk".as_ref(), "plan".as_ref(), plan_file.as_os_str()],
+        domain,
+        &Keystores::enclave(&keys.main, "/robot_stack"),
+        None,
+    );
     let start = Instant::now();
     let mut last_state = Instant::now() - Duration::from_secs(1);
     let mut got = None;
@@ -1395,9 +1282,8 @@ fn secure_large_plan_from_fast_dds(protection: &str, offset: u16) {
         }
         std::thread::sleep(Duration::from_millis(20));
     }
-    drop(talker.stdin.take());
-    let _ = talker.wait();
-    let out = lines.join().unwrap().join("\n");
+    talker.finish();
+    let out = said(&lines);
     let log = node.terminate(Duration::from_secs(15));
     let t = got.unwrap_or_else(|| {
         panic!(
@@ -1480,7 +1366,6 @@ const MARKERS_TYPE: &str = "visualization_msgs::msg::dds_::MarkerArray_";
 fn secure_odd_length_markers_reach_fast_dds(protection: &str, offset: u16) {
     debug_log();
     use centroidal_msgs::visualization::MarkerArray;
-    use std::io::{BufRead, BufReader};
     let keys = Keystores::new(
         &format!("odd-to-fastdds-{}", protection.to_lowercase()),
         protection,
@@ -1488,51 +1373,35 @@ fn secure_odd_length_markers_reach_fast_dds(protection: &str, offset: u16) {
     let domain = random_domain(offset);
     let dump = keys.root.join("dump");
     std::fs::create_dir_all(&dump).unwrap();
-    let mut listener = Command::new(fastdds_peer())
-        .args(["listen-raw", "rt/centroidal/markers", MARKERS_TYPE])
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .env("CENTROIDAL_LISTEN_DUMP", &dump)
-        .env(
-            "CENTROIDAL_FASTDDS_ENCLAVE",
-            Keystores::enclave(&keys.main, "/robot_stack"),
-        )
-        .stdin(std::process::Stdio::piped())
-        .stdout(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let (tx, events) = std::sync::mpsc::channel::<String>();
-    let stdout = listener.stdout.take().unwrap();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-            let _ = tx.send(line);
-        }
-    });
-    let writer = SecureWriter::<MarkerArray>::on(
+    let (listener, events) = fastdds_peer(
+        &["listen-raw", "rt/centroidal/markers", MARKERS_TYPE],
+        domain,
+        &Keystores::enclave(&keys.main, "/robot_stack"),
+        Some(&dump),
+    );
+    let (_peer, writer) = secure_writer::<MarkerArray>(
         domain,
         &Keystores::enclave(&keys.main, "/centroidal_planner"),
         "sros2_odd_writer",
         "markers",
+        1,
     );
-    writer.wait_subscribers(1, Duration::from_secs(60));
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         for (i, size) in [150_000, 1_000_000].into_iter().enumerate() {
             let sent = odd_length_markers(&format!("sros2_odd_{size}"), size);
             let bytes = cdr::to_cdr(&sent);
             assert!(bytes.len() > 100_000 && !bytes.len().is_multiple_of(4));
             let start = Instant::now();
-            writer.publisher.publish(sent.clone()).unwrap();
+            writer.publish(sent.clone()).unwrap();
             let limit = Duration::from_secs(30);
-            let line = loop {
-                match events.recv_timeout(limit.saturating_sub(start.elapsed())) {
-                    Ok(line) if line.starts_with(&format!("RECV {i} ")) => break line,
-                    Ok(_) => {}
-                    Err(_) => panic!(
-                        "{protection}: a {} B MarkerArray ({} mod 4) did not reach the secure Fast DDS reader within {limit:?}",
-                        bytes.len(),
-                        bytes.len() % 4
-                    ),
-                }
-            };
+            let recv = format!("RECV {i} ");
+            let line = wait_line(&events, limit, |l| l.starts_with(&recv)).unwrap_or_else(|| {
+                panic!(
+                    "{protection}: a {} B MarkerArray ({} mod 4) did not reach the secure Fast DDS reader within {limit:?}",
+                    bytes.len(),
+                    bytes.len() % 4
+                )
+            });
             eprintln!(
                 "{protection}: {} B MarkerArray to Fast DDS in {:.1} ms ({line})",
                 bytes.len(),
@@ -1557,8 +1426,7 @@ fn secure_odd_length_markers_reach_fast_dds(protection: &str, offset: u16) {
             );
         }
     }));
-    drop(listener.stdin.take());
-    let _ = listener.wait();
+    listener.finish();
     if let Err(e) = result {
         std::panic::resume_unwind(e);
     }
@@ -1580,8 +1448,6 @@ fn secure_odd_length_markers_reach_fast_dds_sign() {
 fn secure_odd_length_markers_from_fast_dds(protection: &str, offset: u16) {
     debug_log();
     use centroidal_msgs::visualization::MarkerArray;
-    use centroidal_ros::{message_type, qos};
-    use std::io::{BufRead, BufReader};
     let keys = Keystores::new(
         &format!("odd-from-fastdds-{}", protection.to_lowercase()),
         protection,
@@ -1602,53 +1468,24 @@ fn secure_odd_length_markers_from_fast_dds(protection: &str, offset: u16) {
             f
         })
         .collect();
-    let context = ros2_client::Context::with_options(secure_options(
+    let (_reader_peer, reader) = secure_reader::<MarkerArray>(
         domain,
         &Keystores::enclave(&keys.main, "/robot_stack"),
-    ))
-    .unwrap();
-    let mut node = context
-        .new_node(
-            ros2_client::NodeName::new("/", "sros2_odd_reader").unwrap(),
-            ros2_client::NodeOptions::new()
-                .enable_rosout(false)
-                .start_parameter_services(false),
-        )
-        .unwrap();
-    let topic = node
-        .create_topic(
-            &Name::new("/centroidal", "markers").unwrap(),
-            message_type::<MarkerArray>(),
-            &qos::latched(),
-        )
-        .unwrap();
-    let reader = node
-        .create_subscription::<MarkerArray>(
-            &topic,
-            Some(qos::latched().history(ros2_client::qos::History::KeepLast { depth: 10 })),
-        )
-        .unwrap();
-    let spinner = node.spinner().unwrap();
-    std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
-    let mut talker = Command::new(fastdds_peer())
-        .args(["talk-raw", "rt/centroidal/markers", MARKERS_TYPE])
-        .args(&files)
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .env(
-            "CENTROIDAL_FASTDDS_ENCLAVE",
-            Keystores::enclave(&keys.main, "/centroidal_planner"),
-        )
-        .stdin(std::process::Stdio::piped())
-        .stdout(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let stdout = talker.stdout.take().unwrap();
-    let lines = std::thread::spawn(move || {
-        BufReader::new(stdout)
-            .lines()
-            .map_while(Result::ok)
-            .collect::<Vec<String>>()
-    });
+        "sros2_odd_reader",
+        "markers",
+    );
+    let mut args = vec![
+        "talk-raw".into(),
+        "rt/centroidal/markers".into(),
+        MARKERS_TYPE.into(),
+    ];
+    args.extend(files.iter().map(|f| f.clone().into_os_string()));
+    let (talker, lines) = fastdds_peer(
+        &args,
+        domain,
+        &Keystores::enclave(&keys.main, "/centroidal_planner"),
+        None,
+    );
     let start = Instant::now();
     let mut got = std::collections::HashMap::new();
     while got.len() < sent.len() && start.elapsed() < Duration::from_secs(90) {
@@ -1664,9 +1501,8 @@ fn secure_odd_length_markers_from_fast_dds(protection: &str, offset: u16) {
             _ => std::thread::sleep(Duration::from_millis(2)),
         }
     }
-    drop(talker.stdin.take());
-    let _ = talker.wait();
-    let out = lines.join().unwrap().join("\n");
+    talker.finish();
+    let out = said(&lines);
     for m in &sent {
         let ns = &m.markers[0].ns;
         let g = got.get(ns).unwrap_or_else(|| {

@@ -1,6 +1,7 @@
 //! Shared by the node's end-to-end tests (tests/node_*.rs): the node as a child process
-//! on a random ROS domain, its memory, the Python environment, Cyclone's loopback
-//! configuration.
+//! on a random ROS domain, its memory, the Python environment; the DDS peers (Fast DDS,
+//! Cyclone DDS, rclpy, ros2-client participants), which the benches share too, are in
+//! [`peers`].
 #![allow(dead_code)] // each test crate uses its own subset
 
 use std::io::Read;
@@ -8,12 +9,8 @@ use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-pub fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-/// Loopback only, discovery by unicast to 127.0.0.1 (no multicast needed).
-pub const CYCLONEDDS_URI: &str = "<CycloneDDS><Domain><General><Interfaces><NetworkInterface name=\"lo\" multicast=\"true\"/></Interfaces></General><Discovery><ParticipantIndex>auto</ParticipantIndex><Peers><Peer address=\"127.0.0.1\"/></Peers></Discovery></Domain></CycloneDDS>";
+pub mod peers;
+pub use peers::{installed_path, repo, CYCLONEDDS_URI};
 
 /// A domain in 100..=219: one random base per test process (the clock and the process
 /// id), plus the test's offset, so that the tests of one binary, which run in parallel,
@@ -34,27 +31,6 @@ pub fn random_domain(offset: u16) -> u16 {
 
 pub fn python() -> PathBuf {
     installed_path("CENTROIDAL_PYTHON", "scripts/python-env.sh")
-}
-
-/// `$variable` when set (scripts/test.sh sets it), else the path that `script` (a setup
-/// script of scripts/, installing what is missing) prints on its last line.
-pub fn installed_path(variable: &str, script: &str) -> PathBuf {
-    if let Ok(p) = std::env::var(variable) {
-        return PathBuf::from(p);
-    }
-    let out = Command::new(repo().join(script))
-        .stderr(Stdio::inherit())
-        .output()
-        .unwrap_or_else(|e| panic!("{script} does not run: {e}"));
-    assert!(out.status.success(), "{script} failed");
-    PathBuf::from(
-        String::from_utf8(out.stdout)
-            .unwrap()
-            .lines()
-            .last()
-            .unwrap_or_else(|| panic!("{script} printed no path"))
-            .trim(),
-    )
 }
 
 /// Seconds since the Unix epoch.
