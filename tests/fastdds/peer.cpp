@@ -606,9 +606,64 @@ static int probe(const std::string& plan_path, const std::string& state_path, co
   return 0;
 }
 
-// --- listen --------------------------------------------------------------------------
-struct ListenReader : DataReaderListener {
+// --- listen / talk, listen-raw / talk-raw -----------------------------------------------
+// The reader side's listener prints "MATCHED n" when the number of matched writers
+// changes; CENTROIDAL_LISTEN_DUMP is where the samples are written back.
+struct PrintingListener : DataReaderListener {
   std::mutex out;
+  std::string dump_dir = std::getenv("CENTROIDAL_LISTEN_DUMP") ? std::getenv("CENTROIDAL_LISTEN_DUMP") : "";
+  void on_subscription_matched(DataReader*, const SubscriptionMatchedStatus& s) override {
+    std::lock_guard<std::mutex> lock(out);
+    std::cout << "MATCHED " << s.current_count << std::endl;
+  }
+};
+
+// Subscribes to `topic_name` (of `type`) with the node's QoS (a history 10 deep),
+// handing the samples to `listener`, until the standard input closes.
+static int listen_on(const std::string& topic_name, TopicDataType* type, PrintingListener& listener) {
+  Participant p;
+  Topic* topic = p.topic(topic_name, type);
+  DataReader* reader = p.sub->create_datareader(
+      topic, reader_qos(RELIABLE_RELIABILITY_QOS, TRANSIENT_LOCAL_DURABILITY_QOS, 10), &listener);
+  if (!reader) throw CheckFailed("cannot create the reader on " + topic_name);
+  std::string line;
+  while (std::getline(std::cin, line)) {
+  }
+  reader->set_listener(nullptr);
+  return 0;
+}
+
+// Publishes `samples` on `topic_name` (of `type`) with the node's QoS but a history as
+// deep as the samples, once a reader matched (within 60 s): prints "MATCHED n", then
+// "SENT <what sent(sample, n) says>" for the n-th, and stays (its writer serving
+// repairs and late joiners) until the standard input closes.
+template <class T>
+static int talk_samples(const std::string& topic_name, TopicDataType* type, std::vector<T>& samples,
+                        const std::function<std::string(T&, size_t)>& sent) {
+  Participant p;
+  Topic* topic = p.topic(topic_name, type);
+  DataWriterQos q = writer_qos(RELIABLE_RELIABILITY_QOS, TRANSIENT_LOCAL_DURABILITY_QOS,
+                               static_cast<int>(samples.size()));
+  DataWriter* writer = p.pub->create_datawriter(topic, q);
+  if (!writer) throw CheckFailed("cannot create the writer on " + topic_name);
+  const auto deadline = Clock::now() + std::chrono::seconds(60);
+  PublicationMatchedStatus status;
+  while (writer->get_publication_matched_status(status) == ReturnCode_t::RETCODE_OK && status.current_count == 0) {
+    if (Clock::now() > deadline) throw CheckFailed("no reader of " + topic_name + " matched within 60 s");
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  std::cout << "MATCHED " << status.current_count << std::endl;
+  for (size_t i = 0; i < samples.size(); ++i) {
+    if (!writer->write(&samples[i])) throw CheckFailed("cannot write sample " + std::to_string(i));
+    std::cout << "SENT " << sent(samples[i], i) << std::endl;
+  }
+  std::string line;
+  while (std::getline(std::cin, line)) {
+  }
+  return 0;
+}
+
+struct ListenReader : PrintingListener {
   void on_data_available(DataReader* reader) override {
     const int64_t now = unix_ns();  // before the sample is decoded: transport only
     cm::CentroidalTrajectory_ t;
@@ -630,55 +685,21 @@ struct ListenReader : DataReaderListener {
     f.write(reinterpret_cast<const char*>(payload.data), payload.length);
     if (!f) throw CheckFailed("cannot write the sample to " + dump_dir);
   }
-  std::string dump_dir = std::getenv("CENTROIDAL_LISTEN_DUMP") ? std::getenv("CENTROIDAL_LISTEN_DUMP") : "";
-  void on_subscription_matched(DataReader*, const SubscriptionMatchedStatus& s) override {
-    std::lock_guard<std::mutex> lock(out);
-    std::cout << "MATCHED " << s.current_count << std::endl;
-  }
 };
 
 static int listen() {
-  Participant p;
-  Topic* traj_topic = p.topic("rt/centroidal/trajectory", new cm::CentroidalTrajectory_PubSubType());
   ListenReader listener;
-  DataReader* reader = p.sub->create_datareader(
-      traj_topic, reader_qos(RELIABLE_RELIABILITY_QOS, TRANSIENT_LOCAL_DURABILITY_QOS, 10), &listener);
-  if (!reader) throw CheckFailed("cannot create the reader");
-  std::string line;
-  while (std::getline(std::cin, line)) {
-  }
-  reader->set_listener(nullptr);
-  return 0;
+  return listen_on("rt/centroidal/trajectory", new cm::CentroidalTrajectory_PubSubType(), listener);
 }
 
-// --- talk ------------------------------------------------------------------------------
 template <class PubSubType, class T>
 static int talk_files(const std::string& topic_name, const std::vector<std::string>& files) {
   std::vector<T> samples;
   for (const auto& f : files) samples.push_back(load_cdr<PubSubType, T>(f));
-  Participant p;
-  Topic* topic = p.topic(topic_name, new PubSubType());
-  DataWriterQos q = writer_qos(RELIABLE_RELIABILITY_QOS, TRANSIENT_LOCAL_DURABILITY_QOS,
-                               static_cast<int>(samples.size()));
-  DataWriter* writer = p.pub->create_datawriter(topic, q);
-  if (!writer) throw CheckFailed("cannot create the writer on " + topic_name);
-  const auto deadline = Clock::now() + std::chrono::seconds(60);
-  PublicationMatchedStatus status;
-  while (writer->get_publication_matched_status(status) == ReturnCode_t::RETCODE_OK && status.current_count == 0) {
-    if (Clock::now() > deadline) throw CheckFailed("no reader of " + topic_name + " matched within 60 s");
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  std::cout << "MATCHED " << status.current_count << std::endl;
-  for (auto& sample : samples) {
+  return talk_samples<T>(topic_name, new PubSubType(), samples, [](T& sample, size_t) {
     PubSubType type;
-    const uint32_t bytes = type.getSerializedSizeProvider(&sample)();
-    if (!writer->write(&sample)) throw CheckFailed("cannot write " + sample.plan_id());
-    std::cout << "SENT " << sample.plan_id() << " " << bytes << std::endl;
-  }
-  std::string line;
-  while (std::getline(std::cin, line)) {
-  }
-  return 0;
+    return sample.plan_id() + " " + std::to_string(type.getSerializedSizeProvider(&sample)());
+  });
 }
 
 static int talk(const std::string& kind, const std::vector<std::string>& files) {
@@ -690,7 +711,6 @@ static int talk(const std::string& kind, const std::vector<std::string>& files) 
   throw CheckFailed("talk: unknown kind " + kind);
 }
 
-// --- listen-raw / talk-raw ---------------------------------------------------------------
 // A sample of any type as its serialized payload, copied in and out unchanged.
 struct RawSample {
   std::vector<unsigned char> bytes;
@@ -724,10 +744,8 @@ struct RawType : TopicDataType {
   bool getKey(void*, eprosima::fastrtps::rtps::InstanceHandle_t*, bool) override { return false; }
 };
 
-struct RawListenReader : DataReaderListener {
-  std::mutex out;
+struct RawListenReader : PrintingListener {
   int n = 0;
-  std::string dump_dir = std::getenv("CENTROIDAL_LISTEN_DUMP") ? std::getenv("CENTROIDAL_LISTEN_DUMP") : "";
   void on_data_available(DataReader* reader) override {
     RawSample s;
     SampleInfo info;
@@ -742,24 +760,11 @@ struct RawListenReader : DataReaderListener {
       std::cout << "RECV " << n++ << " " << s.bytes.size() << std::endl;
     }
   }
-  void on_subscription_matched(DataReader*, const SubscriptionMatchedStatus& s) override {
-    std::lock_guard<std::mutex> lock(out);
-    std::cout << "MATCHED " << s.current_count << std::endl;
-  }
 };
 
 static int listen_raw(const std::string& topic_name, const std::string& type_name) {
-  Participant p;
-  Topic* topic = p.topic(topic_name, new RawType(type_name));
   RawListenReader listener;
-  DataReader* reader = p.sub->create_datareader(
-      topic, reader_qos(RELIABLE_RELIABILITY_QOS, TRANSIENT_LOCAL_DURABILITY_QOS, 10), &listener);
-  if (!reader) throw CheckFailed("cannot create the reader on " + topic_name);
-  std::string line;
-  while (std::getline(std::cin, line)) {
-  }
-  reader->set_listener(nullptr);
-  return 0;
+  return listen_on(topic_name, new RawType(type_name), listener);
 }
 
 static int talk_raw(const std::string& topic_name, const std::string& type_name,
@@ -770,27 +775,9 @@ static int talk_raw(const std::string& topic_name, const std::string& type_name,
     if (!in) throw CheckFailed("cannot read " + path);
     samples.push_back({std::vector<unsigned char>((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>())});
   }
-  Participant p;
-  Topic* topic = p.topic(topic_name, new RawType(type_name));
-  DataWriterQos q = writer_qos(RELIABLE_RELIABILITY_QOS, TRANSIENT_LOCAL_DURABILITY_QOS,
-                               static_cast<int>(samples.size()));
-  DataWriter* writer = p.pub->create_datawriter(topic, q);
-  if (!writer) throw CheckFailed("cannot create the writer on " + topic_name);
-  const auto deadline = Clock::now() + std::chrono::seconds(60);
-  PublicationMatchedStatus status;
-  while (writer->get_publication_matched_status(status) == ReturnCode_t::RETCODE_OK && status.current_count == 0) {
-    if (Clock::now() > deadline) throw CheckFailed("no reader of " + topic_name + " matched within 60 s");
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  std::cout << "MATCHED " << status.current_count << std::endl;
-  for (size_t i = 0; i < samples.size(); ++i) {
-    if (!writer->write(&samples[i])) throw CheckFailed("cannot write sample " + std::to_string(i));
-    std::cout << "SENT " << i << " " << samples[i].bytes.size() << std::endl;
-  }
-  std::string line;
-  while (std::getline(std::cin, line)) {
-  }
-  return 0;
+  return talk_samples<RawSample>(topic_name, new RawType(type_name), samples, [](RawSample& sample, size_t i) {
+    return std::to_string(i) + " " + std::to_string(sample.bytes.size());
+  });
 }
 
 int main(int argc, char** argv) {
