@@ -274,14 +274,37 @@ fn service_qos() -> QosProfile {
     QosProfile::publisher_default().history(ros2_client::qos::History::KeepLast { depth: 1 })
 }
 
+/// RustDDS's and ros2-client's log (info and above, with the secure discovery's debug
+/// lines) on stderr with SROS2_DEBUG set; and, always, the remote participants to which
+/// a participant of this process sent an authentication handshake request, and those
+/// it authenticated ([`handshake_logged`]).
 struct DebugLog;
+const HANDSHAKE_REQUEST: &str = "Sending a handshake request message to remote participant ";
+const AUTHENTICATED: &str = "Authenticated successfully Participant ";
+static HANDSHAKE_LOG: std::sync::Mutex<Vec<String>> = std::sync::Mutex::new(Vec::new());
 impl log::Log for DebugLog {
     fn enabled(&self, m: &log::Metadata) -> bool {
         m.level() <= log::Level::Info
+            || (m.target().contains("secure_discovery") && m.level() <= log::Level::Debug)
     }
     fn log(&self, r: &log::Record) {
-        if self.enabled(r.metadata()) && std::env::var("SROS2_DEBUG").is_ok() {
-            eprintln!("{} {} {}", r.level(), r.target(), r.args());
+        if !self.enabled(r.metadata()) {
+            return;
+        }
+        if r.target().contains("secure_discovery") {
+            let text = r.args().to_string();
+            if text.starts_with(HANDSHAKE_REQUEST) || text.starts_with(AUTHENTICATED) {
+                HANDSHAKE_LOG.lock().unwrap().push(text);
+            }
+        }
+        if std::env::var("SROS2_DEBUG").is_ok() {
+            eprintln!(
+                "{:.3} {} {} {}",
+                node_support::wall_time(),
+                r.level(),
+                r.target(),
+                r.args()
+            );
         }
     }
     fn flush(&self) {}
@@ -292,10 +315,18 @@ fn secure_node_serves_only_authorised_peers(protection: &str, offset: u16, set_p
     secure_node_serves(protection, protection, offset, set_parameters)
 }
 
-/// RustDDS's and ros2-client's log on stderr with SROS2_DEBUG set (info and above).
+/// Installs [`DebugLog`].
 fn debug_log() {
     let _ = log::set_logger(&DEBUG_LOG);
-    log::set_max_level(log::LevelFilter::Info);
+    log::set_max_level(log::LevelFilter::Debug);
+}
+
+/// Whether a participant of this process has logged `what` ([`HANDSHAKE_REQUEST`] or
+/// [`AUTHENTICATED`]) for the remote participant of this GUID prefix (24 hex digits,
+/// RustDDS's form).
+fn handshake_logged(what: &str, prefix: &str) -> bool {
+    let line = format!("{what}{prefix}");
+    HANDSHAKE_LOG.lock().unwrap().iter().any(|l| *l == line)
 }
 
 fn secure_node_serves(protection: &str, metadata: &str, offset: u16, set_parameters: bool) {
@@ -1223,6 +1254,88 @@ fn secure_large_trajectories_from_fast_dds_encrypt() {
 #[test]
 fn secure_large_trajectories_from_fast_dds_sign() {
     secure_large_trajectories_from_fast_dds("SIGN", 13);
+}
+
+/// The authentication handshake completes with a peer that answers late. The secure
+/// RustDDS reader (the robot stack's enclave, whose GUID prefix is the lower, so it sends
+/// the handshake request) and a secure Fast DDS 2.9 writer (peer.cpp `talk`, the node's
+/// enclave); as soon as the reader has sent its request, the writer's process is stopped
+/// (SIGSTOP) for 15 s, longer than RustDDS's ten resends at 1 s, then continued: it
+/// answers the requests queued in its socket, and the trajectory must arrive. Before
+/// rustdds-0.15.1-security-handshake-resend.patch, RustDDS had dropped its request after
+/// the ten resends, refused the late reply as related to no message of its own, and sent
+/// nothing more: the peer was never authenticated ("no reader ... matched within 60 s",
+/// as in whole-suite runs on a loaded machine). When the writer answered before the stop
+/// took effect (the reader authenticated it during the stall), the attempt shows nothing
+/// and is made again with a new writer, up to 5 times.
+#[test]
+fn secure_handshake_completes_with_a_fast_dds_peer_stalled_past_the_resends() {
+    debug_log();
+    let keys = Keystores::new("stalled", "ENCRYPT");
+    let domain = random_domain(20);
+    let (_reader_peer, reader) = secure_reader::<msg::CentroidalTrajectory>(
+        domain,
+        &Keystores::enclave(&keys.main, "/robot_stack"),
+        "sros2_stall_reader",
+        "trajectory",
+    );
+    for attempt in 1..=5 {
+        let sent = big_trajectory(&format!("sros2_after_stall_{attempt}"), 10_000);
+        let file = keys.root.join(format!("{}.cdr", sent.plan_id));
+        std::fs::write(&file, cdr::to_cdr(&sent)).unwrap();
+        let (talker, lines) = fastdds_peer(
+            &["talk".as_ref(), "trajectory".as_ref(), file.as_os_str()],
+            domain,
+            &Keystores::enclave(&keys.main, "/centroidal_planner"),
+            None,
+        );
+        let participant = wait_line(&lines, Duration::from_secs(60), |l| {
+            l.starts_with("PARTICIPANT ")
+        })
+        .unwrap_or_else(|| panic!("the Fast DDS peer made no participant:\n{}", said(&lines)));
+        let prefix = participant["PARTICIPANT ".len()..].to_string();
+        let start = Instant::now();
+        while !handshake_logged(HANDSHAKE_REQUEST, &prefix) {
+            assert!(
+                start.elapsed() < Duration::from_secs(60),
+                "no handshake request to {prefix} within 60 s (is the reader's GUID prefix still the lower?)"
+            );
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        let pid = talker.pid() as libc::pid_t;
+        // SAFETY: kill(2) on our own child's pid.
+        assert_eq!(unsafe { libc::kill(pid, libc::SIGSTOP) }, 0);
+        std::thread::sleep(Duration::from_secs(15));
+        let answered_in_time = handshake_logged(AUTHENTICATED, &prefix);
+        assert_eq!(unsafe { libc::kill(pid, libc::SIGCONT) }, 0);
+        if answered_in_time {
+            eprintln!("attempt {attempt}: {prefix} answered before it was stopped; again");
+            talker.finish();
+            continue;
+        }
+        let start = Instant::now();
+        let got = loop {
+            match reader.take() {
+                Ok(Some((t, _))) if t.plan_id == sent.plan_id => break Some(t),
+                _ if start.elapsed() > Duration::from_secs(90) => break None,
+                _ => std::thread::sleep(Duration::from_millis(5)),
+            }
+        };
+        talker.finish();
+        let got = got.unwrap_or_else(|| {
+            panic!(
+                "nothing from the Fast DDS writer stalled during the handshake within 90 s of its return; it said:\n{}",
+                said(&lines)
+            )
+        });
+        eprintln!(
+            "attempt {attempt}: the trajectory arrived {:.1} s after the stalled writer went on",
+            start.elapsed().as_secs_f64()
+        );
+        assert_intact("RustDDS from the stalled Fast DDS writer", &got, &sent);
+        return;
+    }
+    panic!("in 5 attempts the Fast DDS writer always answered before it was stopped");
 }
 
 /// A plan of ~100 kB (fragmented) from a secure Fast DDS 2.9 writer (the robot stack's

@@ -50,6 +50,9 @@
 //       DIR/<n>.cdr; talk-raw publishes the files as talk does and prints
 //       "SENT <n> <bytes>" for each.
 //
+// Every mode prints "PARTICIPANT <GUID prefix, 24 hex digits>" once its participant
+// exists.
+//
 // DDS-Security (SROS2): with CENTROIDAL_FASTDDS_ENCLAVE=DIR, an SROS2 enclave directory
 // (identity_ca.cert.pem, cert.pem, key.pem, permissions_ca.cert.pem, governance.p7s,
 // permissions.p7s), the participant runs Fast DDS's builtin plugins with the properties
@@ -302,6 +305,11 @@ struct Participant {
     }
     dp = DomainParticipantFactory::get_instance()->create_participant(domain_from_env(), qos);
     if (!dp) throw ParticipantRefused();
+    // Its GUID prefix (under DDS-Security, derived from the certificate's subject), as
+    // RustDDS's log writes one: tests/node_sros2.rs matches the two.
+    std::ostringstream prefix;
+    for (auto octet : dp->guid().guidPrefix.value) prefix << std::hex << (octet >> 4) << (octet & 15);
+    std::cout << "PARTICIPANT " << prefix.str() << std::endl;
     pub = dp->create_publisher(PUBLISHER_QOS_DEFAULT);
     sub = dp->create_subscriber(SUBSCRIBER_QOS_DEFAULT);
   }
