@@ -41,7 +41,10 @@ use std::time::{Duration, Instant};
 
 mod node_support;
 use node_support::peers::{self, PeerProcess, RosPeer};
-use node_support::{installed_path, python, random_domain, repo, run_to_completion, NodeProcess};
+use node_support::{
+    assert_intact, big_trajectory, installed_path, python, random_domain, repo, run_to_completion,
+    NodeProcess,
+};
 
 /// The interpreter of the pip ROS 2 Jazzy venv: $CENTROIDAL_RCLPY_PYTHON (scripts/test.sh
 /// sets it), else installed now by scripts/rclpy-env.sh.
@@ -148,41 +151,6 @@ fn unix_ns() -> i128 {
         .as_nanos() as i128
 }
 
-/// A trajectory of about `bytes` serialized bytes (six contacts per knot).
-fn trajectory(plan_id: &str, bytes: usize) -> msg::CentroidalTrajectory {
-    let knot = |k: usize| {
-        let t = k as f64 * 0.005;
-        let v = |a: f64| msg::Vector3 {
-            x: a.sin(),
-            y: a.cos(),
-            z: a,
-        };
-        msg::CentroidalKnot {
-            time_from_start: msg::Duration::from_seconds(t),
-            com: msg::Point {
-                x: t,
-                y: 0.0,
-                z: 0.9,
-            },
-            com_velocity: v(t),
-            angular_momentum: v(2.0 * t),
-            wrenches: (0..6)
-                .map(|c| msg::Wrench {
-                    force: v(t + c as f64),
-                    torque: v(t - c as f64),
-                })
-                .collect(),
-        }
-    };
-    let per_knot = cdr::to_cdr(&knot(0)).len() - 4;
-    msg::CentroidalTrajectory {
-        plan_id: plan_id.into(),
-        contact_names: (0..6).map(|c| format!("contact_{c}")).collect(),
-        knots: (0..bytes / per_knot).map(knot).collect(),
-        ..Default::default()
-    }
-}
-
 /// The node's trajectory publisher (its participant settings and QoS), on `domain`.
 struct Publisher {
     publisher: ros2_client::Publisher<msg::CentroidalTrajectory>,
@@ -281,26 +249,7 @@ fn check_intact(who: &str, dir: &Path, sent: &msg::CentroidalTrajectory) {
     let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{who}: {path:?}: {e}"));
     let got: msg::CentroidalTrajectory = cdr::from_cdr(&bytes)
         .unwrap_or_else(|e| panic!("{who}: {} does not decode: {e}", sent.plan_id));
-    assert_eq!(
-        got.knots.len(),
-        sent.knots.len(),
-        "{who}: {} knots",
-        sent.plan_id
-    );
-    if let Some(k) = (0..sent.knots.len()).find(|&k| got.knots[k] != sent.knots[k]) {
-        panic!(
-            "{who}: {} knot {k} differs:\n got {:?}\nsent {:?}",
-            sent.plan_id, got.knots[k], sent.knots[k]
-        );
-    }
-    let (mut got_rest, mut sent_rest) = (got, sent.clone());
-    got_rest.knots.clear();
-    sent_rest.knots.clear();
-    assert_eq!(
-        got_rest, sent_rest,
-        "{who}: {} outside the knots",
-        sent.plan_id
-    );
+    assert_intact(who, &got, sent);
     std::fs::remove_file(&path).unwrap();
 }
 
@@ -321,7 +270,7 @@ fn deliver(
     for &size in sizes {
         for rep in 0..reps {
             let plan_id = format!("delivery_{size}_{rep}");
-            let t = trajectory(&plan_id, size);
+            let t = big_trajectory(&plan_id, size, 6);
             let knots = t.knots.len();
             let sent = unix_ns();
             publisher.publisher.publish(t.clone()).unwrap();

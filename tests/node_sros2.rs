@@ -22,6 +22,8 @@
 //!   from secure RustDDS to secure Fast DDS, Fast DDS to RustDDS, and RustDDS to RustDDS;
 //!   so do fragmented MarkerArrays whose length is not a multiple of 4 (~150 kB, ~1 MB),
 //!   RustDDS to Fast DDS and Fast DDS to RustDDS;
+//! - the authentication handshake completes with a Fast DDS peer that answers late
+//!   (stopped for 15 s right after RustDDS's request, past its ten fast resends);
 //! - Enforce refuses bad enclaves at start, naming the file; Permissive starts
 //!   unsecured and says so.
 
@@ -38,7 +40,9 @@ use std::time::{Duration, Instant};
 
 mod node_support;
 use node_support::peers::{self, said, wait_line, PeerProcess, RosPeer};
-use node_support::{random_domain, repo, run_to_completion, NodeProcess, PlannerPeer};
+use node_support::{
+    assert_intact, big_trajectory, random_domain, repo, run_to_completion, NodeProcess, PlannerPeer,
+};
 
 /// Two keystores (the second has another CA) with the enclaves the tests use.
 struct Keystores {
@@ -326,7 +330,7 @@ fn debug_log() {
 /// RustDDS's form).
 fn handshake_logged(what: &str, prefix: &str) -> bool {
     let line = format!("{what}{prefix}");
-    HANDSHAKE_LOG.lock().unwrap().iter().any(|l| *l == line)
+    HANDSHAKE_LOG.lock().unwrap().contains(&line)
 }
 
 fn secure_node_serves(protection: &str, metadata: &str, offset: u16, set_parameters: bool) {
@@ -941,66 +945,6 @@ fn enforce_refuses_bad_enclaves_naming_the_file_permissive_starts_unsecured() {
     );
 }
 
-/// A trajectory of about `bytes` serialized bytes (four contacts per knot), its values
-/// all distinct, so that a fragment misplaced or lost shows in the comparison.
-fn big_trajectory(plan_id: &str, bytes: usize) -> msg::CentroidalTrajectory {
-    let knot = |k: usize| {
-        let t = k as f64 * 0.005;
-        let v = |a: f64| msg::Vector3 {
-            x: a.sin(),
-            y: a.cos(),
-            z: a,
-        };
-        msg::CentroidalKnot {
-            time_from_start: msg::Duration::from_seconds(t),
-            com: msg::Point {
-                x: t,
-                y: -t,
-                z: 0.9,
-            },
-            com_velocity: v(t),
-            angular_momentum: v(2.0 * t),
-            wrenches: (0..4)
-                .map(|c| msg::Wrench {
-                    force: v(t + c as f64),
-                    torque: v(t - c as f64),
-                })
-                .collect(),
-        }
-    };
-    let per_knot = cdr::to_cdr(&knot(0)).len() - 4;
-    msg::CentroidalTrajectory {
-        plan_id: plan_id.into(),
-        contact_names: (0..4).map(|c| format!("contact_{c}")).collect(),
-        knots: (0..bytes / per_knot).map(knot).collect(),
-        ..Default::default()
-    }
-}
-
-/// `got` equal to `sent` in every field (the knots' floats bit for bit).
-fn assert_intact(who: &str, got: &msg::CentroidalTrajectory, sent: &msg::CentroidalTrajectory) {
-    assert_eq!(
-        got.knots.len(),
-        sent.knots.len(),
-        "{who}: {} knots",
-        sent.plan_id
-    );
-    if let Some(k) = (0..sent.knots.len()).find(|&k| got.knots[k] != sent.knots[k]) {
-        panic!(
-            "{who}: {} knot {k} differs:\n got {:?}\nsent {:?}",
-            sent.plan_id, got.knots[k], sent.knots[k]
-        );
-    }
-    let (mut got_rest, mut sent_rest) = (got.clone(), sent.clone());
-    got_rest.knots.clear();
-    sent_rest.knots.clear();
-    assert_eq!(
-        got_rest, sent_rest,
-        "{who}: {} outside the knots",
-        sent.plan_id
-    );
-}
-
 /// A secure ros2-client participant (`enclave`) with a writer of /centroidal/`topic`
 /// (the node's QoS, type `M`), matched with `readers` readers.
 fn secure_writer<M>(
@@ -1055,6 +999,19 @@ fn fastdds_peer<S: AsRef<std::ffi::OsStr>>(
     PeerProcess::with_lines("Fast DDS", command)
 }
 
+/// The Fast DDS peer publishing `files`: `mode` is `talk` or `talk-raw` with its
+/// arguments (before the files), secure with `enclave`.
+fn fastdds_talker(
+    mode: &[&str],
+    files: &[PathBuf],
+    domain: u16,
+    enclave: &Path,
+) -> (PeerProcess, std::sync::mpsc::Receiver<String>) {
+    let mut args: Vec<std::ffi::OsString> = mode.iter().map(|a| a.into()).collect();
+    args.extend(files.iter().map(|f| f.clone().into_os_string()));
+    fastdds_peer(&args, domain, enclave, None)
+}
+
 /// The sizes of the large-sample tests: one DATA_FRAG datagram's worth and more
 /// (~100 kB, 2 datagrams), and ~1 MB (16 datagrams, hundreds of fragments).
 const LARGE_SIZES: [usize; 2] = [100_000, 1_000_000];
@@ -1087,7 +1044,7 @@ fn secure_large_trajectories_reach_fast_dds(protection: &str, offset: u16) {
     );
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         for (i, &size) in LARGE_SIZES.iter().enumerate() {
-            let sent = big_trajectory(&format!("sros2_large_{size}_{i}"), size);
+            let sent = big_trajectory(&format!("sros2_large_{size}_{i}"), size, 4);
             let bytes = cdr::to_cdr(&sent).len();
             let start = Instant::now();
             writer.publish(sent.clone()).unwrap();
@@ -1147,7 +1104,7 @@ fn secure_large_trajectories_rustdds_to_rustdds(protection: &str, offset: u16) {
         1,
     );
     for (i, &size) in LARGE_SIZES.iter().enumerate() {
-        let sent = big_trajectory(&format!("sros2_large_{size}_{i}"), size);
+        let sent = big_trajectory(&format!("sros2_large_{size}_{i}"), size, 4);
         let bytes = cdr::to_cdr(&sent).len();
         let start = Instant::now();
         writer.publish(sent.clone()).unwrap();
@@ -1193,7 +1150,7 @@ fn secure_large_trajectories_from_fast_dds(protection: &str, offset: u16) {
     let sent: Vec<msg::CentroidalTrajectory> = LARGE_SIZES
         .iter()
         .enumerate()
-        .map(|(i, &size)| big_trajectory(&format!("sros2_fastdds_large_{size}_{i}"), size))
+        .map(|(i, &size)| big_trajectory(&format!("sros2_fastdds_large_{size}_{i}"), size, 4))
         .collect();
     let files: Vec<PathBuf> = sent
         .iter()
@@ -1209,13 +1166,11 @@ fn secure_large_trajectories_from_fast_dds(protection: &str, offset: u16) {
         "sros2_large_reader",
         "trajectory",
     );
-    let mut args = vec!["talk".into(), "trajectory".into()];
-    args.extend(files.iter().map(|f| f.clone().into_os_string()));
-    let (talker, lines) = fastdds_peer(
-        &args,
+    let (talker, lines) = fastdds_talker(
+        &["talk", "trajectory"],
+        &files,
         domain,
         &Keystores::enclave(&keys.main, "/centroidal_planner"),
-        None,
     );
     let start = Instant::now();
     let mut got = std::collections::HashMap::new();
@@ -1280,14 +1235,14 @@ fn secure_handshake_completes_with_a_fast_dds_peer_stalled_past_the_resends() {
         "trajectory",
     );
     for attempt in 1..=5 {
-        let sent = big_trajectory(&format!("sros2_after_stall_{attempt}"), 10_000);
+        let sent = big_trajectory(&format!("sros2_after_stall_{attempt}"), 10_000, 4);
         let file = keys.root.join(format!("{}.cdr", sent.plan_id));
         std::fs::write(&file, cdr::to_cdr(&sent)).unwrap();
-        let (talker, lines) = fastdds_peer(
-            &["talk".as_ref(), "trajectory".as_ref(), file.as_os_str()],
+        let (talker, lines) = fastdds_talker(
+            &["talk", "trajectory"],
+            &[file],
             domain,
             &Keystores::enclave(&keys.main, "/centroidal_planner"),
-            None,
         );
         let participant = wait_line(&lines, Duration::from_secs(60), |l| {
             l.starts_with("PARTICIPANT ")
@@ -1374,11 +1329,11 @@ fn secure_large_plan_from_fast_dds(protection: &str, offset: u16) {
     )
     .unwrap();
     robot.spin();
-    let (talker, lines) = fastdds_peer(
-        &["talk".as_ref(), "plan".as_ref(), plan_file.as_os_str()],
+    let (talker, lines) = fastdds_talker(
+        &["talk", "plan"],
+        std::slice::from_ref(&plan_file),
         domain,
         &Keystores::enclave(&keys.main, "/robot_stack"),
-        None,
     );
     let start = Instant::now();
     let mut last_state = Instant::now() - Duration::from_secs(1);
@@ -1587,17 +1542,11 @@ fn secure_odd_length_markers_from_fast_dds(protection: &str, offset: u16) {
         "sros2_odd_reader",
         "markers",
     );
-    let mut args = vec![
-        "talk-raw".into(),
-        "rt/centroidal/markers".into(),
-        MARKERS_TYPE.into(),
-    ];
-    args.extend(files.iter().map(|f| f.clone().into_os_string()));
-    let (talker, lines) = fastdds_peer(
-        &args,
+    let (talker, lines) = fastdds_talker(
+        &["talk-raw", "rt/centroidal/markers", MARKERS_TYPE],
+        &files,
         domain,
         &Keystores::enclave(&keys.main, "/centroidal_planner"),
-        None,
     );
     let start = Instant::now();
     let mut got = std::collections::HashMap::new();

@@ -362,6 +362,75 @@ impl PlannerPeer {
     }
 }
 
+/// A trajectory of about `bytes` serialized bytes (`contacts` contacts per knot), its
+/// values all distinct, so that a fragment misplaced or lost shows in the comparison.
+pub fn big_trajectory(
+    plan_id: &str,
+    bytes: usize,
+    contacts: usize,
+) -> centroidal_msgs::messages::CentroidalTrajectory {
+    use centroidal_msgs::{cdr, messages as msg};
+    let knot = |k: usize| {
+        let t = k as f64 * 0.005;
+        let v = |a: f64| msg::Vector3 {
+            x: a.sin(),
+            y: a.cos(),
+            z: a,
+        };
+        msg::CentroidalKnot {
+            time_from_start: msg::Duration::from_seconds(t),
+            com: msg::Point {
+                x: t,
+                y: -t,
+                z: 0.9,
+            },
+            com_velocity: v(t),
+            angular_momentum: v(2.0 * t),
+            wrenches: (0..contacts)
+                .map(|c| msg::Wrench {
+                    force: v(t + c as f64),
+                    torque: v(t - c as f64),
+                })
+                .collect(),
+        }
+    };
+    let per_knot = cdr::to_cdr(&knot(0)).len() - 4;
+    msg::CentroidalTrajectory {
+        plan_id: plan_id.into(),
+        contact_names: (0..contacts).map(|c| format!("contact_{c}")).collect(),
+        knots: (0..bytes / per_knot).map(knot).collect(),
+        ..Default::default()
+    }
+}
+
+/// `got` equal to `sent` in every field (the knots' floats bit for bit).
+pub fn assert_intact(
+    who: &str,
+    got: &centroidal_msgs::messages::CentroidalTrajectory,
+    sent: &centroidal_msgs::messages::CentroidalTrajectory,
+) {
+    assert_eq!(
+        got.knots.len(),
+        sent.knots.len(),
+        "{who}: {} knots",
+        sent.plan_id
+    );
+    if let Some(k) = (0..sent.knots.len()).find(|&k| got.knots[k] != sent.knots[k]) {
+        panic!(
+            "{who}: {} knot {k} differs:\n got {:?}\nsent {:?}",
+            sent.plan_id, got.knots[k], sent.knots[k]
+        );
+    }
+    let (mut got_rest, mut sent_rest) = (got.clone(), sent.clone());
+    got_rest.knots.clear();
+    sent_rest.knots.clear();
+    assert_eq!(
+        got_rest, sent_rest,
+        "{who}: {} outside the knots",
+        sent.plan_id
+    );
+}
+
 /// Independent checks of a received trajectory against docs/conventions.md,
 /// written here from the formulas (not with the planner's own verification).
 pub mod physics {
