@@ -22,6 +22,8 @@
 //!   from secure RustDDS to secure Fast DDS, Fast DDS to RustDDS, and RustDDS to RustDDS;
 //!   so do fragmented MarkerArrays whose length is not a multiple of 4 (~150 kB, ~1 MB),
 //!   RustDDS to Fast DDS and Fast DDS to RustDDS;
+//! - the authentication handshake completes with a Fast DDS peer that answers late
+//!   (stopped for 15 s right after RustDDS's request, past its ten fast resends);
 //! - Enforce refuses bad enclaves at start, naming the file; Permissive starts
 //!   unsecured and says so.
 
@@ -37,8 +39,9 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 mod node_support;
+use node_support::peers::{self, said, wait_line, PeerProcess, RosPeer};
 use node_support::{
-    installed_path, random_domain, repo, run_to_completion, NodeProcess, PlannerPeer,
+    assert_intact, big_trajectory, random_domain, repo, run_to_completion, NodeProcess, PlannerPeer,
 };
 
 /// Two keystores (the second has another CA) with the enclaves the tests use.
@@ -108,9 +111,7 @@ fn start_node(domain: u16, name: &str, extra: &[&str], env: &[(&str, String)]) -
 }
 
 fn secure_options(domain: u16, enclave_dir: &Path) -> ContextOptions {
-    ContextOptions::new()
-        .domain_id(domain)
-        .enable_security(enclave_dir, String::new())
+    peers::participant_options(domain, Some(enclave_dir))
 }
 
 fn wait_for(node: &NodeProcess, what: &str, limit: Duration, mut f: impl FnMut() -> bool) {
@@ -277,14 +278,37 @@ fn service_qos() -> QosProfile {
     QosProfile::publisher_default().history(ros2_client::qos::History::KeepLast { depth: 1 })
 }
 
+/// RustDDS's and ros2-client's log (info and above, with the secure discovery's debug
+/// lines) on stderr with SROS2_DEBUG set; and, always, the remote participants to which
+/// a participant of this process sent an authentication handshake request, and those
+/// it authenticated ([`handshake_logged`]).
 struct DebugLog;
+const HANDSHAKE_REQUEST: &str = "Sending a handshake request message to remote participant ";
+const AUTHENTICATED: &str = "Authenticated successfully Participant ";
+static HANDSHAKE_LOG: std::sync::Mutex<Vec<String>> = std::sync::Mutex::new(Vec::new());
 impl log::Log for DebugLog {
     fn enabled(&self, m: &log::Metadata) -> bool {
         m.level() <= log::Level::Info
+            || (m.target().contains("secure_discovery") && m.level() <= log::Level::Debug)
     }
     fn log(&self, r: &log::Record) {
-        if self.enabled(r.metadata()) && std::env::var("SROS2_DEBUG").is_ok() {
-            eprintln!("{} {} {}", r.level(), r.target(), r.args());
+        if !self.enabled(r.metadata()) {
+            return;
+        }
+        if r.target().contains("secure_discovery") {
+            let text = r.args().to_string();
+            if text.starts_with(HANDSHAKE_REQUEST) || text.starts_with(AUTHENTICATED) {
+                HANDSHAKE_LOG.lock().unwrap().push(text);
+            }
+        }
+        if std::env::var("SROS2_DEBUG").is_ok() {
+            eprintln!(
+                "{:.3} {} {} {}",
+                node_support::wall_time(),
+                r.level(),
+                r.target(),
+                r.args()
+            );
         }
     }
     fn flush(&self) {}
@@ -295,10 +319,18 @@ fn secure_node_serves_only_authorised_peers(protection: &str, offset: u16, set_p
     secure_node_serves(protection, protection, offset, set_parameters)
 }
 
-/// RustDDS's and ros2-client's log on stderr with SROS2_DEBUG set (info and above).
+/// Installs [`DebugLog`].
 fn debug_log() {
     let _ = log::set_logger(&DEBUG_LOG);
-    log::set_max_level(log::LevelFilter::Info);
+    log::set_max_level(log::LevelFilter::Debug);
+}
+
+/// Whether a participant of this process has logged `what` ([`HANDSHAKE_REQUEST`] or
+/// [`AUTHENTICATED`]) for the remote participant of this GUID prefix (24 hex digits,
+/// RustDDS's form).
+fn handshake_logged(what: &str, prefix: &str) -> bool {
+    let line = format!("{what}{prefix}");
+    HANDSHAKE_LOG.lock().unwrap().contains(&line)
 }
 
 fn secure_node_serves(protection: &str, metadata: &str, offset: u16, set_parameters: bool) {
@@ -631,12 +663,6 @@ fn secure_set_parameters_reply_without_metadata_protection() {
 /// (plan answered, trajectory received, parameter set)
 type Outcome = (bool, bool, bool);
 
-/// The Fast DDS peer (tests/fastdds/peer.cpp, Debian's Fast DDS 2.9 with its builtin
-/// security plugins): $CENTROIDAL_FASTDDS_PEER (scripts/test.sh sets it), else built now.
-fn fastdds_peer() -> PathBuf {
-    installed_path("CENTROIDAL_FASTDDS_PEER", "scripts/fastdds-peer.sh")
-}
-
 /// The secure node against Fast DDS peers, each a process of its own: the authorised
 /// robot stack runs the peer's whole session (plan and state in, trajectory checked,
 /// replan, invalid plan, SetParameters refused and accepted, a plan at the new
@@ -653,7 +679,6 @@ fn secure_node_serves_fast_dds_peers(protection: &str, offset: u16) {
     let (plan, state_file) = (keys.root.join("plan.cdr"), keys.root.join("state.cdr"));
     std::fs::write(&plan, cdr::to_cdr(&scenario.plan)).unwrap();
     std::fs::write(&state_file, cdr::to_cdr(&state(&scenario))).unwrap();
-    let peer = fastdds_peer();
     let record = keys.root.join("session.mcap");
     let node = start_node(
         domain,
@@ -685,16 +710,11 @@ fn secure_node_serves_fast_dds_peers(protection: &str, offset: u16) {
     );
     let needle = format!("fastdds_peer_good_1{suffix}");
     let capture = Capture::start(needle.as_bytes());
-    let mut session = Command::new(&peer);
+    let robot_stack = Keystores::enclave(&keys.main, "/robot_stack");
+    let mut session = peers::fastdds(&["session"], domain, Some(&robot_stack));
     session
-        .arg("session")
         .args([&plan, &state_file])
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .env("CENTROIDAL_FASTDDS_PLAN_SUFFIX", &suffix)
-        .env(
-            "CENTROIDAL_FASTDDS_ENCLAVE",
-            Keystores::enclave(&keys.main, "/robot_stack"),
-        );
+        .env("CENTROIDAL_FASTDDS_PLAN_SUFFIX", &suffix);
     let limit = Duration::from_secs(120);
     let (status, out, err) = run_to_completion(session, limit);
     let (packets, bytes, hits) = capture.finish();
@@ -751,16 +771,11 @@ fn secure_node_serves_fast_dds_peers(protection: &str, offset: u16) {
         .iter()
         .enumerate()
         .map(|(i, (name, enclave, _))| {
-            let mut c = Command::new(&peer);
-            c.arg("probe")
-                .args([&plan, &state_file])
+            let mut c = peers::fastdds(&["probe"], domain, enclave.as_deref());
+            c.args([&plan, &state_file])
                 .arg(format!("fastdds_probe_{name}{suffix}"))
                 .arg(seconds.to_string())
-                .arg(format!("{}", 0.041 + 0.001 * i as f64))
-                .env("ROS_DOMAIN_ID", domain.to_string());
-            if let Some(e) = enclave {
-                c.env("CENTROIDAL_FASTDDS_ENCLAVE", e);
-            }
+                .arg(format!("{}", 0.041 + 0.001 * i as f64));
             std::thread::spawn(move || run_to_completion(c, Duration::from_secs(60)))
         })
         .collect();
@@ -930,123 +945,71 @@ fn enforce_refuses_bad_enclaves_naming_the_file_permissive_starts_unsecured() {
     );
 }
 
-/// A trajectory of about `bytes` serialized bytes (four contacts per knot), its values
-/// all distinct, so that a fragment misplaced or lost shows in the comparison.
-fn big_trajectory(plan_id: &str, bytes: usize) -> msg::CentroidalTrajectory {
-    let knot = |k: usize| {
-        let t = k as f64 * 0.005;
-        let v = |a: f64| msg::Vector3 {
-            x: a.sin(),
-            y: a.cos(),
-            z: a,
-        };
-        msg::CentroidalKnot {
-            time_from_start: msg::Duration::from_seconds(t),
-            com: msg::Point {
-                x: t,
-                y: -t,
-                z: 0.9,
-            },
-            com_velocity: v(t),
-            angular_momentum: v(2.0 * t),
-            wrenches: (0..4)
-                .map(|c| msg::Wrench {
-                    force: v(t + c as f64),
-                    torque: v(t - c as f64),
-                })
-                .collect(),
-        }
-    };
-    let per_knot = cdr::to_cdr(&knot(0)).len() - 4;
-    msg::CentroidalTrajectory {
-        plan_id: plan_id.into(),
-        contact_names: (0..4).map(|c| format!("contact_{c}")).collect(),
-        knots: (0..bytes / per_knot).map(knot).collect(),
-        ..Default::default()
+/// A secure ros2-client participant (`enclave`) with a writer of /centroidal/`topic`
+/// (the node's QoS, type `M`), matched with `readers` readers.
+fn secure_writer<M>(
+    domain: u16,
+    enclave: &Path,
+    name: &str,
+    topic: &str,
+    readers: usize,
+) -> (RosPeer, ros2_client::Publisher<M>)
+where
+    M: centroidal_msgs::RosMessage + serde::Serialize,
+{
+    let mut peer = RosPeer::new(domain, Some(enclave), name);
+    let writer = peer.writer::<M>(topic);
+    peer.spin();
+    if let Err(e) = peer.wait_subscribers(&writer, readers, Duration::from_secs(60)) {
+        panic!("the secure writer {name}: {e}");
     }
+    (peer, writer)
 }
 
-/// `got` equal to `sent` in every field (the knots' floats bit for bit).
-fn assert_intact(who: &str, got: &msg::CentroidalTrajectory, sent: &msg::CentroidalTrajectory) {
-    assert_eq!(
-        got.knots.len(),
-        sent.knots.len(),
-        "{who}: {} knots",
-        sent.plan_id
-    );
-    if let Some(k) = (0..sent.knots.len()).find(|&k| got.knots[k] != sent.knots[k]) {
-        panic!(
-            "{who}: {} knot {k} differs:\n got {:?}\nsent {:?}",
-            sent.plan_id, got.knots[k], sent.knots[k]
-        );
-    }
-    let (mut got_rest, mut sent_rest) = (got.clone(), sent.clone());
-    got_rest.knots.clear();
-    sent_rest.knots.clear();
-    assert_eq!(
-        got_rest, sent_rest,
-        "{who}: {} outside the knots",
-        sent.plan_id
-    );
+/// A secure ros2-client participant (`enclave`) with a reader of /centroidal/`topic`
+/// (the node's QoS, a history 10 deep, type `M`).
+fn secure_reader<M>(
+    domain: u16,
+    enclave: &Path,
+    name: &str,
+    topic: &str,
+) -> (RosPeer, ros2_client::Subscription<M>)
+where
+    M: centroidal_msgs::RosMessage + serde::de::DeserializeOwned + 'static,
+{
+    let mut peer = RosPeer::new(domain, Some(enclave), name);
+    let reader = peer.reader::<M>(topic, 10);
+    peer.spin();
+    (peer, reader)
 }
 
-/// A secure ros2-client participant with one latched writer of the node (its enclave,
-/// QoS and type), on `domain`: by default the trajectory's.
-struct SecureWriter<M: serde::Serialize> {
-    publisher: ros2_client::Publisher<M>,
-    node: ros2_client::Node,
-    _context: ros2_client::Context,
+/// The Fast DDS peer (tests/fastdds/peer.cpp, Debian's Fast DDS 2.9 with its builtin
+/// security plugins) in mode `args`, secure with `enclave`, writing what it receives
+/// to `dump` (CENTROIDAL_LISTEN_DUMP) when given, its stdout lines to the receiver.
+fn fastdds_peer<S: AsRef<std::ffi::OsStr>>(
+    args: &[S],
+    domain: u16,
+    enclave: &Path,
+    dump: Option<&Path>,
+) -> (PeerProcess, std::sync::mpsc::Receiver<String>) {
+    let mut command = peers::fastdds(args, domain, Some(enclave));
+    if let Some(dir) = dump {
+        command.env("CENTROIDAL_LISTEN_DUMP", dir);
+    }
+    PeerProcess::with_lines("Fast DDS", command)
 }
 
-type SecureTrajectoryWriter = SecureWriter<msg::CentroidalTrajectory>;
-
-impl SecureTrajectoryWriter {
-    fn new(domain: u16, enclave: &Path, name: &str) -> SecureTrajectoryWriter {
-        SecureWriter::on(domain, enclave, name, "trajectory")
-    }
-}
-
-impl<M: centroidal_msgs::RosMessage + serde::Serialize> SecureWriter<M> {
-    /// The writer of topic /centroidal/`topic`, its type `M`'s.
-    fn on(domain: u16, enclave: &Path, name: &str, topic: &str) -> SecureWriter<M> {
-        use centroidal_ros::{message_type, qos};
-        let context = ros2_client::Context::with_options(secure_options(domain, enclave)).unwrap();
-        let mut node = context
-            .new_node(
-                ros2_client::NodeName::new("/", name).unwrap(),
-                ros2_client::NodeOptions::new()
-                    .enable_rosout(false)
-                    .start_parameter_services(false),
-            )
-            .unwrap();
-        let topic = node
-            .create_topic(
-                &Name::new("/centroidal", topic).unwrap(),
-                message_type::<M>(),
-                &qos::latched(),
-            )
-            .unwrap();
-        let publisher = node.create_publisher(&topic, None).unwrap();
-        let spinner = node.spinner().unwrap();
-        std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
-        SecureWriter {
-            publisher,
-            node,
-            _context: context,
-        }
-    }
-
-    fn wait_subscribers(&self, n: usize, limit: Duration) {
-        let start = Instant::now();
-        while self.publisher.get_subscription_count(&self.node) < n {
-            assert!(
-                start.elapsed() < limit,
-                "the secure writer matched {} of {n} readers within {limit:?}",
-                self.publisher.get_subscription_count(&self.node)
-            );
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
+/// The Fast DDS peer publishing `files`: `mode` is `talk` or `talk-raw` with its
+/// arguments (before the files), secure with `enclave`.
+fn fastdds_talker(
+    mode: &[&str],
+    files: &[PathBuf],
+    domain: u16,
+    enclave: &Path,
+) -> (PeerProcess, std::sync::mpsc::Receiver<String>) {
+    let mut args: Vec<std::ffi::OsString> = mode.iter().map(|a| a.into()).collect();
+    args.extend(files.iter().map(|f| f.clone().into_os_string()));
+    fastdds_peer(&args, domain, enclave, None)
 }
 
 /// The sizes of the large-sample tests: one DATA_FRAG datagram's worth and more
@@ -1059,7 +1022,6 @@ const LARGE_SIZES: [usize; 2] = [100_000, 1_000_000];
 /// published.
 fn secure_large_trajectories_reach_fast_dds(protection: &str, offset: u16) {
     debug_log();
-    use std::io::{BufRead, BufReader};
     let keys = Keystores::new(
         &format!("large-fastdds-{}", protection.to_lowercase()),
         protection,
@@ -1067,48 +1029,32 @@ fn secure_large_trajectories_reach_fast_dds(protection: &str, offset: u16) {
     let domain = random_domain(offset);
     let dump = keys.root.join("dump");
     std::fs::create_dir_all(&dump).unwrap();
-    let mut listener = Command::new(fastdds_peer())
-        .arg("listen")
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .env("CENTROIDAL_LISTEN_DUMP", &dump)
-        .env(
-            "CENTROIDAL_FASTDDS_ENCLAVE",
-            Keystores::enclave(&keys.main, "/robot_stack"),
-        )
-        .stdin(std::process::Stdio::piped())
-        .stdout(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let (tx, events) = std::sync::mpsc::channel::<String>();
-    let stdout = listener.stdout.take().unwrap();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-            let _ = tx.send(line);
-        }
-    });
-    let writer = SecureTrajectoryWriter::new(
+    let (listener, events) = fastdds_peer(
+        &["listen"],
+        domain,
+        &Keystores::enclave(&keys.main, "/robot_stack"),
+        Some(&dump),
+    );
+    let (_peer, writer) = secure_writer::<msg::CentroidalTrajectory>(
         domain,
         &Keystores::enclave(&keys.main, "/centroidal_planner"),
         "sros2_large_writer",
+        "trajectory",
+        1,
     );
-    writer.wait_subscribers(1, Duration::from_secs(60));
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         for (i, &size) in LARGE_SIZES.iter().enumerate() {
-            let sent = big_trajectory(&format!("sros2_large_{size}_{i}"), size);
+            let sent = big_trajectory(&format!("sros2_large_{size}_{i}"), size, 4);
             let bytes = cdr::to_cdr(&sent).len();
             let start = Instant::now();
-            writer.publisher.publish(sent.clone()).unwrap();
+            writer.publish(sent.clone()).unwrap();
             let limit = Duration::from_secs(30);
-            loop {
-                let left = limit.saturating_sub(start.elapsed());
-                match events.recv_timeout(left) {
-                    Ok(line) if line.starts_with(&format!("RECV {} ", sent.plan_id)) => break,
-                    Ok(_) => {}
-                    Err(_) => panic!(
-                        "{protection}: {} ({bytes} B) did not reach the secure Fast DDS reader within {limit:?}",
-                        sent.plan_id
-                    ),
-                }
+            let recv = format!("RECV {} ", sent.plan_id);
+            if wait_line(&events, limit, |l| l.starts_with(&recv)).is_none() {
+                panic!(
+                    "{protection}: {} ({bytes} B) did not reach the secure Fast DDS reader within {limit:?}",
+                    sent.plan_id
+                );
             }
             eprintln!(
                 "{protection}: {bytes} B to Fast DDS in {:.1} ms",
@@ -1120,8 +1066,7 @@ fn secure_large_trajectories_reach_fast_dds(protection: &str, offset: u16) {
             assert_intact("Fast DDS", &got, &sent);
         }
     }));
-    drop(listener.stdin.take());
-    let _ = listener.wait();
+    listener.finish();
     if let Err(e) = result {
         std::panic::resume_unwind(e);
     }
@@ -1140,48 +1085,29 @@ fn secure_large_trajectories_reach_fast_dds_sign() {
 /// The same from one secure RustDDS participant to another (ros2-client both).
 fn secure_large_trajectories_rustdds_to_rustdds(protection: &str, offset: u16) {
     debug_log();
-    use centroidal_ros::{qos, type_name};
     let keys = Keystores::new(
         &format!("large-rustdds-{}", protection.to_lowercase()),
         protection,
     );
     let domain = random_domain(offset);
-    let context = ros2_client::Context::with_options(secure_options(
+    let (_reader_peer, reader) = secure_reader::<msg::CentroidalTrajectory>(
         domain,
         &Keystores::enclave(&keys.main, "/robot_stack"),
-    ))
-    .unwrap();
-    let mut node = context
-        .new_node(
-            ros2_client::NodeName::new("/", "sros2_large_reader").unwrap(),
-            ros2_client::NodeOptions::new()
-                .enable_rosout(false)
-                .start_parameter_services(false),
-        )
-        .unwrap();
-    let topic = node
-        .create_topic(
-            &Name::new("/centroidal", "trajectory").unwrap(),
-            type_name("CentroidalTrajectory"),
-            &qos::latched(),
-        )
-        .unwrap();
-    let reader = node
-        .create_subscription::<msg::CentroidalTrajectory>(&topic, None)
-        .unwrap();
-    let spinner = node.spinner().unwrap();
-    std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
-    let writer = SecureTrajectoryWriter::new(
+        "sros2_large_reader",
+        "trajectory",
+    );
+    let (_writer_peer, writer) = secure_writer::<msg::CentroidalTrajectory>(
         domain,
         &Keystores::enclave(&keys.main, "/centroidal_planner"),
         "sros2_large_writer",
+        "trajectory",
+        1,
     );
-    writer.wait_subscribers(1, Duration::from_secs(60));
     for (i, &size) in LARGE_SIZES.iter().enumerate() {
-        let sent = big_trajectory(&format!("sros2_large_{size}_{i}"), size);
+        let sent = big_trajectory(&format!("sros2_large_{size}_{i}"), size, 4);
         let bytes = cdr::to_cdr(&sent).len();
         let start = Instant::now();
-        writer.publisher.publish(sent.clone()).unwrap();
+        writer.publish(sent.clone()).unwrap();
         let got = loop {
             assert!(
                 start.elapsed() < Duration::from_secs(30),
@@ -1216,8 +1142,6 @@ fn secure_large_trajectories_rustdds_to_rustdds_sign() {
 /// compared field by field with what the files held.
 fn secure_large_trajectories_from_fast_dds(protection: &str, offset: u16) {
     debug_log();
-    use centroidal_ros::{qos, type_name};
-    use std::io::{BufRead, BufReader};
     let keys = Keystores::new(
         &format!("large-from-fastdds-{}", protection.to_lowercase()),
         protection,
@@ -1226,7 +1150,7 @@ fn secure_large_trajectories_from_fast_dds(protection: &str, offset: u16) {
     let sent: Vec<msg::CentroidalTrajectory> = LARGE_SIZES
         .iter()
         .enumerate()
-        .map(|(i, &size)| big_trajectory(&format!("sros2_fastdds_large_{size}_{i}"), size))
+        .map(|(i, &size)| big_trajectory(&format!("sros2_fastdds_large_{size}_{i}"), size, 4))
         .collect();
     let files: Vec<PathBuf> = sent
         .iter()
@@ -1236,54 +1160,18 @@ fn secure_large_trajectories_from_fast_dds(protection: &str, offset: u16) {
             f
         })
         .collect();
-    let context = ros2_client::Context::with_options(secure_options(
+    let (_reader_peer, reader) = secure_reader::<msg::CentroidalTrajectory>(
         domain,
         &Keystores::enclave(&keys.main, "/robot_stack"),
-    ))
-    .unwrap();
-    let mut node = context
-        .new_node(
-            ros2_client::NodeName::new("/", "sros2_large_reader").unwrap(),
-            ros2_client::NodeOptions::new()
-                .enable_rosout(false)
-                .start_parameter_services(false),
-        )
-        .unwrap();
-    let topic = node
-        .create_topic(
-            &Name::new("/centroidal", "trajectory").unwrap(),
-            type_name("CentroidalTrajectory"),
-            &qos::latched(),
-        )
-        .unwrap();
-    let reader = node
-        .create_subscription::<msg::CentroidalTrajectory>(
-            &topic,
-            Some(qos::latched().history(ros2_client::qos::History::KeepLast { depth: 10 })),
-        )
-        .unwrap();
-    let spinner = node.spinner().unwrap();
-    std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
-    let mut talker = Command::new(fastdds_peer())
-        .arg("talk")
-        .arg("trajectory")
-        .args(&files)
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .env(
-            "CENTROIDAL_FASTDDS_ENCLAVE",
-            Keystores::enclave(&keys.main, "/centroidal_planner"),
-        )
-        .stdin(std::process::Stdio::piped())
-        .stdout(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let stdout = talker.stdout.take().unwrap();
-    let lines = std::thread::spawn(move || {
-        BufReader::new(stdout)
-            .lines()
-            .map_while(Result::ok)
-            .collect::<Vec<String>>()
-    });
+        "sros2_large_reader",
+        "trajectory",
+    );
+    let (talker, lines) = fastdds_talker(
+        &["talk", "trajectory"],
+        &files,
+        domain,
+        &Keystores::enclave(&keys.main, "/centroidal_planner"),
+    );
     let start = Instant::now();
     let mut got = std::collections::HashMap::new();
     while got.len() < sent.len() && start.elapsed() < Duration::from_secs(90) {
@@ -1299,9 +1187,8 @@ fn secure_large_trajectories_from_fast_dds(protection: &str, offset: u16) {
             _ => std::thread::sleep(Duration::from_millis(2)),
         }
     }
-    drop(talker.stdin.take());
-    let _ = talker.wait();
-    let out = lines.join().unwrap().join("\n");
+    talker.finish();
+    let out = said(&lines);
     for t in &sent {
         let g = got.get(&t.plan_id).unwrap_or_else(|| {
             panic!(
@@ -1324,13 +1211,94 @@ fn secure_large_trajectories_from_fast_dds_sign() {
     secure_large_trajectories_from_fast_dds("SIGN", 13);
 }
 
+/// The authentication handshake completes with a peer that answers late. The secure
+/// RustDDS reader (the robot stack's enclave, whose GUID prefix is the lower, so it sends
+/// the handshake request) and a secure Fast DDS 2.9 writer (peer.cpp `talk`, the node's
+/// enclave); as soon as the reader has sent its request, the writer's process is stopped
+/// (SIGSTOP) for 15 s, longer than RustDDS's ten resends at 1 s, then continued: it
+/// answers the requests queued in its socket, and the trajectory must arrive. Before
+/// rustdds-0.15.1-security-handshake-resend.patch, RustDDS had dropped its request after
+/// the ten resends, refused the late reply as related to no message of its own, and sent
+/// nothing more: the peer was never authenticated ("no reader ... matched within 60 s",
+/// as in whole-suite runs on a loaded machine). When the writer answered before the stop
+/// took effect (the reader authenticated it during the stall), the attempt shows nothing
+/// and is made again with a new writer, up to 5 times.
+#[test]
+fn secure_handshake_completes_with_a_fast_dds_peer_stalled_past_the_resends() {
+    debug_log();
+    let keys = Keystores::new("stalled", "ENCRYPT");
+    let domain = random_domain(20);
+    let (_reader_peer, reader) = secure_reader::<msg::CentroidalTrajectory>(
+        domain,
+        &Keystores::enclave(&keys.main, "/robot_stack"),
+        "sros2_stall_reader",
+        "trajectory",
+    );
+    for attempt in 1..=5 {
+        let sent = big_trajectory(&format!("sros2_after_stall_{attempt}"), 10_000, 4);
+        let file = keys.root.join(format!("{}.cdr", sent.plan_id));
+        std::fs::write(&file, cdr::to_cdr(&sent)).unwrap();
+        let (talker, lines) = fastdds_talker(
+            &["talk", "trajectory"],
+            &[file],
+            domain,
+            &Keystores::enclave(&keys.main, "/centroidal_planner"),
+        );
+        let participant = wait_line(&lines, Duration::from_secs(60), |l| {
+            l.starts_with("PARTICIPANT ")
+        })
+        .unwrap_or_else(|| panic!("the Fast DDS peer made no participant:\n{}", said(&lines)));
+        let prefix = participant["PARTICIPANT ".len()..].to_string();
+        let start = Instant::now();
+        while !handshake_logged(HANDSHAKE_REQUEST, &prefix) {
+            assert!(
+                start.elapsed() < Duration::from_secs(60),
+                "no handshake request to {prefix} within 60 s (is the reader's GUID prefix still the lower?)"
+            );
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        let pid = talker.pid() as libc::pid_t;
+        // SAFETY: kill(2) on our own child's pid.
+        assert_eq!(unsafe { libc::kill(pid, libc::SIGSTOP) }, 0);
+        std::thread::sleep(Duration::from_secs(15));
+        let answered_in_time = handshake_logged(AUTHENTICATED, &prefix);
+        assert_eq!(unsafe { libc::kill(pid, libc::SIGCONT) }, 0);
+        if answered_in_time {
+            eprintln!("attempt {attempt}: {prefix} answered before it was stopped; again");
+            talker.finish();
+            continue;
+        }
+        let start = Instant::now();
+        let got = loop {
+            match reader.take() {
+                Ok(Some((t, _))) if t.plan_id == sent.plan_id => break Some(t),
+                _ if start.elapsed() > Duration::from_secs(90) => break None,
+                _ => std::thread::sleep(Duration::from_millis(5)),
+            }
+        };
+        talker.finish();
+        let got = got.unwrap_or_else(|| {
+            panic!(
+                "nothing from the Fast DDS writer stalled during the handshake within 90 s of its return; it said:\n{}",
+                said(&lines)
+            )
+        });
+        eprintln!(
+            "attempt {attempt}: the trajectory arrived {:.1} s after the stalled writer went on",
+            start.elapsed().as_secs_f64()
+        );
+        assert_intact("RustDDS from the stalled Fast DDS writer", &got, &sent);
+        return;
+    }
+    panic!("in 5 attempts the Fast DDS writer always answered before it was stopped");
+}
+
 /// A plan of ~100 kB (fragmented) from a secure Fast DDS 2.9 writer (the robot stack's
 /// enclave; peer.cpp `talk plan`) reaches the secure node, which plans it: a RustDDS
 /// robot stack sends the state and gets the trajectory for it. The scenario's plan is
 /// ~1 kB; its plan_id is what makes it large (a real plan that size would have
 /// thousands of phases), and the trajectory carries that id back (also fragmented).
 fn secure_large_plan_from_fast_dds(protection: &str, offset: u16) {
-    use std::io::{BufRead, BufReader};
     debug_log();
     let keys = Keystores::new(
         &format!("large-plan-{}", protection.to_lowercase()),
@@ -1361,25 +1329,12 @@ fn secure_large_plan_from_fast_dds(protection: &str, offset: u16) {
     )
     .unwrap();
     robot.spin();
-    let mut talker = Command::new(fastdds_peer())
-        .args(["talk", "plan"])
-        .arg(&plan_file)
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .env(
-            "CENTROIDAL_FASTDDS_ENCLAVE",
-            Keystores::enclave(&keys.main, "/robot_stack"),
-        )
-        .stdin(std::process::Stdio::piped())
-        .stdout(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let stdout = talker.stdout.take().unwrap();
-    let lines = std::thread::spawn(move || {
-        BufReader::new(stdout)
-            .lines()
-            .map_while(Result::ok)
-            .collect::<Vec<String>>()
-    });
+    let (talker, lines) = fastdds_talker(
+        &["talk", "plan"],
+        std::slice::from_ref(&plan_file),
+        domain,
+        &Keystores::enclave(&keys.main, "/robot_stack"),
+    );
     let start = Instant::now();
     let mut last_state = Instant::now() - Duration::from_secs(1);
     let mut got = None;
@@ -1395,9 +1350,8 @@ fn secure_large_plan_from_fast_dds(protection: &str, offset: u16) {
         }
         std::thread::sleep(Duration::from_millis(20));
     }
-    drop(talker.stdin.take());
-    let _ = talker.wait();
-    let out = lines.join().unwrap().join("\n");
+    talker.finish();
+    let out = said(&lines);
     let log = node.terminate(Duration::from_secs(15));
     let t = got.unwrap_or_else(|| {
         panic!(
@@ -1480,7 +1434,6 @@ const MARKERS_TYPE: &str = "visualization_msgs::msg::dds_::MarkerArray_";
 fn secure_odd_length_markers_reach_fast_dds(protection: &str, offset: u16) {
     debug_log();
     use centroidal_msgs::visualization::MarkerArray;
-    use std::io::{BufRead, BufReader};
     let keys = Keystores::new(
         &format!("odd-to-fastdds-{}", protection.to_lowercase()),
         protection,
@@ -1488,51 +1441,35 @@ fn secure_odd_length_markers_reach_fast_dds(protection: &str, offset: u16) {
     let domain = random_domain(offset);
     let dump = keys.root.join("dump");
     std::fs::create_dir_all(&dump).unwrap();
-    let mut listener = Command::new(fastdds_peer())
-        .args(["listen-raw", "rt/centroidal/markers", MARKERS_TYPE])
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .env("CENTROIDAL_LISTEN_DUMP", &dump)
-        .env(
-            "CENTROIDAL_FASTDDS_ENCLAVE",
-            Keystores::enclave(&keys.main, "/robot_stack"),
-        )
-        .stdin(std::process::Stdio::piped())
-        .stdout(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let (tx, events) = std::sync::mpsc::channel::<String>();
-    let stdout = listener.stdout.take().unwrap();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-            let _ = tx.send(line);
-        }
-    });
-    let writer = SecureWriter::<MarkerArray>::on(
+    let (listener, events) = fastdds_peer(
+        &["listen-raw", "rt/centroidal/markers", MARKERS_TYPE],
+        domain,
+        &Keystores::enclave(&keys.main, "/robot_stack"),
+        Some(&dump),
+    );
+    let (_peer, writer) = secure_writer::<MarkerArray>(
         domain,
         &Keystores::enclave(&keys.main, "/centroidal_planner"),
         "sros2_odd_writer",
         "markers",
+        1,
     );
-    writer.wait_subscribers(1, Duration::from_secs(60));
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         for (i, size) in [150_000, 1_000_000].into_iter().enumerate() {
             let sent = odd_length_markers(&format!("sros2_odd_{size}"), size);
             let bytes = cdr::to_cdr(&sent);
             assert!(bytes.len() > 100_000 && !bytes.len().is_multiple_of(4));
             let start = Instant::now();
-            writer.publisher.publish(sent.clone()).unwrap();
+            writer.publish(sent.clone()).unwrap();
             let limit = Duration::from_secs(30);
-            let line = loop {
-                match events.recv_timeout(limit.saturating_sub(start.elapsed())) {
-                    Ok(line) if line.starts_with(&format!("RECV {i} ")) => break line,
-                    Ok(_) => {}
-                    Err(_) => panic!(
-                        "{protection}: a {} B MarkerArray ({} mod 4) did not reach the secure Fast DDS reader within {limit:?}",
-                        bytes.len(),
-                        bytes.len() % 4
-                    ),
-                }
-            };
+            let recv = format!("RECV {i} ");
+            let line = wait_line(&events, limit, |l| l.starts_with(&recv)).unwrap_or_else(|| {
+                panic!(
+                    "{protection}: a {} B MarkerArray ({} mod 4) did not reach the secure Fast DDS reader within {limit:?}",
+                    bytes.len(),
+                    bytes.len() % 4
+                )
+            });
             eprintln!(
                 "{protection}: {} B MarkerArray to Fast DDS in {:.1} ms ({line})",
                 bytes.len(),
@@ -1557,8 +1494,7 @@ fn secure_odd_length_markers_reach_fast_dds(protection: &str, offset: u16) {
             );
         }
     }));
-    drop(listener.stdin.take());
-    let _ = listener.wait();
+    listener.finish();
     if let Err(e) = result {
         std::panic::resume_unwind(e);
     }
@@ -1580,8 +1516,6 @@ fn secure_odd_length_markers_reach_fast_dds_sign() {
 fn secure_odd_length_markers_from_fast_dds(protection: &str, offset: u16) {
     debug_log();
     use centroidal_msgs::visualization::MarkerArray;
-    use centroidal_ros::{message_type, qos};
-    use std::io::{BufRead, BufReader};
     let keys = Keystores::new(
         &format!("odd-from-fastdds-{}", protection.to_lowercase()),
         protection,
@@ -1602,53 +1536,18 @@ fn secure_odd_length_markers_from_fast_dds(protection: &str, offset: u16) {
             f
         })
         .collect();
-    let context = ros2_client::Context::with_options(secure_options(
+    let (_reader_peer, reader) = secure_reader::<MarkerArray>(
         domain,
         &Keystores::enclave(&keys.main, "/robot_stack"),
-    ))
-    .unwrap();
-    let mut node = context
-        .new_node(
-            ros2_client::NodeName::new("/", "sros2_odd_reader").unwrap(),
-            ros2_client::NodeOptions::new()
-                .enable_rosout(false)
-                .start_parameter_services(false),
-        )
-        .unwrap();
-    let topic = node
-        .create_topic(
-            &Name::new("/centroidal", "markers").unwrap(),
-            message_type::<MarkerArray>(),
-            &qos::latched(),
-        )
-        .unwrap();
-    let reader = node
-        .create_subscription::<MarkerArray>(
-            &topic,
-            Some(qos::latched().history(ros2_client::qos::History::KeepLast { depth: 10 })),
-        )
-        .unwrap();
-    let spinner = node.spinner().unwrap();
-    std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
-    let mut talker = Command::new(fastdds_peer())
-        .args(["talk-raw", "rt/centroidal/markers", MARKERS_TYPE])
-        .args(&files)
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .env(
-            "CENTROIDAL_FASTDDS_ENCLAVE",
-            Keystores::enclave(&keys.main, "/centroidal_planner"),
-        )
-        .stdin(std::process::Stdio::piped())
-        .stdout(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let stdout = talker.stdout.take().unwrap();
-    let lines = std::thread::spawn(move || {
-        BufReader::new(stdout)
-            .lines()
-            .map_while(Result::ok)
-            .collect::<Vec<String>>()
-    });
+        "sros2_odd_reader",
+        "markers",
+    );
+    let (talker, lines) = fastdds_talker(
+        &["talk-raw", "rt/centroidal/markers", MARKERS_TYPE],
+        &files,
+        domain,
+        &Keystores::enclave(&keys.main, "/centroidal_planner"),
+    );
     let start = Instant::now();
     let mut got = std::collections::HashMap::new();
     while got.len() < sent.len() && start.elapsed() < Duration::from_secs(90) {
@@ -1664,9 +1563,8 @@ fn secure_odd_length_markers_from_fast_dds(protection: &str, offset: u16) {
             _ => std::thread::sleep(Duration::from_millis(2)),
         }
     }
-    drop(talker.stdin.take());
-    let _ = talker.wait();
-    let out = lines.join().unwrap().join("\n");
+    talker.finish();
+    let out = said(&lines);
     for m in &sent {
         let ns = &m.markers[0].ns;
         let g = got.get(ns).unwrap_or_else(|| {

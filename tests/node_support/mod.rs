@@ -1,6 +1,7 @@
 //! Shared by the node's end-to-end tests (tests/node_*.rs): the node as a child process
-//! on a random ROS domain, its memory, the Python environment, Cyclone's loopback
-//! configuration.
+//! on a random ROS domain, its memory, the Python environment; the DDS peers (Fast DDS,
+//! Cyclone DDS, rclpy, ros2-client participants), which the benches share too, are in
+//! [`peers`].
 #![allow(dead_code)] // each test crate uses its own subset
 
 use std::io::Read;
@@ -8,12 +9,8 @@ use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-pub fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-/// Loopback only, discovery by unicast to 127.0.0.1 (no multicast needed).
-pub const CYCLONEDDS_URI: &str = "<CycloneDDS><Domain><General><Interfaces><NetworkInterface name=\"lo\" multicast=\"true\"/></Interfaces></General><Discovery><ParticipantIndex>auto</ParticipantIndex><Peers><Peer address=\"127.0.0.1\"/></Peers></Discovery></Domain></CycloneDDS>";
+pub mod peers;
+pub use peers::{installed_path, repo, CYCLONEDDS_URI};
 
 /// A domain in 100..=219: one random base per test process (the clock and the process
 /// id), plus the test's offset, so that the tests of one binary, which run in parallel,
@@ -34,27 +31,6 @@ pub fn random_domain(offset: u16) -> u16 {
 
 pub fn python() -> PathBuf {
     installed_path("CENTROIDAL_PYTHON", "scripts/python-env.sh")
-}
-
-/// `$variable` when set (scripts/test.sh sets it), else the path that `script` (a setup
-/// script of scripts/, installing what is missing) prints on its last line.
-pub fn installed_path(variable: &str, script: &str) -> PathBuf {
-    if let Ok(p) = std::env::var(variable) {
-        return PathBuf::from(p);
-    }
-    let out = Command::new(repo().join(script))
-        .stderr(Stdio::inherit())
-        .output()
-        .unwrap_or_else(|e| panic!("{script} does not run: {e}"));
-    assert!(out.status.success(), "{script} failed");
-    PathBuf::from(
-        String::from_utf8(out.stdout)
-            .unwrap()
-            .lines()
-            .last()
-            .unwrap_or_else(|| panic!("{script} printed no path"))
-            .trim(),
-    )
 }
 
 /// Seconds since the Unix epoch.
@@ -384,6 +360,75 @@ impl PlannerPeer {
         let spinner = self.node.spinner().unwrap();
         std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
     }
+}
+
+/// A trajectory of about `bytes` serialized bytes (`contacts` contacts per knot), its
+/// values all distinct, so that a fragment misplaced or lost shows in the comparison.
+pub fn big_trajectory(
+    plan_id: &str,
+    bytes: usize,
+    contacts: usize,
+) -> centroidal_msgs::messages::CentroidalTrajectory {
+    use centroidal_msgs::{cdr, messages as msg};
+    let knot = |k: usize| {
+        let t = k as f64 * 0.005;
+        let v = |a: f64| msg::Vector3 {
+            x: a.sin(),
+            y: a.cos(),
+            z: a,
+        };
+        msg::CentroidalKnot {
+            time_from_start: msg::Duration::from_seconds(t),
+            com: msg::Point {
+                x: t,
+                y: -t,
+                z: 0.9,
+            },
+            com_velocity: v(t),
+            angular_momentum: v(2.0 * t),
+            wrenches: (0..contacts)
+                .map(|c| msg::Wrench {
+                    force: v(t + c as f64),
+                    torque: v(t - c as f64),
+                })
+                .collect(),
+        }
+    };
+    let per_knot = cdr::to_cdr(&knot(0)).len() - 4;
+    msg::CentroidalTrajectory {
+        plan_id: plan_id.into(),
+        contact_names: (0..contacts).map(|c| format!("contact_{c}")).collect(),
+        knots: (0..bytes / per_knot).map(knot).collect(),
+        ..Default::default()
+    }
+}
+
+/// `got` equal to `sent` in every field (the knots' floats bit for bit).
+pub fn assert_intact(
+    who: &str,
+    got: &centroidal_msgs::messages::CentroidalTrajectory,
+    sent: &centroidal_msgs::messages::CentroidalTrajectory,
+) {
+    assert_eq!(
+        got.knots.len(),
+        sent.knots.len(),
+        "{who}: {} knots",
+        sent.plan_id
+    );
+    if let Some(k) = (0..sent.knots.len()).find(|&k| got.knots[k] != sent.knots[k]) {
+        panic!(
+            "{who}: {} knot {k} differs:\n got {:?}\nsent {:?}",
+            sent.plan_id, got.knots[k], sent.knots[k]
+        );
+    }
+    let (mut got_rest, mut sent_rest) = (got.clone(), sent.clone());
+    got_rest.knots.clear();
+    sent_rest.knots.clear();
+    assert_eq!(
+        got_rest, sent_rest,
+        "{who}: {} outside the knots",
+        sent.plan_id
+    );
 }
 
 /// Independent checks of a received trajectory against docs/conventions.md,
