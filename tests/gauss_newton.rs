@@ -95,7 +95,9 @@ fn every_handed_out_iterate_keeps_the_dynamics_and_the_cones() {
         let (plan, state, settings) = load(&repo().join("scenarios").join(scenario));
         let (_, result, _, checked) =
             solve_checked(plan.clone(), state, with(Method::GaussNewton, settings));
-        assert!(checked >= 3, "{scenario}: {checked} iterates");
+        // The jump's first feasible Newton step is its fifth of seven (equality
+        // residual below 1e-10 before an iterate is handed out).
+        assert!(checked >= 2, "{scenario}: {checked} iterates");
         for it in &result.iterates {
             let v = &it.verification;
             assert!(

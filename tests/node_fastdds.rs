@@ -459,6 +459,8 @@ fn own_participant_reader_is_reached_on_a_loopback_only_host() {
 #[test]
 #[ignore = "run by own_participant_reader_is_reached_on_a_loopback_only_host in a namespace"]
 fn own_participant_reader_inner() {
+    use centroidal_ros::{qos, type_name};
+    use ros2_client::{Context, ContextOptions, Name, NodeName, NodeOptions};
     let context = Context::with_options(ContextOptions::new().domain_id(random_domain(2))).unwrap();
     let mut node = context
         .new_node(
@@ -480,7 +482,7 @@ fn own_participant_reader_inner() {
         .unwrap();
     let publisher = node.create_publisher(&topic, None).unwrap();
     // Transient local and reliable: the reader gets it once its writer has matched it.
-    let sent = trajectory("own_participant", 10_000);
+    let sent = big_trajectory("own_participant", 10_000, 6);
     publisher.publish(sent.clone()).unwrap();
     let limit = Duration::from_secs(60); // a hang guard; on loopback it takes milliseconds
     let start = Instant::now();
