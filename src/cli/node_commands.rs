@@ -196,6 +196,9 @@ pub fn demo_with_record(
     }
 }
 
+/// How long the demo keeps its node up after the answer (docs/cli.md, `demo`).
+const DEMO_LINGER: std::time::Duration = std::time::Duration::from_secs(1);
+
 fn run_demo(
     scenario_path: Option<&Path>,
     plot: Option<&Path>,
@@ -253,6 +256,13 @@ fn run_demo(
         return Err(format!("the node did not start: {e}"));
     };
     let outcome = demo_peer(&scenario, domain_id, peer_enclave);
+    if outcome.is_ok() {
+        // Subscribers already on the domain (an rclpy viewer, `ros2 topic echo`) match
+        // the node's writers only once discovery has run its course, which the
+        // interior point's answer (tens of ms) can beat; the trajectory topic is
+        // transient local, so they get the answer if the node is still up then.
+        std::thread::sleep(DEMO_LINGER);
+    }
     shutdown.request();
     let node_result = node_thread
         .join()
