@@ -141,8 +141,14 @@ impl Peer {
                     self.publish_state(state.clone());
                     last_state = Instant::now();
                 }
+                // The answer, not an iterate published on the way (`publish_iterations`):
+                // those can arrive alone, before the solve has ended.
                 while let Ok(Some((t, _))) = self.reader().take() {
-                    if t.plan_id == plan_id {
+                    if t.plan_id == plan_id
+                        && !t
+                            .message
+                            .starts_with(centroidal_session::job::INTERMEDIATE_ITERATE_MESSAGE)
+                    {
                         got = Some(t);
                     }
                 }
