@@ -17,11 +17,13 @@
 //!
 //! The final rest rows: the static balance (force and moment, eq. 29) involves the last
 //! knot's wrenches with full row rank and is met inside the last knot's step
-//! (`LocalRows`). The rows on the state alone (rdot_p = 0, L2_p = 0, and r_p = r_f with
-//! a fixed CoM) are coupled to the whole trajectory only through their multipliers nu
-//! (6 or 9): the solution is affine in nu, so each factorisation also solves for the
-//! response to each component of nu and those rows are met by a small dense system (a
-//! Schur complement).
+//! (`LocalRows`). The rest rows on the state alone (rdot_p = 0, L2_p = 0) are met one
+//! interval earlier, where the last interval's 6-D input (its aggregate wrench)
+//! determines them (`PushedRows`). Where it cannot (r_p = r_f with a fixed CoM adds
+//! three rows; a last interval on the general path), the rows on the state alone are
+//! coupled to the whole trajectory only through their multipliers nu (6 or 9): the
+//! solution is affine in nu, so each factorisation also solves for the response to each
+//! component of nu and those rows are met by a small dense system (a Schur complement).
 //!
 //! Terms that couple two knots' variables other than through the dynamics (alpha_5's
 //! wrench-rate pairs, `-c` between the same component of consecutive intervals) are
@@ -254,6 +256,34 @@ struct LocalRows {
     resp: DMatrix<f64>,
 }
 
+/// Six final rows on the state alone, C x_p = b_C (the rest conditions rdot_p = 0,
+/// L2_p = 0), met one interval earlier: through the dynamics they are rows on the last
+/// interval's 6-D input v (the aggregate wrench or six wrench components),
+/// (C B) v = C ry - b_C - C F x_p-1, and with D = C B invertible they fix v for any
+/// x_p-1: v = v0 + V x with V = -D^-1 C F. That interval then has no free input and the
+/// transition F + B V, whose rows C vanish (C (F + B V) = 0), so the rows' multipliers
+/// nu_C drop out of the earlier cost-to-go and follow from the input's stationarity
+/// after the forward pass: D' nu_C = B' (p_p - P_p x_p) - r_v + R v + S x. It replaces
+/// their Schur complement, whose responses cost six extra columns through every knot in
+/// each factorisation and a product per knot in each solve.
+#[derive(Debug, Clone)]
+struct PushedRows {
+    /// The interval (knot p - 1) and the rows in A.
+    stage: usize,
+    rows: Vec<usize>,
+    c: M69,
+    /// C as a matrix for the product with the true matrix, and the zero D on u_p.
+    c_dyn: DMatrix<f64>,
+    d_zero: DMatrix<f64>,
+    /// (C B)^-1, V, F + B V.
+    d_inv: M6,
+    v: M69,
+    ft: M9,
+    /// Per right-hand side: v0 and the input's right-hand side r_v.
+    v0: V6,
+    rv: V6,
+}
+
 pub struct RiccatiKkt {
     n: usize,
     n_eq: usize,
@@ -281,6 +311,8 @@ pub struct RiccatiKkt {
     /// Final rows eliminated at the last knot instead (`LocalRows`): the static
     /// balance, whose wrench part has full row rank.
     local: Option<LocalRows>,
+    /// The rest rows met at the last interval instead (`PushedRows`).
+    pushed: Option<PushedRows>,
     /// The Schur complement's LU (the final rows' responses are in the stages).
     schur: Option<nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>>,
     pub stats: KktStats,
@@ -949,6 +981,45 @@ impl RiccatiKkt {
             st.pg = DMatrix::zeros(NX, nr);
             st.k_vec = DVector::zeros(nr);
         }
+        // The rest rows through the last interval's 6-D input, when it determines them.
+        let mut pushed = None;
+        let (mut final_rows, mut c, mut d, mut local, mut nf) = (final_rows, c, d, local, nf);
+        if nf == AGGREGATE_DIM && knots >= 2 {
+            let st = &stages[last - 1];
+            let b = match (&st.agg, &st.direct6) {
+                (Some(a), _) => Some(a.b),
+                (None, Some(d6)) => Some(d6.g),
+                _ => None,
+            };
+            let c6 = M69::from_iterator(c.iter().copied());
+            if let Some(d_inv) = b.and_then(|b| {
+                let dm = c6 * b;
+                let eig = (dm * dm.transpose()).symmetric_eigenvalues();
+                let (lo, hi) = eig
+                    .iter()
+                    .fold((f64::INFINITY, 0.0f64), |(a, b), &v| (a.min(v), b.max(v)));
+                (lo > 1e-16 * hi).then(|| dm.try_inverse()).flatten()
+            }) {
+                pushed = Some(PushedRows {
+                    stage: last - 1,
+                    rows: std::mem::take(&mut final_rows),
+                    c: c6,
+                    c_dyn: c.clone(),
+                    d_zero: DMatrix::zeros(AGGREGATE_DIM, stages[last].nu),
+                    d_inv,
+                    v: M69::zeros(),
+                    ft: M9::zeros(),
+                    v0: V6::zeros(),
+                    rv: V6::zeros(),
+                });
+                c = DMatrix::zeros(0, NX);
+                d = DMatrix::zeros(0, stages[last].nu);
+                nf = 0;
+                if let Some(l) = local.as_mut() {
+                    l.resp = DMatrix::zeros(l.rows.len(), 0);
+                }
+            }
+        }
         // The final rows' responses, allocated once.
         for st in stages.iter_mut() {
             let six = st.agg.is_some() || st.direct6.is_some();
@@ -1042,6 +1113,7 @@ impl RiccatiKkt {
             init_row,
             final_rows,
             local,
+            pushed,
             c,
             d,
             schur: None,
@@ -1178,6 +1250,30 @@ impl RiccatiKkt {
             let st = &mut head[j];
             let p_next = &tail[0].p;
             let nu = st.nu;
+            if let Some(pr) = self.pushed.as_mut().filter(|pr| pr.stage == j) {
+                // The input fixed by the rest rows: P = Q + S'V + V'S + V'RV + Ft'P'Ft.
+                let q = st.block.fixed_view::<NX, NX>(0, 0).into_owned();
+                let (b, r, s) = if let Some(agg) = st.agg.as_mut() {
+                    agg.r6 = agg
+                        .factor(&st.block, NX)
+                        .map_err(|e| format!("knot {j}: {e}"))?;
+                    (agg.b, agg.r6, M69::zeros())
+                } else if let Some(d) = st.direct6.as_mut() {
+                    d.r = st.block.fixed_view::<6, 6>(NX, NX).into_owned();
+                    d.s = st.block.fixed_view::<6, NX>(NX, 0).into_owned();
+                    (d.g, d.r, d.s)
+                } else {
+                    unreachable!("rows are pushed to a 6-D input only")
+                };
+                pr.v = -(pr.d_inv * pr.c * st.f.f);
+                pr.ft = st.f.f + b * pr.v;
+                let sv = s.transpose() * pr.v;
+                let mut p = q + sv + sv.transpose() + pr.v.transpose() * r * pr.v;
+                p += pr.ft.transpose() * (p_next * pr.ft);
+                symmetrize(&mut p);
+                st.p = p;
+                continue;
+            }
             if let Some(agg) = st.agg.as_mut() {
                 agg.r6 = agg
                     .factor(&st.block, NX)
@@ -1249,6 +1345,10 @@ impl RiccatiKkt {
         // Responses to the final rows' multipliers (one backward and forward pass with a
         // column per multiplier) and their Schur complement.
         let nf = self.final_rows.len();
+        if nf == 0 {
+            self.schur = None;
+            return Ok(());
+        }
         {
             let (c, d) = (&self.c, &self.d);
             let st = &mut self.stages[last];
@@ -1385,6 +1485,28 @@ impl RiccatiKkt {
             e.copy_from(&nx.p_vec);
             let ryj = V9::from_column_slice(&ry[st.dyn_row..st.dyn_row + NX]);
             e.gemv(-1.0, &nx.p, &ryj, 1.0);
+            if let Some(pr) = self.pushed.as_mut().filter(|pr| pr.stage == j) {
+                // p = rx - S'v0 + V'(r_v - R v0) - Ft'(e + P'B v0), v0 = D^-1 (C ry - b_C).
+                let (b, r, s) = if let Some(agg) = st.agg.as_mut() {
+                    agg.reduce(&rx[st.u_col..st.u_col + st.nu]);
+                    let gt = V6::from_column_slice(agg.gt.as_slice());
+                    pr.rv = agg.r6 * gt;
+                    (agg.b, agg.r6, M69::zeros())
+                } else if let Some(d) = st.direct6.as_ref() {
+                    pr.rv = V6::from_column_slice(&rx[st.u_col..st.u_col + AGGREGATE_DIM]);
+                    (d.g, d.r, d.s)
+                } else {
+                    unreachable!("rows are pushed to a 6-D input only")
+                };
+                let b_c = V6::from_iterator(pr.rows.iter().map(|&row| ry[row]));
+                pr.v0 = pr.d_inv * (pr.c * ryj - b_c);
+                let mut p = V9::from_column_slice(&rx[st.x_col..st.x_col + NX]);
+                p -= s.transpose() * pr.v0;
+                p += pr.v.transpose() * (pr.rv - r * pr.v0);
+                p -= pr.ft.transpose() * (e + nx.p * (b * pr.v0));
+                st.p_vec = p;
+                continue;
+            }
             st.p_vec.copy_from_slice(&rx[st.x_col..st.x_col + NX]);
             st.p_vec -= st.f.tr_mul(&e);
             if let Some(agg) = st.agg.as_mut() {
@@ -1447,6 +1569,36 @@ impl RiccatiKkt {
             }
             next.copy_from_slice(&ry[st.dyn_row..st.dyn_row + NX]);
             next -= st.f.mul(&x);
+            if let Some(pr) = self.pushed.as_ref().filter(|pr| pr.stage == j) {
+                let v = pr.v0 + pr.v * x;
+                let (b, r, s) = if let Some(agg) = &st.agg {
+                    // u = t + R^-1 Gamma' R_zeta (v - Gamma t)
+                    let gt = V6::from_column_slice(agg.gt.as_slice());
+                    let eta = agg.r6 * (v - gt);
+                    u.copy_from_slice(agg.t.as_slice());
+                    let n = u.len();
+                    nalgebra::DVectorViewMut::from_slice(u, n).gemv(1.0, &agg.y, &eta, 1.0);
+                    (agg.b, agg.r6, M69::zeros())
+                } else if let Some(d) = &st.direct6 {
+                    u.copy_from_slice(v.as_slice());
+                    (d.g, d.r, d.s)
+                } else {
+                    unreachable!("rows are pushed to a 6-D input only")
+                };
+                next -= b * v;
+                // The costate at x_p without the rows, then nu_C from the input's
+                // stationarity, D' nu_C = B'g - r_v + R v + S x.
+                let nx = &self.stages[j + 1];
+                let g = nx.p_vec - nx.p * next;
+                let nu_c = pr.d_inv.transpose() * (b.transpose() * g - pr.rv + r * v + s * x);
+                lambda = g - pr.c.transpose() * nu_c;
+                dy[st.dyn_row..st.dyn_row + NX].copy_from_slice(lambda.as_slice());
+                for (i, &row) in pr.rows.iter().enumerate() {
+                    dy[row] = nu_c[i];
+                }
+                std::mem::swap(&mut x, &mut next);
+                continue;
+            }
             if let Some(agg) = &st.agg {
                 let zeta = agg.k6 + agg.gain6 * x;
                 next.gemv(-1.0, &agg.b, &zeta, 1.0);
@@ -1624,6 +1776,9 @@ impl RiccatiKkt {
         let mut groups = vec![(&self.final_rows, &self.c, &self.d)];
         if let Some(l) = &self.local {
             groups.push((&l.rows, &l.c, &l.d));
+        }
+        if let Some(pr) = &self.pushed {
+            groups.push((&pr.rows, &pr.c_dyn, &pr.d_zero));
         }
         for (rows, c, d) in groups {
             for (i, &r) in rows.iter().enumerate() {
@@ -1973,17 +2128,27 @@ mod tests {
                 // plan is 1e-3 without it, with or without the elimination): an error
                 // in the elimination would leave an O(1) error that one step does not
                 // remove.
-                let mut rows = (0, 0);
+                let mut rows = (0, 0, 0);
                 check_with((plan, state), settings, 1e-8, |k| {
                     k.max_refinement_steps = 1;
                     rows = (
                         k.final_rows.len(),
                         k.local.as_ref().map_or(0, |l| l.rows.len()),
+                        k.pushed.as_ref().map_or(0, |p| p.rows.len()),
                     );
                 });
-                // rdot_p = 0 and L2_p = 0 (and r_p = r_f) through the Schur complement,
-                // the force and moment balance at the last knot.
-                assert_eq!(rows, (if fixed { 9 } else { 6 }, 6), "{quadrature:?}");
+                // The force and moment balance at the last knot; rdot_p = 0 and
+                // L2_p = 0 through the last interval's aggregate wrench where its
+                // recursion runs on it (not with Simpson's state coupling, whose two
+                // surface contacts take the general path), or with r_p = r_f (nine
+                // rows, which a 6-D input cannot meet) through the Schur complement.
+                let pushed = !fixed && quadrature == CostQuadrature::Knots;
+                let expected = if pushed {
+                    (0, 6, 6)
+                } else {
+                    (if fixed { 9 } else { 6 }, 6, 0)
+                };
+                assert_eq!(rows, expected, "{quadrature:?}");
             }
         }
     }
