@@ -421,6 +421,71 @@ fn cholesky_solve_vec(l: &DMatrix<f64>, b: &mut DVector<f64>) {
     l.tr_solve_lower_triangular_unchecked_mut(b);
 }
 
+/// Solves L L' x = b in place for a 6 x 6 lower Cholesky factor as [`chol6`] stores it
+/// (the diagonal's reciprocals in place of the diagonal: the substitutions' twelve
+/// dependent divisions would be most of their latency, and the sweep does three to five
+/// per aggregated knot).
+#[inline]
+fn chol6_solve(l: &M6, b: &mut V6) {
+    let a: &[f64; 36] = l.as_slice().try_into().expect("6 x 6");
+    let x: &mut [f64; 6] = b.as_mut_slice().try_into().expect("6");
+    for i in 0..6 {
+        let mut v = x[i];
+        for k in 0..i {
+            v -= a[k * 6 + i] * x[k];
+        }
+        x[i] = v * a[i * 6 + i];
+    }
+    for i in (0..6).rev() {
+        let mut v = x[i];
+        for k in i + 1..6 {
+            v -= a[i * 6 + k] * x[k];
+        }
+        x[i] = v * a[i * 6 + i];
+    }
+}
+
+/// The lower Cholesky factor L of a 6 x 6 symmetric matrix (its lower triangle read),
+/// with 1 / L_ii on the diagonal and the strict upper triangle zero; None unless
+/// positive definite. Only [`chol6_solve`] reads it. Hand-written: nalgebra's
+/// fixed-size Cholesky and triangular solves run through dynamically bounded loops and
+/// divide, at twice the time at this size.
+fn chol6(m: &M6) -> Option<M6> {
+    let mut l = M6::zeros();
+    {
+        let src: &[f64; 36] = m.as_slice().try_into().expect("6 x 6");
+        let a: &mut [f64; 36] = l.as_mut_slice().try_into().expect("6 x 6");
+        for j in 0..6 {
+            let mut d = src[j * 6 + j];
+            for k in 0..j {
+                d -= a[k * 6 + j] * a[k * 6 + j];
+            }
+            if !(d > 0.0) {
+                return None;
+            }
+            let inv = 1.0 / d.sqrt();
+            a[j * 6 + j] = inv;
+            for i in j + 1..6 {
+                let mut v = src[j * 6 + i];
+                for k in 0..j {
+                    v -= a[k * 6 + i] * a[k * 6 + j];
+                }
+                a[j * 6 + i] = v * inv;
+            }
+        }
+    }
+    Some(l)
+}
+
+/// L L' X = B in place, a column at a time.
+fn chol6_solve_columns<const C: usize>(l: &M6, b: &mut SMatrix<f64, 6, C>) {
+    for j in 0..C {
+        let mut col: V6 = b.fixed_view::<6, 1>(0, j).into_owned();
+        chol6_solve(l, &mut col);
+        b.set_column(j, &col);
+    }
+}
+
 fn regularize_fixed(m: &mut M6) {
     let largest = (0..6).map(|i| m[(i, i)].abs()).fold(0.0, f64::max);
     let shift = (WRENCH_REGULARIZATION * largest).max(WRENCH_REGULARIZATION_FLOOR);
@@ -471,12 +536,13 @@ fn stage6(
     if let Some(s) = s {
         cross6 += s;
     }
-    let chol = nalgebra::Cholesky::new(m)?;
-    let solved = chol.solve(&cross6);
+    let l = chol6(&m)?;
+    let mut solved = cross6;
+    chol6_solve_columns(&l, &mut solved);
     p.gemm_tr(-1.0, &cross6, &solved, 1.0);
     symmetrize(p);
     Some(Stage6 {
-        m6: chol.unpack(),
+        m6: l,
         cross6,
         gain6: -solved,
         pg6,
@@ -677,20 +743,22 @@ impl Aggregate {
             rc.view_mut((0, 0), (dim, dim))
                 .copy_from(&block.view((first + off, first + off), (dim, dim)));
             regularize_leading(&mut rc, dim);
-            let chol = nalgebra::Cholesky::new(rc)
-                .ok_or_else(|| "wrench block not positive definite".to_string())?;
+            let l = chol6(&rc).ok_or_else(|| "wrench block not positive definite".to_string())?;
             // R_c^-1 Gamma_c' (the padding's rows are zero: Gamma's padded columns are).
-            let yc = chol.solve(&self.gamma[i].transpose());
+            let mut yc = self.gamma[i].transpose();
+            chol6_solve_columns(&l, &mut yc);
             lambda += self.gamma[i] * yc;
             self.y
                 .view_mut((off, 0), (dim, AGGREGATE_DIM))
                 .copy_from(&yc.rows(0, dim));
-            self.r_chol[i] = chol.unpack();
+            self.r_chol[i] = l;
         }
         regularize_fixed(&mut lambda);
-        let chol = nalgebra::Cholesky::new(lambda)
+        let l = chol6(&lambda)
             .ok_or_else(|| "aggregate of the wrench blocks not positive definite".to_string())?;
-        Ok(chol.inverse())
+        let mut inverse = M6::identity();
+        chol6_solve_columns(&l, &mut inverse);
+        Ok(inverse)
     }
 
     /// t = R^-1 r_u and Gamma t.
@@ -700,8 +768,7 @@ impl Aggregate {
             let mut tc = V6::zeros();
             tc.rows_mut(0, dim).copy_from_slice(&r_u[off..off + dim]);
             let l = &self.r_chol[i];
-            l.solve_lower_triangular_unchecked_mut(&mut tc);
-            l.tr_solve_lower_triangular_unchecked_mut(&mut tc);
+            chol6_solve(&l, &mut tc);
             self.t.rows_mut(off, dim).copy_from(&tc.rows(0, dim));
             gt += self.gamma[i] * tc;
         }
@@ -1278,7 +1345,6 @@ impl RiccatiKkt {
                 agg.r6 = agg
                     .factor(&st.block, NX)
                     .map_err(|e| format!("knot {j}: {e}"))?;
-                st.r_red.copy_from(&agg.r6);
                 // The recursion on zeta, fixed-size (S = 0).
                 let q = st.block.fixed_view::<NX, NX>(0, 0).into_owned();
                 let six = stage6(
@@ -1286,10 +1352,6 @@ impl RiccatiKkt {
                 )
                 .ok_or_else(|| format!("knot {j}: aggregate block not positive definite"))?;
                 (agg.m6, agg.cross6, agg.gain6, agg.pg6) = (six.m6, six.cross6, six.gain6, six.pg6);
-                // The general passes (the final rows' responses) read the same factors.
-                st.m_chol.copy_from(&agg.m6);
-                st.gain.copy_from(&agg.gain6);
-                st.cross.copy_from(&agg.cross6);
                 continue;
             } else if let Some(d) = st.direct6.as_mut() {
                 d.r = st.block.fixed_view::<6, 6>(NX, NX).into_owned();
@@ -1307,10 +1369,6 @@ impl RiccatiKkt {
                 )
                 .ok_or_else(|| format!("knot {j}: wrench block not positive definite"))?;
                 (d.m6, d.cross6, d.gain6, d.pg6) = (six.m6, six.cross6, six.gain6, six.pg6);
-                // The general passes (the final rows' responses) read the same factors.
-                st.m_chol.copy_from(&d.m6);
-                st.gain.copy_from(&d.gain6);
-                st.cross.copy_from(&d.cross6);
                 continue;
             } else if nu > 0 {
                 st.r_red.copy_from(&st.block.view((NX, NX), (nu, nu)));
@@ -1373,8 +1431,7 @@ impl RiccatiKkt {
                 for col in 0..nf {
                     let ec: V9 = e.fixed_view::<NX, 1>(0, col).into_owned();
                     let mut k: V6 = -(b.tr_mul(&ec));
-                    m6.solve_lower_triangular_unchecked_mut(&mut k);
-                    m6.tr_solve_lower_triangular_unchecked_mut(&mut k);
+                    chol6_solve(&m6, &mut k);
                     let pc = -(st.f.tr_mul(&ec)) - cross6.tr_mul(&k);
                     st.k6_nu.set_column(col, &k);
                     st.p_nu.set_column(col, &pc);
@@ -1514,8 +1571,7 @@ impl RiccatiKkt {
                 agg.reduce(&rx[st.u_col..st.u_col + st.nu]);
                 let gt = V6::from_column_slice(agg.gt.as_slice());
                 let mut k = agg.r6 * gt - agg.b.transpose() * e;
-                agg.m6.solve_lower_triangular_unchecked_mut(&mut k);
-                agg.m6.tr_solve_lower_triangular_unchecked_mut(&mut k);
+                chol6_solve(&agg.m6, &mut k);
                 st.p_vec.gemv_tr(-1.0, &agg.cross6, &k, 1.0);
                 agg.k6 = k;
                 continue;
@@ -1523,8 +1579,7 @@ impl RiccatiKkt {
             if let Some(d) = st.direct6.as_mut() {
                 let ru = V6::from_column_slice(&rx[st.u_col..st.u_col + AGGREGATE_DIM]);
                 let mut k = ru - d.g.transpose() * e;
-                d.m6.solve_lower_triangular_unchecked_mut(&mut k);
-                d.m6.tr_solve_lower_triangular_unchecked_mut(&mut k);
+                chol6_solve(&d.m6, &mut k);
                 st.p_vec.gemv_tr(-1.0, &d.cross6, &k, 1.0);
                 d.k6 = k;
                 continue;
