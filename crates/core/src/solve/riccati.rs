@@ -460,7 +460,7 @@ fn chol6(m: &M6) -> Option<M6> {
             for k in 0..j {
                 d -= a[k * 6 + j] * a[k * 6 + j];
             }
-            if !(d > 0.0) {
+            if d.is_nan() || d <= 0.0 {
                 return None;
             }
             let inv = 1.0 / d.sqrt();
@@ -768,7 +768,7 @@ impl Aggregate {
             let mut tc = V6::zeros();
             tc.rows_mut(0, dim).copy_from_slice(&r_u[off..off + dim]);
             let l = &self.r_chol[i];
-            chol6_solve(&l, &mut tc);
+            chol6_solve(l, &mut tc);
             self.t.rows_mut(off, dim).copy_from(&tc.rows(0, dim));
             gt += self.gamma[i] * tc;
         }
