@@ -201,11 +201,12 @@ struct Aggregate {
     gamma: Vec<M6>,
     /// Cholesky factors of the contacts' blocks R_c, padded with the identity.
     r_chol: Vec<M6>,
-    /// R^-1 Gamma' (nu x 6).
+    /// R^-1 Gamma' (nu x 6), and per contact R_c^-1 Gamma_c' (padded with zero rows).
     y: DMatrix<f64>,
-    /// Per right-hand side: t = R^-1 r_u (nu) and Gamma t (6).
-    t: DVector<f64>,
-    gt: DVector<f64>,
+    y_c: Vec<M6>,
+    /// Per right-hand side: t = R^-1 r_u per contact (padded with zeros) and Gamma t.
+    t: Vec<V6>,
+    gt: V6,
     /// The recursion on zeta in fixed-size kernels: B of the dynamics, R_zeta, the
     /// Cholesky factor of R_zeta + B'PB, S + B'PF (S = 0 here), the gain, P'B, and the
     /// right-hand side's k.
@@ -716,12 +717,13 @@ impl Aggregate {
         }
         Some((
             Aggregate {
+                y_c: vec![M6::zeros(); gamma.len()],
+                t: vec![V6::zeros(); gamma.len()],
                 blocks,
                 gamma,
                 r_chol,
                 y: DMatrix::zeros(nu, AGGREGATE_DIM),
-                t: DVector::zeros(nu),
-                gt: DVector::zeros(AGGREGATE_DIM),
+                gt: V6::zeros(),
                 b: M96::from_column_slice(b_bar.as_slice()),
                 r6: M6::zeros(),
                 m6: M6::zeros(),
@@ -751,6 +753,7 @@ impl Aggregate {
             self.y
                 .view_mut((off, 0), (dim, AGGREGATE_DIM))
                 .copy_from(&yc.rows(0, dim));
+            self.y_c[i] = yc;
             self.r_chol[i] = l;
         }
         regularize_fixed(&mut lambda);
@@ -767,12 +770,19 @@ impl Aggregate {
         for (i, &(off, dim)) in self.blocks.iter().enumerate() {
             let mut tc = V6::zeros();
             tc.rows_mut(0, dim).copy_from_slice(&r_u[off..off + dim]);
-            let l = &self.r_chol[i];
-            chol6_solve(l, &mut tc);
-            self.t.rows_mut(off, dim).copy_from(&tc.rows(0, dim));
+            chol6_solve(&self.r_chol[i], &mut tc);
             gt += self.gamma[i] * tc;
+            self.t[i] = tc;
         }
-        self.gt.copy_from(&gt);
+        self.gt = gt;
+    }
+
+    /// The wrenches u = t + R^-1 Gamma' eta, a contact at a time in fixed-size kernels.
+    fn recover(&self, eta: &V6, u: &mut [f64]) {
+        for (i, &(off, dim)) in self.blocks.iter().enumerate() {
+            let uc = self.t[i] + self.y_c[i] * eta;
+            u[off..off + dim].copy_from_slice(&uc.as_slice()[..dim]);
+        }
     }
 }
 
@@ -1546,8 +1556,7 @@ impl RiccatiKkt {
                 // p = rx - S'v0 + V'(r_v - R v0) - Ft'(e + P'B v0), v0 = D^-1 (C ry - b_C).
                 let (b, r, s) = if let Some(agg) = st.agg.as_mut() {
                     agg.reduce(&rx[st.u_col..st.u_col + st.nu]);
-                    let gt = V6::from_column_slice(agg.gt.as_slice());
-                    pr.rv = agg.r6 * gt;
+                    pr.rv = agg.r6 * agg.gt;
                     (agg.b, agg.r6, M69::zeros())
                 } else if let Some(d) = st.direct6.as_ref() {
                     pr.rv = V6::from_column_slice(&rx[st.u_col..st.u_col + AGGREGATE_DIM]);
@@ -1569,8 +1578,7 @@ impl RiccatiKkt {
             if let Some(agg) = st.agg.as_mut() {
                 // k = (R_zeta + B'PB)^-1 (R_zeta Gamma R^-1 r_u - B'e)
                 agg.reduce(&rx[st.u_col..st.u_col + st.nu]);
-                let gt = V6::from_column_slice(agg.gt.as_slice());
-                let mut k = agg.r6 * gt - agg.b.transpose() * e;
+                let mut k = agg.r6 * agg.gt - agg.b.transpose() * e;
                 chol6_solve(&agg.m6, &mut k);
                 st.p_vec.gemv_tr(-1.0, &agg.cross6, &k, 1.0);
                 agg.k6 = k;
@@ -1585,15 +1593,7 @@ impl RiccatiKkt {
                 continue;
             }
             if st.nu > 0 {
-                let rx_u = &rx[st.u_col..st.u_col + st.nu];
-                match st.agg.as_mut() {
-                    // The aggregate's right-hand side R_zeta Gamma R^-1 r_u.
-                    Some(agg) => {
-                        agg.reduce(rx_u);
-                        st.k_vec.gemv(1.0, &st.r_red, &agg.gt, 0.0);
-                    }
-                    None => st.k_vec.copy_from_slice(rx_u),
-                }
+                st.k_vec.copy_from_slice(&rx[st.u_col..st.u_col + st.nu]);
                 st.k_vec.gemv_tr(-1.0, &st.g, &e, 1.0);
                 cholesky_solve_vec(&st.m_chol, &mut st.k_vec);
                 // p_j = rx_x - F'e - (S + G'P'F)' k
@@ -1628,11 +1628,7 @@ impl RiccatiKkt {
                 let v = pr.v0 + pr.v * x;
                 let (b, r, s) = if let Some(agg) = &st.agg {
                     // u = t + R^-1 Gamma' R_zeta (v - Gamma t)
-                    let gt = V6::from_column_slice(agg.gt.as_slice());
-                    let eta = agg.r6 * (v - gt);
-                    u.copy_from_slice(agg.t.as_slice());
-                    let n = u.len();
-                    nalgebra::DVectorViewMut::from_slice(u, n).gemv(1.0, &agg.y, &eta, 1.0);
+                    agg.recover(&(agg.r6 * (v - agg.gt)), u);
                     (agg.b, agg.r6, M69::zeros())
                 } else if let Some(d) = &st.direct6 {
                     u.copy_from_slice(v.as_slice());
@@ -1658,11 +1654,7 @@ impl RiccatiKkt {
                 let zeta = agg.k6 + agg.gain6 * x;
                 next.gemv(-1.0, &agg.b, &zeta, 1.0);
                 // u = t + R^-1 Gamma' R_zeta (zeta - Gamma t)
-                let gt = V6::from_column_slice(agg.gt.as_slice());
-                let eta = agg.r6 * (zeta - gt);
-                u.copy_from_slice(agg.t.as_slice());
-                let n = u.len();
-                nalgebra::DVectorViewMut::from_slice(u, n).gemv(1.0, &agg.y, &eta, 1.0);
+                agg.recover(&(agg.r6 * (zeta - agg.gt)), u);
             } else if let Some(d) = &st.direct6 {
                 let uv = d.k6 + d.gain6 * x;
                 next.gemv(-1.0, &d.g, &uv, 1.0);
@@ -1671,16 +1663,7 @@ impl RiccatiKkt {
                 let mut uv = st.k_vec.clone();
                 uv.gemv(1.0, &st.gain, &x, 1.0);
                 next.gemv(-1.0, &st.g, &uv, 1.0);
-                match &st.agg {
-                    // u = t + R^-1 Gamma' R_zeta (zeta - Gamma t)
-                    Some(agg) => {
-                        let eta = &st.r_red * (uv - &agg.gt);
-                        let mut w = agg.t.clone();
-                        w.gemv(1.0, &agg.y, &eta, 1.0);
-                        u.copy_from_slice(w.as_slice());
-                    }
-                    None => u.copy_from_slice(uv.as_slice()),
-                }
+                u.copy_from_slice(uv.as_slice());
             }
             // The multiplier of the row defining x_j+1.
             let nx = &self.stages[j + 1];
