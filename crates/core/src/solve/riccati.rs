@@ -107,12 +107,45 @@ enum Target {
     },
 }
 
+/// A's rows: (column, value) of row r at `entries[start[r]..start[r + 1]]`, columns
+/// ascending (one flat transpose instead of a vector per row).
+struct RowMajor {
+    start: Vec<usize>,
+    entries: Vec<(usize, f64)>,
+}
+
+impl RowMajor {
+    fn new(a: &CscMatrix<f64>) -> Self {
+        let mut start = vec![0usize; a.m + 1];
+        for &r in &a.rowval {
+            start[r + 1] += 1;
+        }
+        for r in 0..a.m {
+            start[r + 1] += start[r];
+        }
+        let mut next = start.clone();
+        let mut entries = vec![(0usize, 0.0); a.nzval.len()];
+        for col in 0..a.n {
+            for k in a.colptr[col]..a.colptr[col + 1] {
+                let r = a.rowval[k];
+                entries[next[r]] = (col, a.nzval[k]);
+                next[r] += 1;
+            }
+        }
+        RowMajor { start, entries }
+    }
+
+    fn row(&self, r: usize) -> &[(usize, f64)] {
+        &self.entries[self.start[r]..self.start[r + 1]]
+    }
+}
+
 /// One inequality row, all its columns in one knot's block.
 #[derive(Debug, Clone)]
 struct InequalityRow {
     stage: usize,
-    /// (local column, coefficient)
-    entries: Vec<(usize, f64)>,
+    /// Its (local column, coefficient) pairs in `RiccatiKkt::ineq_entries`.
+    entries: std::ops::Range<usize>,
 }
 
 /// Consecutive cone rows of one contact at one knot: their contribution to the
@@ -299,6 +332,7 @@ pub struct RiccatiKkt {
     /// The cross-knot entries of H: (index in its values, row, column).
     cross_terms: Vec<(usize, usize, usize)>,
     ineq: Vec<InequalityRow>,
+    ineq_entries: Vec<(usize, f64)>,
     /// The cone rows grouped per contact and knot (`ineq` keeps the others' entries).
     cone_blocks: Vec<ConeBlock>,
     /// Inequality rows in no cone block.
@@ -873,12 +907,7 @@ impl RiccatiKkt {
                 row_kind[r] = Some(g.kind);
             }
         }
-        let mut rows: Vec<Vec<(usize, f64)>> = vec![Vec::new(); a.m];
-        for col in 0..n {
-            for k in a.colptr[col]..a.colptr[col + 1] {
-                rows[a.rowval[k]].push((col, a.nzval[k]));
-            }
-        }
+        let rows = RowMajor::new(a);
         let mut init_row = usize::MAX;
         let mut final_rows = Vec::new();
         let mut dyn_rows = Vec::new();
@@ -899,7 +928,7 @@ impl RiccatiKkt {
         }
         // The initial rows are the identity on x_0.
         for k in 0..NX {
-            if rows[init_row + k] != vec![(k, 1.0)] {
+            if rows.row(init_row + k) != [(k, 1.0)] {
                 return Err(format!("initial state row {k} is not x_0[{k}] = ..."));
             }
         }
@@ -914,7 +943,7 @@ impl RiccatiKkt {
                     return Err("dynamics rows are not consecutive".into());
                 }
                 let mut identity = false;
-                for &(col, v) in &rows[r] {
+                for &(col, v) in rows.row(r) {
                     let (s, local) = col_stage[col];
                     if s == j + 1 && local == k && v == 1.0 {
                         identity = true;
@@ -937,7 +966,7 @@ impl RiccatiKkt {
         let mut c = DMatrix::zeros(nf, NX);
         let mut d = DMatrix::zeros(nf, stages[last].nu);
         for (i, &r) in final_rows.iter().enumerate() {
-            for &(col, v) in &rows[r] {
+            for &(col, v) in rows.row(r) {
                 let (s, local) = col_stage[col];
                 if s != last {
                     return Err(format!("final row {r} touches knot {s}"));
@@ -988,14 +1017,18 @@ impl RiccatiKkt {
         };
         let nf = final_rows.len();
         let mut ineq = Vec::with_capacity(a.m - n_eq);
-        for (r, row) in rows.iter().enumerate().skip(n_eq) {
+        let mut ineq_entries = Vec::with_capacity(rows.entries.len());
+        for r in n_eq..a.m {
+            let row = rows.row(r);
             let stage = row.first().map_or(0, |&(col, _)| col_stage[col].0);
             if row.iter().any(|&(col, _)| col_stage[col].0 != stage) {
                 return Err(format!("inequality row {r} spans two knots"));
             }
+            let first = ineq_entries.len();
+            ineq_entries.extend(row.iter().map(|&(col, v)| (col_stage[col].1, v)));
             ineq.push(InequalityRow {
                 stage,
-                entries: row.iter().map(|&(col, v)| (col_stage[col].1, v)).collect(),
+                entries: first..ineq_entries.len(),
             });
         }
         // Knots whose recursion can run on the aggregate wrench: no Hessian entry couples
@@ -1015,8 +1048,9 @@ impl RiccatiKkt {
             }
         }
         for row in &ineq {
-            let first = row.entries.first().map(|e| e.0);
-            let mixed = row.entries.iter().any(|&(local, _)| {
+            let entries = &ineq_entries[row.entries.clone()];
+            let first = entries.first().map(|e| e.0);
+            let mixed = entries.iter().any(|&(local, _)| {
                 let f = first.unwrap_or(local);
                 (local < NX) != (f < NX)
                     || (local >= NX
@@ -1125,11 +1159,8 @@ impl RiccatiKkt {
                 continue;
             };
             let local = NX + col - layout.wrench_block_start(row.stage);
-            if row
-                .entries
-                .iter()
-                .any(|&(c, _)| c < local || c >= local + dim)
-            {
+            let entries = &ineq_entries[row.entries.clone()];
+            if entries.iter().any(|&(c, _)| c < local || c >= local + dim) {
                 loose_rows.push(i);
                 continue;
             }
@@ -1147,11 +1178,11 @@ impl RiccatiKkt {
                 });
             }
             let b = cone_blocks.last_mut().expect("pushed above");
-            let mut dense = vec![0.0; dim];
-            for &(c, v) in &row.entries {
+            let mut dense = [0.0; AGGREGATE_DIM];
+            for &(c, v) in entries {
                 dense[c - local] += v;
             }
-            b.a.extend(dense);
+            b.a.extend_from_slice(&dense[..dim]);
             b.rows += 1;
         }
         let cross_terms = (0..h.n)
@@ -1186,6 +1217,7 @@ impl RiccatiKkt {
             h_values: vec![0.0; h.nzval.len()],
             h_scale: 1.0,
             ineq,
+            ineq_entries,
             w: vec![0.0; a.m - n_eq],
             init_row,
             final_rows,
@@ -1271,8 +1303,9 @@ impl RiccatiKkt {
         for &i in &self.loose_rows {
             let (row, wi) = (&self.ineq[i], w[i]);
             let b = &mut self.stages[row.stage].block;
-            for &(ca, va) in &row.entries {
-                for &(cb, vb) in &row.entries {
+            let entries = &self.ineq_entries[row.entries.clone()];
+            for &(ca, va) in entries {
+                for &(cb, vb) in entries {
                     b[(ca, cb)] += wi * va * vb;
                 }
             }
