@@ -5,8 +5,9 @@
 //! not the one the code checks. docs/security.md's permissions and
 //! variables are checked the same way, against scripts/sros2-keystore.sh and
 //! crates/ros/src/security.rs. README.md's and scenarios/README.md's scenario tables are
-//! checked against what `centroidal plan` and `capturable` print, and docs/cli.md's JSON
-//! keys against what `plan` and `capture-region` write.
+//! checked against what `centroidal plan` and `capturable` print, docs/cli.md's JSON
+//! keys against what `plan` and `capture-region` write, and docs/topics.md's topic table
+//! against the node's own (crates/ros/src/graph.rs).
 
 use centroidal_core::model::{SettingKind, SettingValue};
 use centroidal_session::NodeSettings;
@@ -820,4 +821,103 @@ fn docs_cli_json_keys_are_what_the_cli_writes() {
         "capture-region --output: the JSON's keys and docs/cli.md's"
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A QoS profile in docs/topics.md's words, e.g. "reliable, transient local, keep last 1".
+fn qos_words(qos: &ros2_client::QosProfile) -> String {
+    use ros2_client::qos::{Durability, History, Reliability};
+    let reliability = match qos.reliability {
+        Reliability::Reliable { .. } => "reliable",
+        Reliability::BestEffort => "best effort",
+    };
+    let durability = match qos.durability {
+        Durability::TransientLocal => "transient local",
+        Durability::Volatile => "volatile",
+    };
+    let history = match qos.history {
+        History::KeepLast { depth } => format!("keep last {depth}"),
+        History::KeepAll => "keep all".into(),
+    };
+    format!("{reliability}, {durability}, {history}")
+}
+
+/// docs/topics.md's topic table is the node's: the same topics, each with the message
+/// type, direction (and the parameter that enables it) and QoS the node creates it with.
+#[test]
+fn docs_topics_table_is_the_nodes_topics() {
+    use centroidal_ros::graph::{Direction, NODE_TOPICS};
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/topics.md");
+    let text = std::fs::read_to_string(&path).expect("docs/topics.md exists");
+    let section = text
+        .split("\n## ")
+        .find(|s| s.starts_with("Topics\n"))
+        .expect("docs/topics.md has a section \"Topics\"");
+    let mut documented = BTreeMap::new();
+    for line in section.lines().filter(|l| l.starts_with("| `")) {
+        let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+        assert!(cells.len() >= 6, "topic, type, direction, QoS: {line}");
+        let name = cells[1].trim_matches('`').to_string();
+        let row = (
+            cells[2].trim_matches('`').to_string(),
+            cells[3].to_string(),
+            cells[4].to_string(),
+        );
+        assert!(
+            documented.insert(name.clone(), row).is_none(),
+            "{name} twice"
+        );
+    }
+    let parameters: Vec<&str> = NodeSettings::parameters().map(|p| p.name).collect();
+    let mut problems = Vec::new();
+    for topic in &NODE_TOPICS {
+        let Some((kind, direction, qos)) = documented.remove(topic.name) else {
+            problems.push(format!("{}: not in the table", topic.name));
+            continue;
+        };
+        let code_kind = format!("{}/{}", topic.package, topic.message);
+        if kind != code_kind {
+            problems.push(format!(
+                "{}: documented type {kind}, the node's {code_kind}",
+                topic.name
+            ));
+        }
+        let way = match topic.direction {
+            Direction::In => "in",
+            Direction::Out => "out",
+        };
+        let (documented_way, condition) = direction
+            .split_once(", ")
+            .map_or((direction.as_str(), None), |(w, c)| (w, Some(c)));
+        if documented_way != way {
+            problems.push(format!(
+                "{}: documented direction {documented_way}, the node's {way}",
+                topic.name
+            ));
+        }
+        match (topic.only_with, condition) {
+            (None, None) => {}
+            (Some(p), Some(c)) if c.starts_with(&format!("with `{p}`")) => {
+                assert!(parameters.contains(&p), "{p}: not a node parameter");
+            }
+            (only_with, _) => problems.push(format!(
+                "{}: documented condition {condition:?}, the node's parameter {only_with:?}",
+                topic.name
+            )),
+        }
+        let code_qos = qos_words(&topic.qos);
+        if qos != code_qos {
+            problems.push(format!(
+                "{}: documented QoS {qos:?}, the node's {code_qos:?}",
+                topic.name
+            ));
+        }
+    }
+    for name in documented.keys() {
+        problems.push(format!("{name}: in the table but not a topic of the node"));
+    }
+    assert!(
+        problems.is_empty(),
+        "docs/topics.md and the node's topics (crates/ros/src/graph.rs) disagree:\n{}",
+        problems.join("\n")
+    );
 }

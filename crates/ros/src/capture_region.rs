@@ -26,6 +26,8 @@ use std::time::{Duration, Instant};
 
 /// The topic's base name under `/centroidal`.
 pub const CAPTURE_REGION: &str = "capture_region";
+/// The full default name.
+pub const CAPTURE_REGION_TOPIC: &str = "/centroidal/capture_region";
 
 /// Inner and outer polygons within 5 mm of each other: finer than a display shows,
 /// coarse enough for a few tens of LPs.

@@ -2,6 +2,7 @@
 //! ros2-client.
 //!
 //! - [`node`]: DDS wiring (context, topics, QoS, the event loop, shutdown on signals).
+//! - [`graph`]: the node's topics (name, message type, direction, QoS) in one table.
 //! - [`params`]: the node's ROS parameters (the solver settings plus node settings),
 //!   validated by [`PlannerSettings::set`](centroidal_core::model::PlannerSettings::set), and the
 //!   ROS-style parameters YAML (`--params-file`).
@@ -28,6 +29,7 @@
 pub mod capture_region;
 pub mod client;
 pub mod clock;
+pub mod graph;
 pub mod node;
 pub mod params;
 pub mod realtime_replay;
@@ -129,7 +131,7 @@ pub fn type_name(message: &str) -> MessageTypeName {
     MessageTypeName::new(MESSAGE_PACKAGE, message)
 }
 
-/// QoS of the topics (docs/topics.md, "Topics").
+/// QoS of the topics ([`graph`] says which topic has which).
 pub mod qos {
     use ros2_client::qos::{Durability, History, WhenFull};
     use ros2_client::QosProfile;
@@ -140,7 +142,7 @@ pub mod qos {
 
     /// `/centroidal/contact_plan` and `/centroidal/trajectory`: reliable, keep last 1,
     /// transient local, so that a late joiner still gets the latest plan or trajectory.
-    pub fn latched() -> QosProfile {
+    pub const fn latched() -> QosProfile {
         QosProfile::publisher_default()
             .reliability_reliable(WhenFull::Wait(RELIABLE_WAIT))
             .durability(Durability::TransientLocal)
@@ -150,7 +152,7 @@ pub mod qos {
     /// `/centroidal/state` as the node reads it: best effort, so that both best-effort
     /// (sensor-style) and reliable writers match; keep last 1 because only the newest
     /// state matters.
-    pub fn state_reader() -> QosProfile {
+    pub const fn state_reader() -> QosProfile {
         QosProfile::subscription_default()
             .reliability_best_effort()
             .durability(Durability::Volatile)
@@ -158,7 +160,7 @@ pub mod qos {
     }
 
     /// A state writer (the demo, tests): reliable, volatile, keep last 1.
-    pub fn state_writer() -> QosProfile {
+    pub const fn state_writer() -> QosProfile {
         QosProfile::publisher_default()
             .reliability_reliable(WhenFull::Wait(RELIABLE_WAIT))
             .durability(Durability::Volatile)

@@ -14,15 +14,14 @@
 //! an unpublished one, counted in the log), and warnings a peer can trigger at any rate
 //! are logged once a second with a count ([`Throttle`]).
 
-use super::capture_region::{self, CaptureRegionPublisher};
-use super::clock::{self, Clock, NodeClock};
+use super::capture_region::CaptureRegionPublisher;
+use super::clock::{Clock, NodeClock};
+use super::graph::{self, Topic};
 use super::params::NodeSettings;
 use super::recording::{self, Recording};
 use super::visualization::{self, MarkerArray, Path};
 use super::wire::{self, WireBytes};
-use super::{
-    default_topic, message_type, qos, remapped, split_topic_name, Logger, Remap, NODE_NAME,
-};
+use super::{remapped, split_topic_name, Logger, Remap, NODE_NAME};
 use centroidal_core::model;
 use centroidal_core::solve::StopSignal;
 use centroidal_msgs::messages as msg;
@@ -31,7 +30,6 @@ use centroidal_record::{schema, MessageTimes};
 use centroidal_session::job::{self, SolveJob};
 use centroidal_session::scheduler::{Scheduler, StateVerdict};
 use centroidal_session::time::{ActivePlan, StampedState};
-use centroidal_session::topics::{COM_PATH, CONTACT_PLAN, MARKERS, STATE, TRAJECTORY};
 use centroidal_session::Throttle;
 use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token, Waker};
 use ros2_client::dds::rustdds::{self, policy};
@@ -182,14 +180,14 @@ struct TopicNames {
 impl TopicNames {
     /// The default names, then the command line's remappings.
     fn new(remaps: &[Remap]) -> TopicNames {
-        let name = |base: &str| remapped(&default_topic(base), remaps);
+        let name = |default: &str| remapped(default, remaps);
         TopicNames {
-            contact_plan: name(CONTACT_PLAN),
-            state: name(STATE),
-            trajectory: name(TRAJECTORY),
-            com_path: name(COM_PATH),
-            markers: name(MARKERS),
-            capture_region: name(capture_region::CAPTURE_REGION),
+            contact_plan: name(graph::CONTACT_PLAN.name),
+            state: name(graph::STATE.name),
+            trajectory: name(graph::TRAJECTORY.name),
+            com_path: name(graph::COM_PATH.name),
+            markers: name(graph::MARKERS.name),
+            capture_region: name(graph::CAPTURE_REGION.name),
         }
     }
 
@@ -214,17 +212,18 @@ fn create_error(what: &str, e: ros2_client::CreateError) -> String {
     format!("cannot create {what}: {e:?}")
 }
 
-/// A writer of `M` on the full topic name `full` with the node's latched QoS
-/// (docs/topics.md); `what` names it in the errors.
-fn latched_publisher<M: centroidal_msgs::RosMessage + serde::Serialize>(
+/// The node's writer of `topic` on the full (remapped) name `full`; `what` names it in
+/// the errors.
+fn publisher<M: centroidal_msgs::RosMessage + serde::Serialize>(
     node: &mut Node,
+    topic: &Topic<M>,
     full: &str,
     what: &str,
 ) -> Result<Publisher<M>, String> {
-    let topic = node
-        .create_topic(&ros_name(full)?, message_type::<M>(), &qos::latched())
+    let dds_topic = node
+        .create_topic(&ros_name(full)?, topic.message_type(), &topic.qos)
         .map_err(|e| create_error(&format!("the {what} topic"), e))?;
-    node.create_publisher(&topic, None)
+    node.create_publisher(&dds_topic, None)
         .map_err(|e| create_error(&format!("the {what} publisher"), e))
 }
 
@@ -252,9 +251,9 @@ impl Outputs {
         recording: Arc<Recording>,
     ) -> Result<Outputs, String> {
         Ok(Outputs {
-            trajectory: latched_publisher(node, &names.trajectory, "trajectory")?,
-            com_path: latched_publisher(node, &names.com_path, "CoM path")?,
-            markers: latched_publisher(node, &names.markers, "markers")?,
+            trajectory: publisher(node, &graph::TRAJECTORY, &names.trajectory, "trajectory")?,
+            com_path: publisher(node, &graph::COM_PATH, &names.com_path, "CoM path")?,
+            markers: publisher(node, &graph::MARKERS, &names.markers, "markers")?,
             recording,
             names: names.clone(),
         })
@@ -476,14 +475,14 @@ fn subscribe_inputs(
     let plan_topic = wire::bounded_topic(
         context,
         &names.contact_plan,
-        &message_type::<msg::ContactPlan>(),
-        &qos::latched(),
+        &graph::CONTACT_PLAN.message_type(),
+        &graph::CONTACT_PLAN.qos,
     )?;
     let state_topic = wire::bounded_topic(
         context,
         &names.state,
-        &message_type::<msg::CentroidalState>(),
-        &qos::state_reader(),
+        &graph::STATE.message_type(),
+        &graph::STATE.qos,
     )?;
     let mut plan = node
         .create_subscription::<WireBytes>(&plan_topic, None)
@@ -508,7 +507,12 @@ fn start_capture_region(
     log: &Logger,
 ) -> Result<CaptureRegionPublisher, String> {
     CaptureRegionPublisher::start(
-        latched_publisher(node, &names.capture_region, "capture region")?,
+        publisher(
+            node,
+            &graph::CAPTURE_REGION,
+            &names.capture_region,
+            "capture region",
+        )?,
         Arc::clone(recording),
         names.capture_region.clone(),
         log.clone(),
@@ -728,12 +732,11 @@ impl PlannerNode {
     }
 
     fn subscribe_clock(&mut self) -> Result<Subscription<Clock>, String> {
-        // Best effort, so that both rclcpp's ClockQoS publishers and reliable ones match.
         let topic = wire::bounded_topic(
             &self.context,
-            clock::CLOCK_TOPIC,
-            &message_type::<clock::Clock>(),
-            &qos::state_reader(),
+            graph::CLOCK.name,
+            &graph::CLOCK.message_type(),
+            &graph::CLOCK.qos,
         )?;
         self.node
             .create_subscription::<Clock>(&topic, None)
