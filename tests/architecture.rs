@@ -4,6 +4,8 @@
 //! DDS or files; recording nothing of the planner and no DDS; the session no DDS. And the crates each manifest declares are the ones
 //! docs/architecture.md documents, so the documented layering is the built one.
 
+mod common;
+
 use std::collections::BTreeSet;
 use std::process::Command;
 
@@ -122,12 +124,7 @@ fn quoted_names(cell: &str) -> BTreeSet<String> {
 }
 
 fn documented_crates() -> Vec<DocumentedCrate> {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/architecture.md");
-    let text = std::fs::read_to_string(&path).expect("docs/architecture.md exists");
-    let section = text
-        .split("\n## ")
-        .find(|s| s.starts_with("Crates\n"))
-        .expect("docs/architecture.md has a section \"Crates\"");
+    let section = common::doc_section("docs/architecture.md", "Crates");
     let rows: Vec<DocumentedCrate> = section
         .lines()
         .filter(|l| l.starts_with("| `centroidal"))

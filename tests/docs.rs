@@ -9,6 +9,8 @@
 //! keys against what `plan` and `capture-region` write, and docs/topics.md's topic table
 //! against the node's own (crates/ros/src/graph.rs).
 
+mod common;
+
 use centroidal_core::model::{SettingKind, SettingValue};
 use centroidal_session::NodeSettings;
 use std::collections::BTreeMap;
@@ -22,12 +24,7 @@ struct Row {
 
 /// The rows of the table under `## {heading}` in docs/settings.md, by name.
 fn table(heading: &str) -> BTreeMap<String, Row> {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/settings.md");
-    let text = std::fs::read_to_string(&path).expect("docs/settings.md exists");
-    let section = text
-        .split("\n## ")
-        .find(|s| s.starts_with(&format!("{heading}\n")))
-        .unwrap_or_else(|| panic!("docs/settings.md has no section {heading:?}"));
+    let section = common::doc_section("docs/settings.md", heading);
     let mut rows = BTreeMap::new();
     for line in section.lines().filter(|l| l.starts_with("| `")) {
         let cells: Vec<&str> = line.split('|').map(str::trim).collect();
@@ -340,11 +337,7 @@ fn last_digit_unit(written: &str) -> f64 {
 #[test]
 fn readme_scenario_table_is_what_the_cli_gives() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
-    let section = readme
-        .split("\n## ")
-        .find(|s| s.starts_with("Scenario files\n"))
-        .expect("README.md has a section Scenario files");
+    let section = common::doc_section("README.md", "Scenario files");
     let rows: Vec<Vec<String>> = section
         .lines()
         .filter(|l| l.starts_with("| `"))
@@ -734,12 +727,7 @@ fn scenarios_readme_is_what_the_cli_gives() {
 /// The keys of the tables under `## {heading}` in docs/cli.md: each row's first cell,
 /// one or more backticked names.
 fn cli_keys(heading: &str) -> std::collections::BTreeSet<String> {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(root.join("docs/cli.md")).unwrap();
-    let section = text
-        .split("\n## ")
-        .find(|s| s.starts_with(&format!("{heading}\n")))
-        .unwrap_or_else(|| panic!("docs/cli.md has no section {heading:?}"));
+    let section = common::doc_section("docs/cli.md", heading);
     section
         .lines()
         .filter(|l| l.starts_with("| `"))
@@ -846,12 +834,7 @@ fn qos_words(qos: &ros2_client::QosProfile) -> String {
 #[test]
 fn docs_topics_table_is_the_nodes_topics() {
     use centroidal_ros::graph::{Direction, NODE_TOPICS};
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/topics.md");
-    let text = std::fs::read_to_string(&path).expect("docs/topics.md exists");
-    let section = text
-        .split("\n## ")
-        .find(|s| s.starts_with("Topics\n"))
-        .expect("docs/topics.md has a section \"Topics\"");
+    let section = common::doc_section("docs/topics.md", "Topics");
     let mut documented = BTreeMap::new();
     for line in section.lines().filter(|l| l.starts_with("| `")) {
         let cells: Vec<&str> = line.split('|').map(str::trim).collect();

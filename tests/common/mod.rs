@@ -13,6 +13,16 @@ pub fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// The section `## {heading}` of the Markdown file `file` of the repository, up to the
+/// next `## ` heading, for the tests that hold a documented table to the code.
+pub fn doc_section(file: &str, heading: &str) -> String {
+    let text = std::fs::read_to_string(repo().join(file)).unwrap_or_else(|e| panic!("{file}: {e}"));
+    text.split("\n## ")
+        .find(|s| s.starts_with(&format!("{heading}\n")))
+        .unwrap_or_else(|| panic!("{file} has no section {heading:?}"))
+        .to_string()
+}
+
 pub fn scenario_from_yaml(text: &str) -> (ContactPlan, CentroidalState, PlannerSettings) {
     let s = Scenario::parse(text).expect("scenario parses");
     let settings = centroidal_session::settings::planner_settings(&s).expect("settings valid");
