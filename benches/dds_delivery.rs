@@ -49,6 +49,10 @@ mod smoke;
 mod peers;
 use peers::{installed_path, PeerProcess, RosPeer};
 
+#[path = "../tests/node_support/trajectories.rs"]
+mod trajectories;
+use trajectories::{knots_for, trajectory};
+
 fn unix_ns() -> i128 {
     std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
@@ -76,51 +80,8 @@ fn subscriber(name: &'static str, command: Command, events: mpsc::Sender<Event>)
     })
 }
 
-/// A trajectory of `knots` knots with six contacts (a biped with hands on two
-/// stepping stones and a rail), numbers that look like a plan's.
-fn trajectory(plan_id: &str, knots: usize) -> msg::CentroidalTrajectory {
-    let contacts = 6;
-    let v = |a: f64| msg::Vector3 {
-        x: a.sin(),
-        y: a.cos(),
-        z: 0.1 * a,
-    };
-    msg::CentroidalTrajectory {
-        plan_id: plan_id.into(),
-        status: msg::CentroidalTrajectory::CONVERGED,
-        message: "converged".into(),
-        contact_names: (0..contacts).map(|c| format!("contact_{c}")).collect(),
-        knots: (0..knots)
-            .map(|k| {
-                let t = k as f64 * 0.005;
-                msg::CentroidalKnot {
-                    time_from_start: msg::Duration::from_seconds(t),
-                    com: msg::Point {
-                        x: t,
-                        y: 0.1 * t.sin(),
-                        z: 0.9,
-                    },
-                    com_velocity: v(t),
-                    angular_momentum: v(2.0 * t),
-                    wrenches: (0..contacts)
-                        .map(|c| msg::Wrench {
-                            force: v(t + c as f64),
-                            torque: v(t - c as f64),
-                        })
-                        .collect(),
-                }
-            })
-            .collect(),
-        ..Default::default()
-    }
-}
-
-/// Knots for a serialized size of about `bytes`.
-fn knots_for(bytes: usize) -> usize {
-    let per_knot = cdr::to_cdr(&trajectory("x", 2)).len() - cdr::to_cdr(&trajectory("x", 1)).len();
-    let base = cdr::to_cdr(&trajectory("x", 0)).len();
-    (bytes.saturating_sub(base) / per_knot).max(1)
-}
+/// Six contacts: a biped with hands on two stepping stones and a rail.
+const CONTACTS: usize = 6;
 
 const SUBSCRIBERS: [&str; 4] = ["fastdds", "rclpy", "cyclone", "rustdds"];
 
@@ -255,7 +216,9 @@ fn main() {
     // then a small sample that all three must have (the topic is transient local, so a
     // reader matched late still gets it).
     std::thread::sleep(Duration::from_millis(1500));
-    publisher.publish(trajectory("warmup", 1)).unwrap();
+    publisher
+        .publish(trajectory("warmup", 1, CONTACTS))
+        .unwrap();
     let mut warm: HashMap<&str, bool> = HashMap::new();
     let start = Instant::now();
     while warm.len() < SUBSCRIBERS.len() {
@@ -290,12 +253,12 @@ fn main() {
     println!("{}", "-".repeat(142));
     let mut worst_ratio: f64 = 0.0;
     for &kb in &sizes_kb {
-        let knots = knots_for(kb * 1000);
+        let knots = knots_for(kb * 1000, CONTACTS);
         let mut times: HashMap<&str, Vec<f64>> = HashMap::new();
         let mut bytes = 0;
         for rep in 0..reps {
             let plan_id = format!("bench_{kb}kB_{rep}");
-            let t = trajectory(&plan_id, knots);
+            let t = trajectory(&plan_id, knots, CONTACTS);
             bytes = cdr::to_cdr(&t).len();
             let sent = unix_ns();
             publisher.publish(t).unwrap();

@@ -41,9 +41,9 @@ use std::time::{Duration, Instant};
 
 mod node_support;
 use node_support::peers::{self, PeerProcess, RosPeer};
+use node_support::trajectories::big_trajectory;
 use node_support::{
-    assert_intact, big_trajectory, installed_path, python, random_domain, repo, run_to_completion,
-    NodeProcess,
+    assert_intact, installed_path, python, random_domain, repo, run_to_completion, NodeProcess,
 };
 
 /// The interpreter of the pip ROS 2 Jazzy venv: $CENTROIDAL_RCLPY_PYTHON (scripts/test.sh

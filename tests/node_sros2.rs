@@ -40,8 +40,9 @@ use std::time::{Duration, Instant};
 
 mod node_support;
 use node_support::peers::{self, said, wait_line, PeerProcess, RosPeer};
+use node_support::trajectories::big_trajectory;
 use node_support::{
-    assert_intact, big_trajectory, random_domain, repo, run_to_completion, NodeProcess, PlannerPeer,
+    assert_intact, random_domain, repo, run_to_completion, NodeProcess, PlannerPeer,
 };
 
 /// Two keystores (the second has another CA) with the enclaves the tests use.

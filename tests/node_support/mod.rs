@@ -1,7 +1,7 @@
 //! Shared by the node's end-to-end tests (tests/node_*.rs): the node as a child process
 //! on a random ROS domain, its memory, the Python environment; the DDS peers (Fast DDS,
 //! Cyclone DDS, rclpy, ros2-client participants), which the benches share too, are in
-//! [`peers`].
+//! [`peers`], and the trajectories they send in [`trajectories`].
 #![allow(dead_code)] // each test crate uses its own subset
 
 use std::io::Read;
@@ -11,6 +11,7 @@ use std::time::{Duration, Instant};
 
 pub mod peers;
 pub use peers::{installed_path, repo, CYCLONEDDS_URI};
+pub mod trajectories;
 
 /// A domain in 100..=219: one random base per test process (the clock and the process
 /// id), plus the test's offset, so that the tests of one binary, which run in parallel,
@@ -359,47 +360,6 @@ impl PlannerPeer {
     pub fn spin(&mut self) {
         let spinner = self.node.spinner().unwrap();
         std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
-    }
-}
-
-/// A trajectory of about `bytes` serialized bytes (`contacts` contacts per knot), its
-/// values all distinct, so that a fragment misplaced or lost shows in the comparison.
-pub fn big_trajectory(
-    plan_id: &str,
-    bytes: usize,
-    contacts: usize,
-) -> centroidal_msgs::messages::CentroidalTrajectory {
-    use centroidal_msgs::{cdr, messages as msg};
-    let knot = |k: usize| {
-        let t = k as f64 * 0.005;
-        let v = |a: f64| msg::Vector3 {
-            x: a.sin(),
-            y: a.cos(),
-            z: a,
-        };
-        msg::CentroidalKnot {
-            time_from_start: msg::Duration::from_seconds(t),
-            com: msg::Point {
-                x: t,
-                y: -t,
-                z: 0.9,
-            },
-            com_velocity: v(t),
-            angular_momentum: v(2.0 * t),
-            wrenches: (0..contacts)
-                .map(|c| msg::Wrench {
-                    force: v(t + c as f64),
-                    torque: v(t - c as f64),
-                })
-                .collect(),
-        }
-    };
-    let per_knot = cdr::to_cdr(&knot(0)).len() - 4;
-    msg::CentroidalTrajectory {
-        plan_id: plan_id.into(),
-        contact_names: (0..contacts).map(|c| format!("contact_{c}")).collect(),
-        knots: (0..bytes / per_knot).map(knot).collect(),
-        ..Default::default()
     }
 }
 
