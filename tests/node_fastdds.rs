@@ -355,25 +355,21 @@ fn readers_back_after_their_lease_expired_get_the_next_sample() {
     }
 }
 
-/// Runs `inner` (an ignored test of this binary) in a private network namespace whose
-/// loopback drops `loss_percent` % of UDP datagrams at random on input (silently, as a
-/// network would) and has the given MTU.
-fn in_lossy_namespace(inner: &str, loss_percent: u32, mtu: u32) {
-    let exe = std::env::current_exe().unwrap();
-    let script = format!(
-        "set -e; ip link set lo mtu {mtu} up; \
-         nft add table inet lossy; \
-         nft add chain inet lossy in '{{ type filter hook input priority 0; }}'; \
-         nft add rule inet lossy in meta l4proto udp numgen random mod 100 '<' {loss_percent} counter drop; \
-         \"$0\" --exact {inner} --ignored --nocapture --test-threads 1; \
-         nft list chain inet lossy in | grep -o 'packets [0-9]*'"
-    );
+/// Runs `inner` (an ignored test of this binary) in a private network namespace
+/// (`unshare -n`, which needs root) after the shell commands `setup` (and before
+/// `after`, either may be empty), with the variables `env`; returns what it all
+/// printed, `inner` having passed.
+fn in_namespace(inner: &str, setup: &str, after: &str, env: &[(&str, PathBuf)]) -> String {
+    let run = format!("\"$0\" --exact {inner} --ignored --nocapture --test-threads 1");
+    let script = ["set -e", setup, &run, after]
+        .into_iter()
+        .filter(|part| !part.is_empty())
+        .collect::<Vec<_>>()
+        .join("; ");
     let out = Command::new("unshare")
         .args(["-n", "sh", "-c", &script])
-        .arg(&exe)
-        .env("CENTROIDAL_FASTDDS_PEER", peers::fastdds_peer())
-        .env("CENTROIDAL_PYTHON", python())
-        .env("CENTROIDAL_RCLPY_PYTHON", rclpy_python())
+        .arg(std::env::current_exe().unwrap())
+        .envs(env.iter().cloned())
         .output()
         .expect("unshare runs (util-linux; needs root)");
     let text = format!(
@@ -382,6 +378,29 @@ fn in_lossy_namespace(inner: &str, loss_percent: u32, mtu: u32) {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(out.status.success() && text.contains("1 passed"), "{text}");
+    text
+}
+
+/// Runs `inner` in a private network namespace whose loopback drops `loss_percent` %
+/// of UDP datagrams at random on input (silently, as a network would) and has the
+/// given MTU.
+fn in_lossy_namespace(inner: &str, loss_percent: u32, mtu: u32) {
+    let setup = format!(
+        "ip link set lo mtu {mtu} up; \
+         nft add table inet lossy; \
+         nft add chain inet lossy in '{{ type filter hook input priority 0; }}'; \
+         nft add rule inet lossy in meta l4proto udp numgen random mod 100 '<' {loss_percent} counter drop"
+    );
+    let text = in_namespace(
+        inner,
+        &setup,
+        "nft list chain inet lossy in | grep -o 'packets [0-9]*'",
+        &[
+            ("CENTROIDAL_FASTDDS_PEER", peers::fastdds_peer()),
+            ("CENTROIDAL_PYTHON", python()),
+            ("CENTROIDAL_RCLPY_PYTHON", rclpy_python()),
+        ],
+    );
     let dropped: u64 = text
         .rsplit("packets ")
         .next()
@@ -436,24 +455,7 @@ fn lossy_large_delivery_inner() {
 /// vendor/rustdds-0.15.1-own-participant-loopback.patch).
 #[test]
 fn own_participant_reader_is_reached_on_a_loopback_only_host() {
-    let exe = std::env::current_exe().unwrap();
-    let out = Command::new("unshare")
-        .args([
-            "-n",
-            "sh",
-            "-c",
-            "set -e; ip link set lo up; \
-             \"$0\" --exact own_participant_reader_inner --ignored --nocapture --test-threads 1",
-        ])
-        .arg(&exe)
-        .output()
-        .expect("unshare runs (util-linux; needs root)");
-    let text = format!(
-        "{}\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert!(out.status.success() && text.contains("1 passed"), "{text}");
+    in_namespace("own_participant_reader_inner", "ip link set lo up", "", &[]);
 }
 
 #[test]
