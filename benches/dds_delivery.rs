@@ -111,12 +111,10 @@ fn ran_in_lossy_namespace() -> bool {
     }
     let mtu: u32 = arg("--mtu").unwrap_or(65536);
     let script = format!(
-        "set -e; ip link set lo mtu {mtu} up; \
-         nft add table inet lossy; \
-         nft add chain inet lossy in '{{ type filter hook input priority 0; }}'; \
-         nft add rule inet lossy in meta l4proto udp numgen random mod 100 '<' {loss} counter drop; \
-         \"$0\" \"$@\"; \
-         echo \"$(nft list chain inet lossy in | grep -o 'packets [0-9]*') UDP datagrams dropped ({loss}%, MTU {mtu})\""
+        "set -e; {}; \"$0\" \"$@\"; \
+         echo \"$({}) UDP datagrams dropped ({loss}%, MTU {mtu})\"",
+        peers::lossy_loopback(loss, mtu),
+        peers::DROPPED_DATAGRAMS
     );
     let status = Command::new("unshare")
         .args(["-n", "sh", "-c", &script])

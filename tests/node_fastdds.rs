@@ -382,19 +382,13 @@ fn in_namespace(inner: &str, setup: &str, after: &str, env: &[(&str, PathBuf)]) 
 }
 
 /// Runs `inner` in a private network namespace whose loopback drops `loss_percent` %
-/// of UDP datagrams at random on input (silently, as a network would) and has the
-/// given MTU.
+/// of UDP datagrams at random on input and has the given MTU
+/// ([`peers::lossy_loopback`]).
 fn in_lossy_namespace(inner: &str, loss_percent: u32, mtu: u32) {
-    let setup = format!(
-        "ip link set lo mtu {mtu} up; \
-         nft add table inet lossy; \
-         nft add chain inet lossy in '{{ type filter hook input priority 0; }}'; \
-         nft add rule inet lossy in meta l4proto udp numgen random mod 100 '<' {loss_percent} counter drop"
-    );
     let text = in_namespace(
         inner,
-        &setup,
-        "nft list chain inet lossy in | grep -o 'packets [0-9]*'",
+        &peers::lossy_loopback(loss_percent, mtu),
+        peers::DROPPED_DATAGRAMS,
         &[
             ("CENTROIDAL_FASTDDS_PEER", peers::fastdds_peer()),
             ("CENTROIDAL_PYTHON", python()),

@@ -8,6 +8,7 @@
 //!   handed to a closure on a thread of their own;
 //! - [`fastdds`], [`cyclone_listener`], [`rclpy_listener`]: the commands that start them
 //!   on a domain (a Fast DDS one with an SROS2 enclave, for DDS-Security);
+//! - [`lossy_loopback`]: the packet loss of the lossy tests and benches;
 //! - [`RosPeer`]: a ros2-client participant of its own (secure with an enclave) with
 //!   writers and readers of the node's topics, spinning on a thread.
 #![allow(dead_code)] // each test crate and bench uses its own subset
@@ -52,6 +53,21 @@ pub fn installed_path(variable: &str, script: &str) -> PathBuf {
 pub fn fastdds_peer() -> PathBuf {
     installed_path("CENTROIDAL_FASTDDS_PEER", "scripts/fastdds-peer.sh")
 }
+
+/// Shell commands that give the loopback of a private network namespace the MTU `mtu`
+/// and make it drop `loss_percent` % of the UDP datagrams it receives, at random and
+/// silently as a network would (an nftables rule: this kernel has no netem).
+pub fn lossy_loopback(loss_percent: u32, mtu: u32) -> String {
+    format!(
+        "ip link set lo mtu {mtu} up; \
+         nft add table inet lossy; \
+         nft add chain inet lossy in '{{ type filter hook input priority 0; }}'; \
+         nft add rule inet lossy in meta l4proto udp numgen random mod 100 '<' {loss_percent} counter drop"
+    )
+}
+
+/// A shell command printing `packets N`: the datagrams [`lossy_loopback`]'s rule dropped.
+pub const DROPPED_DATAGRAMS: &str = "nft list chain inet lossy in | grep -o 'packets [0-9]*'";
 
 /// The Fast DDS peer in mode `args` on `domain`; with an SROS2 enclave directory, a
 /// secure participant (Fast DDS's builtin DDS-Security plugins, the enclave's files).
