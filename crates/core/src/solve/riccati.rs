@@ -316,6 +316,8 @@ struct PushedRows {
     /// Per right-hand side: v0 and the input's right-hand side r_v.
     v0: V6,
     rv: V6,
+    /// nu_C's response to the multipliers of the rows left to the Schur complement.
+    resp_nu: M6n,
 }
 
 pub struct RiccatiKkt {
@@ -1092,17 +1094,22 @@ impl RiccatiKkt {
             st.pg = DMatrix::zeros(NX, nr);
             st.k_vec = DVector::zeros(nr);
         }
-        // The rest rows through the last interval's 6-D input, when it determines them.
+        // The rest rows through the last interval's 6-D input, when it determines them;
+        // the others (a fixed final CoM) stay with the Schur complement.
         let mut pushed = None;
         let (mut final_rows, mut c, mut d, mut local, mut nf) = (final_rows, c, d, local, nf);
-        if nf == AGGREGATE_DIM && knots >= 2 {
+        let rest: Vec<usize> = (0..nf)
+            .filter(|&i| row_kind[final_rows[i]] == Some(GroupKind::FinalRest))
+            .collect();
+        if rest.len() == AGGREGATE_DIM && knots >= 2 {
             let st = &stages[last - 1];
             let b = match (&st.agg, &st.direct6) {
                 (Some(a), _) => Some(a.b),
                 (None, Some(d6)) => Some(d6.g),
                 _ => None,
             };
-            let c6 = M69::from_iterator(c.iter().copied());
+            let c_rest = c.select_rows(rest.iter());
+            let c6 = M69::from_iterator(c_rest.iter().copied());
             if let Some(d_inv) = b.and_then(|b| {
                 let dm = c6 * b;
                 let eig = (dm * dm.transpose()).symmetric_eigenvalues();
@@ -1111,23 +1118,26 @@ impl RiccatiKkt {
                     .fold((f64::INFINITY, 0.0f64), |(a, b), &v| (a.min(v), b.max(v)));
                 (lo > 1e-16 * hi).then(|| dm.try_inverse()).flatten()
             }) {
+                let others: Vec<usize> = (0..nf).filter(|i| !rest.contains(i)).collect();
                 pushed = Some(PushedRows {
                     stage: last - 1,
-                    rows: std::mem::take(&mut final_rows),
+                    rows: rest.iter().map(|&i| final_rows[i]).collect(),
                     c: c6,
-                    c_dyn: c.clone(),
+                    c_dyn: c_rest,
                     d_zero: DMatrix::zeros(AGGREGATE_DIM, stages[last].nu),
                     d_inv,
                     v: M69::zeros(),
                     ft: M9::zeros(),
                     v0: V6::zeros(),
                     rv: V6::zeros(),
+                    resp_nu: M6n::zeros(others.len()),
                 });
-                c = DMatrix::zeros(0, NX);
-                d = DMatrix::zeros(0, stages[last].nu);
-                nf = 0;
+                final_rows = others.iter().map(|&i| final_rows[i]).collect();
+                c = c.select_rows(others.iter());
+                d = d.select_rows(others.iter());
+                nf = others.len();
                 if let Some(l) = local.as_mut() {
-                    l.resp = DMatrix::zeros(l.rows.len(), 0);
+                    l.resp = DMatrix::zeros(l.rows.len(), nf);
                 }
             }
         }
@@ -1464,6 +1474,11 @@ impl RiccatiKkt {
             let (head, tail) = self.stages.split_at_mut(j + 1);
             let st = &mut head[j];
             let e = &tail[0].p_nu;
+            if let Some(pr) = self.pushed.as_ref().filter(|pr| pr.stage == j) {
+                // No input freedom (v0 = 0 without a right-hand side): p = -Ft' e.
+                st.p_nu.copy_from(&(-pr.ft.transpose() * e));
+                continue;
+            }
             // A 6-D input's factors in fixed-size kernels, a column at a time.
             let six = match (&st.agg, &st.direct6) {
                 (Some(a), _) => Some((a.b, a.m6, a.cross6)),
@@ -1497,6 +1512,10 @@ impl RiccatiKkt {
             let st = &mut head[j];
             st.resp_l.copy_from(&st.p_nu);
             gemm_small!(st.resp_l, -1.0, st.p, st.resp_x, 1.0);
+            if let Some(pr) = self.pushed.as_ref().filter(|_| j == last) {
+                // The row defining x_p carries the pushed rows' multipliers too.
+                st.resp_l -= pr.c.transpose() * &pr.resp_nu;
+            }
             if j == last {
                 st.resp_u.copy_from(&st.k_nu);
                 gemm_small!(st.resp_u, -1.0, st.gain, st.resp_x, 1.0);
@@ -1506,6 +1525,26 @@ impl RiccatiKkt {
                     gemm_small!(l.resp, 1.0, l.n, st.resp_x, 0.0);
                 }
                 break;
+            }
+            if let Some(pr) = self.pushed.as_mut().filter(|pr| pr.stage == j) {
+                let nx = &mut tail[0];
+                let (b, r, s) = match (&st.agg, &st.direct6) {
+                    (Some(a), _) => (a.b, a.r6, M69::zeros()),
+                    (None, Some(d6)) => (d6.g, d6.r, d6.s),
+                    _ => unreachable!("rows are pushed to a 6-D input only"),
+                };
+                for col in 0..nf {
+                    let x: V9 = st.resp_x.fixed_view::<NX, 1>(0, col).into_owned();
+                    let v = pr.v * x;
+                    let next = -(pr.ft * x);
+                    let g: V9 = nx.p_nu.fixed_view::<NX, 1>(0, col).into_owned() - nx.p * next;
+                    let nu_c = pr.d_inv.transpose() * (b.transpose() * g + r * v + s * x);
+                    nx.resp_x.set_column(col, &next);
+                    pr.resp_nu.set_column(col, &nu_c);
+                    st.resp6
+                        .set_column(col, &if st.agg.is_some() { r * v } else { v });
+                }
+                continue;
             }
             let next = &mut tail[0].resp_x;
             let six = match (&st.agg, &st.direct6) {
@@ -1773,6 +1812,12 @@ impl RiccatiKkt {
         if let Some(l) = &self.local {
             let add = &l.resp * &nu;
             for (i, &r) in l.rows.iter().enumerate() {
+                dy[r] += add[i];
+            }
+        }
+        if let Some(pr) = &self.pushed {
+            let add: V6 = &pr.resp_nu * &nu;
+            for (i, &r) in pr.rows.iter().enumerate() {
                 dy[r] += add[i];
             }
         }
@@ -2211,13 +2256,15 @@ mod tests {
                 // The force and moment balance at the last knot; rdot_p = 0 and
                 // L2_p = 0 through the last interval's aggregate wrench where its
                 // recursion runs on it (not with Simpson's state coupling, whose two
-                // surface contacts take the general path), or with r_p = r_f (nine
-                // rows, which a 6-D input cannot meet) through the Schur complement.
-                let pushed = !fixed && quadrature == CostQuadrature::Knots;
+                // surface contacts take the general path); a fixed CoM's three rows
+                // r_p = r_f, which a 6-D input cannot meet, stay with the Schur
+                // complement.
+                let pushed = quadrature == CostQuadrature::Knots;
+                let schur = if fixed { 3 } else { 0 };
                 let expected = if pushed {
-                    (0, 6, 6)
+                    (schur, 6, 6)
                 } else {
-                    (if fixed { 9 } else { 6 }, 6, 0)
+                    (schur + 6, 6, 0)
                 };
                 assert_eq!(rows, expected, "{quadrature:?}");
             }
