@@ -804,11 +804,20 @@ fn secure_node_serves_fast_dds_peers(protection: &str, offset: u16) {
         if (answered, trajectory, set) != *expected {
             wrong.push(format!("{name}: expected {expected:?}"));
         }
-        if *name == "no_plan" && !out.contains("ENDPOINT plan_writer refused") {
-            wrong.push(format!("{name}: the plan writer was created"));
-        }
-        if *name == "no_trajectory" && !out.contains("ENDPOINT trajectory_reader refused") {
-            wrong.push(format!("{name}: the trajectory reader was created"));
+        // The endpoint that its permissions leave out, which Fast DDS's own access
+        // control must refuse to create: the peer says so on a line of its own (a
+        // refused participant has no endpoints to refuse, and is no such refusal).
+        let denied = match *name {
+            "no_plan" => Some("plan_writer"),
+            "no_trajectory" => Some("trajectory_reader"),
+            _ => None,
+        };
+        if let Some(endpoint) = denied {
+            if line == "PROBE participant refused" {
+                wrong.push(format!("{name}: its participant was refused"));
+            } else if !refused.contains(&format!("ENDPOINT {endpoint} refused").as_str()) {
+                wrong.push(format!("{name}: its {endpoint} was created"));
+            }
         }
     }
     eprintln!("{}", report.join("\n"));

@@ -52,6 +52,7 @@
 //
 // Every mode prints "PARTICIPANT <GUID prefix, 24 hex digits>" once its participant
 // exists.
+// Standard output holds only these lines; Fast DDS's own log goes to stderr.
 //
 // DDS-Security (SROS2): with CENTROIDAL_FASTDDS_ENCLAVE=DIR, an SROS2 enclave directory
 // (identity_ca.cert.pem, cert.pem, key.pem, permissions_ca.cert.pem, governance.p7s,
@@ -76,6 +77,8 @@
 
 #include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+#include <fastdds/dds/log/Log.hpp>
+#include <fastdds/dds/log/StdoutErrConsumer.hpp>
 #include <fastdds/dds/publisher/DataWriter.hpp>
 #include <fastdds/dds/publisher/Publisher.hpp>
 #include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
@@ -100,6 +103,7 @@
 #include <iostream>
 #include <iterator>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <optional>
 #include <sstream>
@@ -789,6 +793,16 @@ static int talk_raw(const std::string& topic_name, const std::string& type_name,
 }
 
 int main(int argc, char** argv) {
+  // Fast DDS logs from a thread of its own, to stdout by default, a piece at a time: an
+  // error it logs as it refuses an endpoint landed inside the "ENDPOINT <name> refused"
+  // line being printed for that refusal, and the tests, which read stdout line by line,
+  // missed the line. Its log goes to stderr instead, every kind of message.
+  {
+    auto log = std::make_unique<StdoutErrConsumer>();
+    log->stderr_threshold(Log::Kind::Info);
+    Log::ClearConsumers();
+    Log::RegisterConsumer(std::move(log));
+  }
   try {
     const std::string mode = argc > 1 ? argv[1] : "";
     if (mode == "session" && argc == 4) return session(argv[2], argv[3]);
