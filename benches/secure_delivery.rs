@@ -39,6 +39,13 @@ mod smoke;
 mod peers;
 use peers::{participant_options as options, repo, PeerProcess, RosPeer};
 
+#[path = "../tests/node_support/trajectories.rs"]
+mod trajectories;
+
+/// The samples' contacts: 4, as the knots of this bench's earlier generator had, so
+/// that its numbers stay comparable with earlier runs'.
+const CONTACTS: usize = 4;
+
 struct Node(Child);
 
 impl Drop for Node {
@@ -213,28 +220,6 @@ fn node_latency(
     (latencies, overheads, knots)
 }
 
-fn big_trajectory(bytes: usize) -> msg::CentroidalTrajectory {
-    let knot = |t: f64| msg::CentroidalKnot {
-        time_from_start: msg::Duration::from_seconds(t),
-        com: msg::Point {
-            x: t,
-            y: -t,
-            z: 1.0,
-        },
-        wrenches: vec![msg::Wrench::default(); 4],
-        ..Default::default()
-    };
-    let mut t = msg::CentroidalTrajectory {
-        plan_id: "big".into(),
-        ..Default::default()
-    };
-    let per_knot = cdr::to_cdr(&knot(0.0)).len();
-    t.knots = (0..bytes / per_knot)
-        .map(|k| knot(k as f64 * 1e-3))
-        .collect();
-    t
-}
-
 /// Sorted publish -> take latencies of `count` samples of about `bytes`, between two
 /// participants of this process.
 fn delivery(keystore: Option<&Path>, bytes: usize, count: usize, offset: u16) -> (Vec<f64>, usize) {
@@ -255,7 +240,7 @@ fn delivery(keystore: Option<&Path>, bytes: usize, count: usize, offset: u16) ->
     let reader = rp.reader::<msg::CentroidalTrajectory>("trajectory", 1);
     wp.spin();
     rp.spin();
-    let mut sample = big_trajectory(bytes);
+    let mut sample = trajectories::big_trajectory("big", bytes, CONTACTS);
     let size = cdr::to_cdr(&sample).len();
     // Warm-up: until one sample arrives (matching, authentication, keys).
     let start = Instant::now();
@@ -347,7 +332,7 @@ fn fastdds_delivery(
     );
     let writer = wp.writer::<msg::CentroidalTrajectory>("trajectory");
     wp.spin();
-    let mut sample = big_trajectory(bytes);
+    let mut sample = trajectories::big_trajectory("big", bytes, CONTACTS);
     let size = cdr::to_cdr(&sample).len();
     let mut latencies = Vec::new();
     let start = Instant::now();
