@@ -4,7 +4,7 @@
 use super::constraint_set::{ConstraintGroup, ConstraintSet, Scaling};
 use super::layout::VariableLayout;
 use super::schedule::Schedule;
-use super::sparse::Triplets;
+use super::sparse::{csc_from_triplets, Triplets};
 use super::{boundary, com_box, cones, dynamics};
 use crate::model::{
     contact_wrench_cone, CentroidalState, ContactPlan, LinearCone, PlanError, PlannerSettings,
@@ -70,7 +70,7 @@ impl TranscribedProblem {
         rows.extend(ineq.rows.iter().map(|r| r + n_eq));
         cols.extend(ineq.cols);
         vals.extend(ineq.vals);
-        let a = CscMatrix::new_from_triplets(n_eq + n_ineq, n, rows, cols, vals);
+        let a = csc_from_triplets(n_eq + n_ineq, n, &rows, &cols, &vals);
         let mut b = eq_rhs;
         b.extend(ineq_rhs);
         let mut groups = eq_groups;
