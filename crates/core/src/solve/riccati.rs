@@ -489,6 +489,13 @@ fn chol6_solve(l: &M6, b: &mut V6) {
 /// divide, at twice the time at this size.
 fn chol6(m: &M6) -> Option<M6> {
     let mut l = M6::zeros();
+    chol6_into(m, &mut l).then_some(l)
+}
+
+/// [`chol6`] into `l` (no 288-byte return to copy; the factorisation's kernels call it
+/// once per contact and knot); false unless positive definite.
+fn chol6_into(m: &M6, l: &mut M6) -> bool {
+    l.fill(0.0);
     {
         let src: &[f64; 36] = m.as_slice().try_into().expect("6 x 6");
         let a: &mut [f64; 36] = l.as_mut_slice().try_into().expect("6 x 6");
@@ -498,7 +505,7 @@ fn chol6(m: &M6) -> Option<M6> {
                 d -= a[k * 6 + j] * a[k * 6 + j];
             }
             if d.is_nan() || d <= 0.0 {
-                return None;
+                return false;
             }
             let inv = 1.0 / d.sqrt();
             a[j * 6 + j] = inv;
@@ -511,7 +518,7 @@ fn chol6(m: &M6) -> Option<M6> {
             }
         }
     }
-    Some(l)
+    true
 }
 
 /// L L' X = B in place, a column at a time.
@@ -540,13 +547,15 @@ fn regularize_leading(m: &mut M6, dim: usize) {
     }
 }
 
-/// A stage's factors for a 6-D input (the aggregate wrench, or six wrench components).
-struct Stage6 {
+/// A stage's factors for a 6-D input (the aggregate wrench, or six wrench components),
+/// written in place: returned by value they were copied twice, a tenth of the
+/// factorisation.
+struct Stage6<'a> {
     /// Cholesky factor of R + B'PB, S + B'PF, the gain -(R + B'PB)^-1 (S + B'PF), P'B.
-    m6: M6,
-    cross6: M69,
-    gain6: M69,
-    pg6: M96,
+    m6: &'a mut M6,
+    cross6: &'a mut M69,
+    gain6: &'a mut M69,
+    pg6: &'a mut M96,
 }
 
 /// One backward step of the recursion for a 6-D input in fixed-size kernels:
@@ -556,34 +565,40 @@ struct Stage6 {
 fn stage6(
     p: &mut M9,
     pf: &mut M9,
-    q: &M9,
+    q: nalgebra::MatrixView<
+        f64,
+        nalgebra::Const<NX>,
+        nalgebra::Const<NX>,
+        nalgebra::U1,
+        nalgebra::Dyn,
+    >,
     f: &Transition,
     p_next: &M9,
     b: &M96,
     r: &M6,
     s: Option<&M69>,
-) -> Option<Stage6> {
+    out: Stage6<'_>,
+) -> bool {
     *pf = f.right_of(p_next);
-    p.copy_from(q);
+    p.copy_from(&q);
     f.add_tr_mul_to(pf, p);
-    let pg6 = p_next * b;
-    let mut m = r + b.transpose() * pg6;
+    out.pg6.gemm(1.0, p_next, b, 0.0);
+    let mut m = *r;
+    m.gemm_tr(1.0, b, &*out.pg6, 1.0);
     regularize_fixed(&mut m);
-    let mut cross6 = b.transpose() * *pf;
+    out.cross6.gemm_tr(1.0, b, &*pf, 0.0);
     if let Some(s) = s {
-        cross6 += s;
+        *out.cross6 += s;
     }
-    let l = chol6(&m)?;
-    let mut solved = cross6;
-    chol6_solve_columns(&l, &mut solved);
-    p.gemm_tr(-1.0, &cross6, &solved, 1.0);
+    if !chol6_into(&m, out.m6) {
+        return false;
+    }
+    out.gain6.copy_from(&*out.cross6);
+    chol6_solve_columns(out.m6, out.gain6);
+    p.gemm_tr(-1.0, &*out.cross6, &*out.gain6, 1.0);
+    out.gain6.neg_mut();
     symmetrize(p);
-    Some(Stage6 {
-        m6: l,
-        cross6,
-        gain6: -solved,
-        pg6,
-    })
+    true
 }
 
 /// The dynamics' F of x_j+1 + F x_j + G u_j = c (eq. 52): F = -I + N, and N has 7 of
@@ -781,16 +796,18 @@ impl Aggregate {
             rc.view_mut((0, 0), (dim, dim))
                 .copy_from(&block.view((first + off, first + off), (dim, dim)));
             regularize_leading(&mut rc, dim);
-            let l = chol6(&rc).ok_or_else(|| "wrench block not positive definite".to_string())?;
+            let l = &mut self.r_chol[i];
+            if !chol6_into(&rc, l) {
+                return Err("wrench block not positive definite".to_string());
+            }
             // R_c^-1 Gamma_c' (the padding's rows are zero: Gamma's padded columns are).
-            let mut yc = self.gamma[i].transpose();
-            chol6_solve_columns(&l, &mut yc);
-            lambda += self.gamma[i] * yc;
+            let yc = &mut self.y_c[i];
+            self.gamma[i].transpose_to(yc);
+            chol6_solve_columns(l, yc);
+            lambda.gemm(1.0, &self.gamma[i], &*yc, 1.0);
             self.y
                 .view_mut((off, 0), (dim, AGGREGATE_DIM))
                 .copy_from(&yc.rows(0, dim));
-            self.y_c[i] = yc;
-            self.r_chol[i] = l;
         }
         regularize_fixed(&mut lambda);
         let l = chol6(&lambda)
@@ -1399,29 +1416,42 @@ impl RiccatiKkt {
                     .factor(&st.block, NX)
                     .map_err(|e| format!("knot {j}: {e}"))?;
                 // The recursion on zeta, fixed-size (S = 0).
-                let q = st.block.fixed_view::<NX, NX>(0, 0).into_owned();
-                let six = stage6(
-                    &mut st.p, &mut st.pf, &q, &st.f, p_next, &agg.b, &agg.r6, None,
-                )
-                .ok_or_else(|| format!("knot {j}: aggregate block not positive definite"))?;
-                (agg.m6, agg.cross6, agg.gain6, agg.pg6) = (six.m6, six.cross6, six.gain6, six.pg6);
+                let out = Stage6 {
+                    m6: &mut agg.m6,
+                    cross6: &mut agg.cross6,
+                    gain6: &mut agg.gain6,
+                    pg6: &mut agg.pg6,
+                };
+                let q = st.block.fixed_view::<NX, NX>(0, 0);
+                if !stage6(
+                    &mut st.p, &mut st.pf, q, &st.f, p_next, &agg.b, &agg.r6, None, out,
+                ) {
+                    return Err(format!("knot {j}: aggregate block not positive definite"));
+                }
                 continue;
             } else if let Some(d) = st.direct6.as_mut() {
-                d.r = st.block.fixed_view::<6, 6>(NX, NX).into_owned();
-                d.s = st.block.fixed_view::<6, NX>(NX, 0).into_owned();
-                let q = st.block.fixed_view::<NX, NX>(0, 0).into_owned();
-                let six = stage6(
+                d.r.copy_from(&st.block.fixed_view::<6, 6>(NX, NX));
+                d.s.copy_from(&st.block.fixed_view::<6, NX>(NX, 0));
+                let out = Stage6 {
+                    m6: &mut d.m6,
+                    cross6: &mut d.cross6,
+                    gain6: &mut d.gain6,
+                    pg6: &mut d.pg6,
+                };
+                let q = st.block.fixed_view::<NX, NX>(0, 0);
+                if !stage6(
                     &mut st.p,
                     &mut st.pf,
-                    &q,
+                    q,
                     &st.f,
                     p_next,
                     &d.g,
                     &d.r,
                     Some(&d.s),
-                )
-                .ok_or_else(|| format!("knot {j}: wrench block not positive definite"))?;
-                (d.m6, d.cross6, d.gain6, d.pg6) = (six.m6, six.cross6, six.gain6, six.pg6);
+                    out,
+                ) {
+                    return Err(format!("knot {j}: wrench block not positive definite"));
+                }
                 continue;
             } else if nu > 0 {
                 st.r_red.copy_from(&st.block.view((NX, NX), (nu, nu)));
