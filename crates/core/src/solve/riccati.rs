@@ -558,6 +558,46 @@ struct Stage6<'a> {
     pg6: &'a mut M96,
 }
 
+/// A' diag(w) A of a cone block's `D`-wide rows added to its wrench block (column-major
+/// `data`, leading dimension `ld`).
+fn add_cone_rows<const D: usize>(cb: &ConeBlock, w: &[f64], data: &mut [f64], ld: usize) {
+    let mut acc = [[0.0f64; D]; D];
+    for (r, a) in cb.a.chunks_exact(D).enumerate() {
+        let a: &[f64; D] = a.try_into().expect("rows of D");
+        let wr = w[cb.first + r];
+        for (column, &aj) in acc.iter_mut().zip(a) {
+            let v = wr * aj;
+            for (x, &ai) in column.iter_mut().zip(a) {
+                *x += v * ai;
+            }
+        }
+    }
+    for (j, column) in acc.iter().enumerate() {
+        let start = (cb.col + j) * ld + cb.col;
+        for (x, &v) in data[start..start + D].iter_mut().zip(column) {
+            *x += v;
+        }
+    }
+}
+
+/// [`add_cone_rows`] for any width.
+fn add_cone_rows_dyn(cb: &ConeBlock, w: &[f64], data: &mut [f64], ld: usize) {
+    for r in 0..cb.rows {
+        let wr = w[cb.first + r];
+        let row = &cb.a[r * cb.dim..(r + 1) * cb.dim];
+        for (j, &aj) in row.iter().enumerate() {
+            if aj == 0.0 {
+                continue;
+            }
+            let v = wr * aj;
+            let column = &mut data[(cb.col + j) * ld + cb.col..(cb.col + j) * ld + cb.col + cb.dim];
+            for (x, &ai) in column.iter_mut().zip(row) {
+                *x += v * ai;
+            }
+        }
+    }
+}
+
 /// One backward step of the recursion for a 6-D input in fixed-size kernels:
 /// p = Q + F'P'F - (S + B'P'F)' (R + B'P'B)^-1 (S + B'P'F), with P' = `p_next`; `pf`
 /// gets P'F. None when R + B'P'B (regularised) is not positive definite.
@@ -1311,20 +1351,13 @@ impl RiccatiKkt {
             let b = &mut self.stages[cb.stage].block;
             let ld = b.nrows();
             let data = b.as_mut_slice();
-            for r in 0..cb.rows {
-                let wr = w[cb.first + r];
-                let row = &cb.a[r * cb.dim..(r + 1) * cb.dim];
-                for (j, &aj) in row.iter().enumerate() {
-                    if aj == 0.0 {
-                        continue;
-                    }
-                    let v = wr * aj;
-                    let column =
-                        &mut data[(cb.col + j) * ld + cb.col..(cb.col + j) * ld + cb.col + cb.dim];
-                    for (x, &ai) in column.iter_mut().zip(row) {
-                        *x += v * ai;
-                    }
-                }
+            // A rectangle's or a point's rows in fixed-size loops (unrolled and
+            // vectorised; the loop below, bounded at run time, took a third of the
+            // assembly).
+            match cb.dim {
+                AGGREGATE_DIM => add_cone_rows::<AGGREGATE_DIM>(cb, w, data, ld),
+                3 => add_cone_rows::<3>(cb, w, data, ld),
+                _ => add_cone_rows_dyn(cb, w, data, ld),
             }
         }
         for &i in &self.loose_rows {
