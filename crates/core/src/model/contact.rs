@@ -2,6 +2,11 @@ use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 /// How a contact transmits wrenches.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case")
+)]
 pub enum ContactKind {
     /// Force only, inside a friction pyramid about the normal.
     Point,
@@ -11,6 +16,11 @@ pub enum ContactKind {
 
 /// One contact of a plan, already validated.
 #[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct Contact {
     pub name: String,
     pub kind: ContactKind,

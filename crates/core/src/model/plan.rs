@@ -8,6 +8,11 @@ pub const MIN_PHASE_DURATION: f64 = 1e-4;
 
 /// One hybrid mode (eq. 50): which contacts may push during `duration` seconds.
 #[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct ContactPhase {
     pub duration: f64,
     /// Indices into `ContactPlan::contacts`; empty for a flight phase.
@@ -16,6 +21,11 @@ pub struct ContactPhase {
 
 /// How the trajectory must end.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case", deny_unknown_fields)
+)]
 pub enum FinalCondition {
     /// At rest anywhere the last phase can hold statically (eq. 29 with L2 = 0);
     /// the optional point only seeds the initial iterate.
@@ -26,6 +36,11 @@ pub enum FinalCondition {
 
 /// A validated contact plan: contacts, fixed switching times, end condition.
 #[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct ContactPlan {
     pub plan_id: String,
     pub mass: f64,
@@ -73,6 +88,11 @@ impl ContactPlan {
 
 /// The measured state the plan starts from.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct CentroidalState {
     pub com: Vector3<f64>,
     pub com_velocity: Vector3<f64>,

@@ -5,6 +5,11 @@ use std::fmt;
 
 /// Discretisation of the affine dynamics (eq. 15a) over one knot interval.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case")
+)]
 pub enum Integrator {
     /// Zero-order hold on the wrenches: exact in continuous time.
     Exact,
@@ -23,6 +28,11 @@ impl Integrator {
 
 /// How the integral of |L|^2 (eq. 30) is discretised in the P6 cost.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case")
+)]
 pub enum CostQuadrature {
     /// The paper's sum over knots, sum_j dt_j |L_j|^2 (also the reported cost).
     Knots,
@@ -43,6 +53,11 @@ impl CostQuadrature {
 
 /// Which QP solver runs the P6 sequence.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case")
+)]
 pub enum QpSolverKind {
     /// Clarabel's interior point on the whole sparse KKT system: always available, the
     /// reference.
@@ -59,6 +74,11 @@ impl QpSolverKind {
 
 /// How P6 is solved (the `method` setting, docs/settings.md). Both converge to the same point.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case")
+)]
 pub enum Method {
     /// The paper's sequence: one QP per linearisation of r x rdot, each solved by
     /// `qp_solver` to its tolerance.
@@ -100,6 +120,11 @@ pub const NEWTON_STEPS_PER_ITERATION: u32 = 5;
 pub const DEFAULT_WEIGHT_WRENCH_RATE: f64 = 1e-6;
 
 #[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct PlannerSettings {
     pub time_step: f64,
     pub integrator: Integrator,
