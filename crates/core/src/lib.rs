@@ -12,3 +12,6 @@ pub mod transcription;
 
 #[cfg(test)]
 pub(crate) mod test_plans;
+
+#[cfg(feature = "serde")]
+mod serde_float;

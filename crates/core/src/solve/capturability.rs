@@ -25,6 +25,11 @@ use std::time::Instant;
 
 /// P1's answer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case")
+)]
 pub enum CaptureAnswer {
     Capturable,
     NotCapturable,
@@ -43,6 +48,11 @@ impl CaptureAnswer {
 }
 
 #[derive(Debug, Clone)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct Capturability {
     pub answer: CaptureAnswer,
     /// Why not (the conflicting constraints), or why unknown.

@@ -124,7 +124,14 @@ impl StateCoordinate {
 }
 
 /// The two initial-state coordinates a region is drawn in; the rest of the state is held.
+/// With the `serde` feature it is stored as its text, `"com.x,com.y"`, and read back
+/// through [`Slice::parse`], so that a stored slice is as checked as a typed one.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(into = "String", try_from = "String")
+)]
 pub struct Slice {
     axes: [StateCoordinate; 2],
 }
@@ -221,8 +228,29 @@ impl fmt::Display for Slice {
     }
 }
 
+/// The text of [`Slice`]'s `Display`, `com.x,com.y`.
+impl From<Slice> for String {
+    fn from(slice: Slice) -> String {
+        slice.to_string()
+    }
+}
+
+/// [`Slice::parse`].
+impl TryFrom<String> for Slice {
+    type Error = PlanError;
+
+    fn try_from(text: String) -> Result<Self, PlanError> {
+        Slice::parse(&text)
+    }
+}
+
 /// How a region is computed.
 #[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct CaptureRegionOptions {
     /// Stop when the Hausdorff distance between inner and outer is at most this (in the
     /// slice's units, m or m/s).
@@ -279,6 +307,11 @@ impl CaptureRegionOptions {
 
 /// One support LP's answer.
 #[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct SupportPoint {
     /// Unit direction d that was maximised.
     pub direction: Point,
@@ -296,6 +329,11 @@ pub struct SupportPoint {
 
 /// What lies beyond the window in a direction where the region reaches it.
 #[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct BeyondWindow {
     pub direction: Point,
     /// The support value `max d . s` without the window; `None`: unbounded.
@@ -306,6 +344,11 @@ pub struct BeyondWindow {
 
 /// The capture region of one slice.
 #[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct CaptureRegion {
     pub slice: Slice,
     /// The state's point in the slice (the centre of the window unless it moved).
@@ -314,7 +357,12 @@ pub struct CaptureRegion {
     pub inner: Vec<Point>,
     /// Counter-clockwise; no point outside it is capturable.
     pub outer: Vec<Point>,
-    /// The Hausdorff distance between `inner` and `outer` reached.
+    /// The Hausdorff distance between `inner` and `outer` reached; infinite while
+    /// `inner` is empty (stored as `null` with the `serde` feature).
+    #[cfg_attr(
+        feature = "serde",
+        serde(with = "crate::serde_float::infinity_as_none")
+    )]
     pub tolerance: f64,
     pub requested_tolerance: f64,
     /// `tolerance <= requested_tolerance`.

@@ -75,10 +75,20 @@ pub(crate) fn inequality_labels(problem: &TranscribedProblem) -> Vec<RowLabel> {
 
 /// The multipliers z of a solve's inequality rows by group and knot time: what a replan
 /// starts from ([`crate::solve::Planner::warm_start_multipliers`]).
+///
+/// With the `serde` feature its groups are stored as a list of `[group, knots]` pairs
+/// (a group such as `{"contact_wrench_cone": 1}` cannot be a JSON key), and reading one
+/// back refuses a group listed twice and knots out of time order.
 #[derive(Debug, Clone, Default, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct ConeMultipliers {
     /// Per group: its knots in time order, each with the multipliers of its rows
     /// there (scaled units, as the interior point has them).
+    #[cfg_attr(feature = "serde", serde(with = "groups_as_pairs"))]
     groups: BTreeMap<GroupKind, Vec<(f64, Vec<f64>)>>,
     /// Half the smallest knot spacing: how far a replan's knot time may be from a
     /// recorded one and still read it.
@@ -147,6 +157,42 @@ impl ConeMultipliers {
 
     pub fn is_empty(&self) -> bool {
         self.len() == 0
+    }
+}
+
+/// [`ConeMultipliers::groups`] as a sequence of (group, knots) pairs.
+#[cfg(feature = "serde")]
+mod groups_as_pairs {
+    use super::GroupKind;
+    use serde::de::Error;
+    use serde::{Deserialize, Deserializer, Serializer};
+    use std::collections::BTreeMap;
+
+    type Knots = Vec<(f64, Vec<f64>)>;
+
+    pub fn serialize<S: Serializer>(
+        groups: &BTreeMap<GroupKind, Knots>,
+        serializer: S,
+    ) -> Result<S::Ok, S::Error> {
+        serializer.collect_seq(groups.iter())
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(
+        deserializer: D,
+    ) -> Result<BTreeMap<GroupKind, Knots>, D::Error> {
+        let pairs = Vec::<(GroupKind, Knots)>::deserialize(deserializer)?;
+        let mut groups = BTreeMap::new();
+        for (kind, knots) in pairs {
+            if !knots.windows(2).all(|w| w[0].0 <= w[1].0) {
+                return Err(D::Error::custom(format!(
+                    "the knots of group {kind:?} are not in time order"
+                )));
+            }
+            if groups.insert(kind, knots).is_some() {
+                return Err(D::Error::custom(format!("group {kind:?} is listed twice")));
+            }
+        }
+        Ok(groups)
     }
 }
 

@@ -4,6 +4,11 @@ use crate::model::Method;
 
 /// Outcome of a plan, with the codes of CentroidalTrajectory.msg.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "SCREAMING_SNAKE_CASE")
+)]
 pub enum PlanStatus {
     Converged = 0,
     IterationLimit = 1,
@@ -29,12 +34,22 @@ impl PlanStatus {
 
 /// One QP of the sequence and the feasible trajectory it produced.
 #[derive(Debug, Clone)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct Iterate {
     /// 1 for the first QP's solution.
     pub iteration: u32,
     pub trajectory: Trajectory,
     /// max over knots of |R_k+1 - R_k| (m), against the previous iterate (the cubic
-    /// initial guess for iteration 1).
+    /// initial guess for iteration 1; infinite for the first of `gauss_newton`, stored
+    /// as `null` with the `serde` feature).
+    #[cfg_attr(
+        feature = "serde",
+        serde(with = "crate::serde_float::infinity_as_none")
+    )]
     pub step: f64,
     pub converged: bool,
     /// Seconds to refresh the cost (P, q, b) for this QP.
@@ -49,6 +64,11 @@ pub struct Iterate {
 /// What one QP of the sequence gave, without its trajectory: kept for every iteration
 /// (a few dozen bytes each), so that the history does not cost memory per knot.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct IterationRecord {
     pub iteration: u32,
     /// angular_momentum_cost of the iterate (SI).
@@ -57,15 +77,28 @@ pub struct IterationRecord {
     /// terms, which change the optimum; the proximal terms are not part of it.
     pub objective: f64,
     /// What the QP predicted the objective to be (the momentum linearised at the last
-    /// iterate): the objective's change against this is the trust-region ratio.
+    /// iterate): the objective's change against this is the trust-region ratio. NaN
+    /// where there is no QP (`gauss_newton`); stored as `null` with the `serde` feature.
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_float::nan_as_none"))]
     pub predicted_objective: f64,
-    /// max over knots of |R_k+1 - R_k| (m).
+    /// max over knots of |R_k+1 - R_k| (m); infinite for the first iterate of
+    /// `gauss_newton` (no previous one), stored as `null` with the `serde` feature.
+    #[cfg_attr(
+        feature = "serde",
+        serde(with = "crate::serde_float::infinity_as_none")
+    )]
     pub step: f64,
-    /// max over knots of |L_k+1 - L_k| (kg m^2/s).
+    /// max over knots of |L_k+1 - L_k| (kg m^2/s); infinite as `step`.
+    #[cfg_attr(
+        feature = "serde",
+        serde(with = "crate::serde_float::infinity_as_none")
+    )]
     pub momentum_step: f64,
     /// The factor on alpha_1 and alpha_2 this QP ran with.
     pub proximal_factor: f64,
-    /// The QP solver's gap and feasibility tolerance for this QP.
+    /// The QP solver's gap and feasibility tolerance for this QP; NaN where there is
+    /// no QP (`gauss_newton`), stored as `null` with the `serde` feature.
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_float::nan_as_none"))]
     pub qp_tolerance: f64,
     pub build_time: f64,
     pub qp_time: f64,
@@ -74,6 +107,11 @@ pub struct IterationRecord {
 
 /// Which iterates a solve keeps with their trajectories.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case")
+)]
 pub enum KeepIterates {
     /// Only the answer ([`PlanResult::best`]): memory does not grow with the iterations.
     #[default]
@@ -84,6 +122,11 @@ pub enum KeepIterates {
 
 /// Sizes of the transcribed problem.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct ProblemSize {
     pub knots: usize,
     pub variables: usize,
@@ -94,6 +137,11 @@ pub struct ProblemSize {
 
 /// Everything a plan produced: status, the answer, the history, timings.
 #[derive(Debug, Clone)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct PlanResult {
     pub status: PlanStatus,
     pub message: String,

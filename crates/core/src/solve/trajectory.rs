@@ -7,12 +7,22 @@ use nalgebra::Vector3;
 
 /// A wrench in the world frame, torque about its contact's centre.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct Wrench {
     pub force: Vector3<f64>,
     pub torque: Vector3<f64>,
 }
 
 #[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct Trajectory {
     /// Knot times from the plan's start, t_0 = 0.
     pub times: Vec<f64>,

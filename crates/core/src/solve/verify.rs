@@ -11,6 +11,11 @@ use crate::transcription::Scaling;
 use nalgebra::Vector3;
 
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct VerificationReport {
     /// Largest mismatch between a knot and the integration of the previous knot with
     /// the interval's wrenches.

@@ -30,6 +30,11 @@ impl Scaling {
 
 /// What a block of constraint rows stands for, to explain an infeasible plan.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case")
+)]
 pub enum GroupKind {
     InitialState,
     Dynamics,
