@@ -30,6 +30,9 @@ CARGO_PROFILE_RELEASE_DEBUG=1 cargo test --release --locked --manifest-path vend
 # Every bench (benches/*.rs) runs in its smoke mode (benches/support/smoke.rs): a small
 # run that checks it works, not the measurement.
 CENTROIDAL_BENCH_SMOKE=1 cargo test --release --locked --no-fail-fast --workspace --all-targets 2>&1 | tee -a "$log" || status=$?
+# The core's optional `serde` feature (off in the workspace run above): its round trips
+# through serde_json (crates/core/src/serde_tests.rs).
+cargo test --release --locked -p centroidal-core --features serde --lib serde 2>&1 | tee -a "$log" || status=$?
 awk '/^test result:/ { for (i = 1; i < NF; i++) { if ($(i + 1) ~ /^passed/) p += $i; if ($(i + 1) ~ /^failed/) f += $i } }
      END { printf "%d passed, %d failed\n", p, f }' "$log"
 exit "$status"

@@ -15,3 +15,6 @@ pub(crate) mod test_plans;
 
 #[cfg(feature = "serde")]
 mod serde_float;
+
+#[cfg(all(test, feature = "serde"))]
+mod serde_tests;
