@@ -12,3 +12,9 @@ pub mod transcription;
 
 #[cfg(test)]
 pub(crate) mod test_plans;
+
+#[cfg(feature = "serde")]
+mod serde_float;
+
+#[cfg(all(test, feature = "serde"))]
+mod serde_tests;
