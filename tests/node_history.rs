@@ -206,12 +206,24 @@ fn late_transient_local_subscriber_gets_at_most_depth_old_trajectories_after_fas
     // The plan is latched (the node's reader gets it whenever it matches) and the
     // states are repeated below until the answer.
     wait_for_planner(&late, &node, Duration::from_secs(30));
+    // The latched trajectory first: a match says the writer knows the reader, not that
+    // its history has been sent, and an answer published before that replaces the one
+    // sample a keep-last-1 writer keeps (measured: the answer 5 ms after the plan, and
+    // no old trajectory, in 1 of the fresh-clone runs). No replan happens meanwhile:
+    // the first stack's states have stopped.
+    let mut old = 0usize;
+    let mut first_old = None;
+    while old == 0 && subscribed.elapsed() < Duration::from_secs(10) {
+        while let Ok(Some(_)) = late.trajectory_reader.take() {
+            old += 1;
+            first_old.get_or_insert(subscribed.elapsed());
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
     let mut own = plan.clone();
     own.plan_id = "late".into();
     late.plan_writer.publish(own).unwrap();
     let sent = Instant::now();
-    let mut old = 0usize;
-    let mut first_old = None;
     let mut answer = None;
     let mut next_state = sent;
     while answer.is_none() {
@@ -248,7 +260,7 @@ fn late_transient_local_subscriber_gets_at_most_depth_old_trajectories_after_fas
     );
     assert!(
         old >= 1,
-        "the latched trajectory did not reach the late subscriber"
+        "the latched trajectory did not reach the late subscriber within 10 s of matching"
     );
 
     // Flat memory over the stream: the last samples exceed the first ones by less
