@@ -833,7 +833,7 @@ fn qos_words(qos: &ros2_client::QosProfile) -> String {
 /// type, direction (and the parameter that enables it) and QoS the node creates it with.
 #[test]
 fn docs_topics_table_is_the_nodes_topics() {
-    use centroidal_ros::graph::{Direction, NODE_TOPICS};
+    use centroidal_ros::graph::{node_topics, Direction};
     let section = common::doc_section("docs/topics.md", "Topics");
     let mut documented = BTreeMap::new();
     for line in section.lines().filter(|l| l.starts_with("| `")) {
@@ -852,7 +852,7 @@ fn docs_topics_table_is_the_nodes_topics() {
     }
     let parameters: Vec<&str> = NodeSettings::parameters().map(|p| p.name).collect();
     let mut problems = Vec::new();
-    for topic in &NODE_TOPICS {
+    for topic in &node_topics() {
         let Some((kind, direction, qos)) = documented.remove(topic.name) else {
             problems.push(format!("{}: not in the table", topic.name));
             continue;

@@ -1,6 +1,6 @@
 //! The node's topics, as docs/topics.md's "Topics" table lists them: default name,
 //! message type, direction and QoS. The node creates its readers and writers from these
-//! entries and tests/docs.rs checks the table against [`NODE_TOPICS`], so the documented
+//! entries and tests/docs.rs checks the table against [`node_topics`], so the documented
 //! QoS cannot drift from the one peers meet.
 
 use super::capture_region::CAPTURE_REGION_TOPIC;
@@ -57,7 +57,7 @@ impl<M: RosMessage> Topic<M> {
         MessageTypeName::new(M::PACKAGE, M::NAME)
     }
 
-    /// The entry without its message type, as [`NODE_TOPICS`] lists it.
+    /// The entry without its message type, as [`node_topics`] lists it.
     pub const fn info(self) -> TopicInfo {
         TopicInfo {
             name: self.name,
@@ -109,16 +109,34 @@ pub const CLOCK: Topic<msg::Clock> = Topic::new(
     qos::state_reader(),
 );
 
+/// The node's log (`rcl_interfaces/Log`): written by ros2-client's own writer
+/// (`NodeOptions::enable_rosout`), with the QoS ros2-client gives the topic (its
+/// lifespan of 10 s is not in this entry), so the entry is read from there rather than
+/// written again.
+pub fn rosout() -> TopicInfo {
+    TopicInfo {
+        name: "/rosout",
+        package: "rcl_interfaces",
+        message: "Log",
+        direction: Direction::Out,
+        only_with: None,
+        qos: QosProfile::from(&*ros2_client::builtin_topics::rosout::QOS),
+    }
+}
+
 /// Every topic of the node, in docs/topics.md's order.
-pub const NODE_TOPICS: [TopicInfo; 7] = [
-    CONTACT_PLAN.info(),
-    STATE.info(),
-    TRAJECTORY.info(),
-    COM_PATH.info(),
-    MARKERS.info(),
-    CAPTURE_REGION.info(),
-    CLOCK.info(),
-];
+pub fn node_topics() -> Vec<TopicInfo> {
+    vec![
+        CONTACT_PLAN.info(),
+        STATE.info(),
+        TRAJECTORY.info(),
+        COM_PATH.info(),
+        MARKERS.info(),
+        CAPTURE_REGION.info(),
+        CLOCK.info(),
+        rosout(),
+    ]
+}
 
 #[cfg(test)]
 mod tests {
@@ -127,11 +145,12 @@ mod tests {
 
     #[test]
     fn names_are_absolute_and_each_once() {
-        let mut names: Vec<_> = NODE_TOPICS.iter().map(|t| t.name).collect();
+        let topics = node_topics();
+        let mut names: Vec<_> = topics.iter().map(|t| t.name).collect();
         assert!(names.iter().all(|n| crate::split_topic_name(n).is_ok()));
         names.sort();
         names.dedup();
-        assert_eq!(names.len(), NODE_TOPICS.len());
+        assert_eq!(names.len(), topics.len());
         assert_eq!(
             CAPTURE_REGION.name,
             default_topic(crate::capture_region::CAPTURE_REGION)
