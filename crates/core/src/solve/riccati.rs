@@ -190,8 +190,10 @@ struct Stage {
     /// The recursion's input: the wrenches (nr = nu), or for an aggregated knot their
     /// 6-D aggregate wrench (nr = 6, `g` is then the aggregate's B of the dynamics).
     nr: usize,
-    agg: Option<Aggregate>,
-    direct6: Option<Direct6>,
+    // Boxed: a knot has at most one of them, and inline they would make every stage
+    // 8 kB, most of it never touched (a fresh process pays for its pages).
+    agg: Option<Box<Aggregate>>,
+    direct6: Option<Box<Direct6>>,
     /// The input's stage Hessian R (nr x nr) and coupling S (nr x 9).
     r_red: DMatrix<f64>,
     s_red: DMatrix<f64>,
@@ -217,6 +219,20 @@ struct Stage {
     /// stored (nu x nf per knot).
     k6_nu: M6n,
     resp6: M6n,
+}
+
+impl Stage {
+    /// The recursion input's matrices, nr = `self.nr`.
+    fn alloc_input(&mut self) {
+        let nr = self.nr;
+        self.r_red = DMatrix::zeros(nr, nr);
+        self.s_red = DMatrix::zeros(nr, NX);
+        self.m_chol = DMatrix::zeros(nr, nr);
+        self.gain = DMatrix::zeros(nr, NX);
+        self.cross = DMatrix::zeros(nr, NX);
+        self.pg = DMatrix::zeros(NX, nr);
+        self.k_vec = DVector::zeros(nr);
+    }
 }
 
 /// A knot whose wrenches enter the dynamics only through their aggregate
@@ -750,15 +766,6 @@ fn symmetrize(p: &mut M9) {
 /// Dimension of the aggregate wrench (sum of forces, sum of moments about the origin).
 const AGGREGATE_DIM: usize = 6;
 
-/// The contact (index into the knot's active contacts) of wrench component `k` of knot j.
-fn contact_of(layout: &crate::transcription::VariableLayout, j: usize, k: usize) -> usize {
-    let start = layout.wrench_block_start(j);
-    layout
-        .wrenches(j)
-        .position(|(_, col, dim)| k + start >= col && k + start < col + dim)
-        .unwrap_or(usize::MAX)
-}
-
 impl Aggregate {
     /// Gamma of knot j's contacts and B with G = B Gamma, when Gamma has full rank and
     /// the factorisation is exact.
@@ -768,12 +775,14 @@ impl Aggregate {
         j: usize,
         g: &DMatrix<f64>,
     ) -> Option<(Self, DMatrix<f64>)> {
+        // Gamma Gamma' and G Gamma' summed a contact at a time in fixed-size matrices
+        // (this runs once per knot in every solve's setup).
         let start = layout.wrench_block_start(j);
         let nu = g.ncols();
-        let mut full = DMatrix::zeros(AGGREGATE_DIM, nu);
         let mut blocks = Vec::new();
         let mut gamma = Vec::new();
-        let mut r_chol = Vec::new();
+        let mut ggt = M6::zeros();
+        let mut g_gt = M96::zeros();
         for (contact, col, dim) in layout.wrenches(j) {
             let skew = crate::transcription::dynamics::skew(&plan.contacts[contact].position);
             let mut gc = M6::zeros();
@@ -787,25 +796,42 @@ impl Aggregate {
                 }
             }
             let off = col - start;
-            full.view_mut((0, off), (AGGREGATE_DIM, dim))
-                .copy_from(&gc.columns(0, dim));
+            for a in 0..AGGREGATE_DIM {
+                for i in 0..dim {
+                    for b in 0..AGGREGATE_DIM {
+                        ggt[(a, b)] += gc[(a, i)] * gc[(b, i)];
+                    }
+                    for r in 0..NX {
+                        g_gt[(r, a)] += g[(r, off + i)] * gc[(a, i)];
+                    }
+                }
+            }
             blocks.push((off, dim));
             gamma.push(gc);
-            r_chol.push(M6::identity());
         }
-        let ggt = &full * full.transpose();
-        let eig = ggt.clone().symmetric_eigenvalues();
+        let eig = ggt.symmetric_eigenvalues();
         let (lo, hi) = eig
             .iter()
             .fold((f64::INFINITY, 0.0f64), |(a, b), &v| (a.min(v), b.max(v)));
         if lo.is_nan() || lo <= 1e-8 * hi {
             return None;
         }
-        let b_bar = g * full.transpose() * ggt.try_inverse()?;
-        let err = (&b_bar * &full - g).amax();
+        let b = g_gt * ggt.try_inverse()?;
+        // G = B Gamma exactly, contact by contact.
+        let mut err = 0.0f64;
+        for (gc, &(off, dim)) in gamma.iter().zip(&blocks) {
+            let bg = b * gc;
+            for i in 0..dim {
+                for r in 0..NX {
+                    err = err.max((bg[(r, i)] - g[(r, off + i)]).abs());
+                }
+            }
+        }
         if err > 1e-12 * g.amax().max(1.0) {
             return None;
         }
+        let b_bar = DMatrix::from_column_slice(NX, AGGREGATE_DIM, b.as_slice());
+        let r_chol = vec![M6::identity(); gamma.len()];
         Some((
             Aggregate {
                 y_c: vec![M6::zeros(); gamma.len()],
@@ -815,7 +841,7 @@ impl Aggregate {
                 r_chol,
                 y: DMatrix::zeros(nu, AGGREGATE_DIM),
                 gt: V6::zeros(),
-                b: M96::from_column_slice(b_bar.as_slice()),
+                b,
                 r6: M6::zeros(),
                 m6: M6::zeros(),
                 cross6: M69::zeros(),
@@ -918,16 +944,17 @@ impl RiccatiKkt {
                 nr: nu,
                 agg: None,
                 direct6: None,
-                r_red: DMatrix::zeros(nu, nu),
-                s_red: DMatrix::zeros(nu, NX),
+                // The input's matrices are sized below, once the input is known.
+                r_red: DMatrix::zeros(0, 0),
+                s_red: DMatrix::zeros(0, 0),
                 p: M9::zeros(),
-                m_chol: DMatrix::zeros(nu, nu),
-                gain: DMatrix::zeros(nu, NX),
-                cross: DMatrix::zeros(nu, NX),
+                m_chol: DMatrix::zeros(0, 0),
+                gain: DMatrix::zeros(0, 0),
+                cross: DMatrix::zeros(0, 0),
                 pf: M9::zeros(),
-                pg: DMatrix::zeros(NX, nu),
+                pg: DMatrix::zeros(0, 0),
                 p_vec: V9::zeros(),
-                k_vec: DVector::zeros(nu),
+                k_vec: DVector::zeros(0),
                 resp_x: M9n::zeros(0),
                 resp_u: DMatrix::zeros(0, 0),
                 resp_l: M9n::zeros(0),
@@ -1093,16 +1120,21 @@ impl RiccatiKkt {
         // Knots whose recursion can run on the aggregate wrench: no Hessian entry couples
         // their state with their wrenches or two of their contacts, no inequality row
         // spans two contacts, and G = B Gamma with Gamma of full rank.
+        // The contact (its position among the knot's active ones) of each wrench column.
+        let mut col_contact = vec![usize::MAX; n];
+        for j in 0..knots {
+            for (i, (_, col, dim)) in layout.wrenches(j).enumerate() {
+                col_contact[col..col + dim].fill(i);
+            }
+        }
+        let contact_of = |stage: usize, local: usize| col_contact[stages[stage].u_col + local - NX];
         let mut aggregatable = vec![true; knots];
         for t in h_targets.iter() {
             if let Target::Stage { stage, row, col } = *t {
-                if (row < NX) != (col < NX) {
+                // A state-wrench entry, or one between two contacts' wrenches.
+                let state_wrench = (row < NX) != (col < NX);
+                if state_wrench || (row >= NX && contact_of(stage, row) != contact_of(stage, col)) {
                     aggregatable[stage] = false;
-                } else if row >= NX {
-                    let c = |local: usize| contact_of(layout, stage, local - NX);
-                    if c(row) != c(col) {
-                        aggregatable[stage] = false;
-                    }
                 }
             }
         }
@@ -1114,24 +1146,28 @@ impl RiccatiKkt {
                 (local < NX) != (f < NX)
                     || (local >= NX
                         && f >= NX
-                        && contact_of(layout, row.stage, local - NX)
-                            != contact_of(layout, row.stage, f - NX))
+                        && contact_of(row.stage, local) != contact_of(row.stage, f))
             });
             if mixed {
                 aggregatable[row.stage] = false;
             }
         }
-        for (j, st) in stages.iter_mut().enumerate().take(knots - 1) {
+        for (j, st) in stages.iter_mut().enumerate() {
+            if j == knots - 1 {
+                // The last knot has no interval: its input is its wrenches.
+                st.alloc_input();
+                continue;
+            }
             st.g_full = st.g.clone();
             if st.nu > AGGREGATE_DIM && aggregatable[j] {
                 if let Some((agg, b_bar)) = Aggregate::new(plan, layout, j, &st.g) {
                     st.g = b_bar;
                     st.nr = AGGREGATE_DIM;
-                    st.agg = Some(agg);
+                    st.agg = Some(Box::new(agg));
                 }
             }
             if st.agg.is_none() && st.nu == AGGREGATE_DIM {
-                st.direct6 = Some(Direct6 {
+                st.direct6 = Some(Box::new(Direct6 {
                     g: M96::from_column_slice(st.g.as_slice()),
                     r: M6::zeros(),
                     s: M69::zeros(),
@@ -1140,16 +1176,9 @@ impl RiccatiKkt {
                     gain6: M69::zeros(),
                     pg6: M96::zeros(),
                     k6: V6::zeros(),
-                });
+                }));
             }
-            let nr = st.nr;
-            st.r_red = DMatrix::zeros(nr, nr);
-            st.s_red = DMatrix::zeros(nr, NX);
-            st.m_chol = DMatrix::zeros(nr, nr);
-            st.gain = DMatrix::zeros(nr, NX);
-            st.cross = DMatrix::zeros(nr, NX);
-            st.pg = DMatrix::zeros(NX, nr);
-            st.k_vec = DVector::zeros(nr);
+            st.alloc_input();
         }
         // The rest rows through the last interval's 6-D input, when it determines them;
         // the others (a fixed final CoM) stay with the Schur complement.
