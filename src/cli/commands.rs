@@ -72,7 +72,7 @@ pub fn plan(
                     &e.to_string(),
                     0.0,
                 );
-                write_json(out, &serde_json::to_value(&m).unwrap());
+                write_json(out, &m);
             }
             return EXIT_BAD_INPUT;
         }
@@ -154,13 +154,8 @@ pub fn plan(
                 result.solve_time,
             ),
         };
-        let mut value = serde_json::to_value(&message).unwrap();
-        // The solve's statistics (README, "Command line").
-        value["method"] = serde_json::Value::from(result.method.name());
-        value["newton_steps"] = serde_json::Value::from(result.newton_steps);
-        value["qp_count"] = serde_json::Value::from(result.qp_count);
-        if all_iterates {
-            let iterates: Vec<_> = result
+        let iterates = all_iterates.then(|| {
+            result
                 .iterates
                 .iter()
                 .map(|it| {
@@ -179,10 +174,18 @@ pub fn plan(
                         0.0,
                     )
                 })
-                .collect();
-            value["iterates"] = serde_json::to_value(iterates).unwrap();
-        }
-        write_json(out, &value);
+                .collect()
+        });
+        write_json(
+            out,
+            &PlanOutput {
+                trajectory: &message,
+                method: result.method.name(),
+                newton_steps: result.newton_steps,
+                qp_count: result.qp_count,
+                iterates,
+            },
+        );
         println!("wrote {}", out.display());
     }
     if let Some(dir) = plot {
@@ -205,9 +208,28 @@ pub fn plan(
     }
 }
 
-fn write_json(path: &Path, value: &serde_json::Value) {
-    let text = serde_json::to_string_pretty(value).expect("JSON values serialize");
-    if let Err(e) = std::fs::write(path, text) {
+/// The trajectory message of `plan --output` with the solve's statistics (README,
+/// "Command line") beside its fields.
+#[derive(serde::Serialize)]
+struct PlanOutput<'a> {
+    #[serde(flatten)]
+    trajectory: &'a msg::CentroidalTrajectory,
+    method: &'a str,
+    newton_steps: u32,
+    qp_count: u32,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    iterates: Option<Vec<msg::CentroidalTrajectory>>,
+}
+
+/// Serialises straight to the file (no `serde_json::Value` of the whole trajectory
+/// in between: on a 261-knot plan that tree took longer to build than to print).
+fn write_json(path: &Path, value: &impl serde::Serialize) {
+    let written = std::fs::File::create(path).and_then(|file| {
+        let mut out = std::io::BufWriter::with_capacity(1 << 16, file);
+        serde_json::to_writer_pretty(&mut out, value).map_err(std::io::Error::other)?;
+        std::io::Write::flush(&mut out)
+    });
+    if let Err(e) = written {
         eprintln!("error: cannot write {}: {e}", path.display());
     }
 }
