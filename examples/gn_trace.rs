@@ -5,7 +5,8 @@
 //! 0.3 s into each answer from a slightly perturbed state (`PERTURB` scales the
 //! perturbation), cold, warm-started from the trajectory, and from the trajectory and
 //! the multipliers (`WMARGIN` sets `GaussNewtonOptions::warm_margin`);
-//! `COUPLING=0` refines with the full product (`RiccatiKkt::coupling_residual`).
+//! `COUPLING=0` refines with the full product (`RiccatiKkt::coupling_residual`);
+//! `OMEGA` sets the refinement's relaxation, `REFINE` its steps per solve.
 use centroidal_core::model::Method;
 use centroidal_core::solve::Planner;
 use centroidal_session::Scenario;
@@ -35,6 +36,9 @@ fn main() {
             settings.method = method;
             let mut planner = Planner::new(plan.clone(), state, settings.clone()).unwrap();
             planner.gauss_newton.trace = trace;
+            if let Ok(v) = std::env::var("OMEGA") {
+                planner.gauss_newton.relaxation = v.parse().unwrap();
+            }
             if let Ok(v) = std::env::var("REFINE") {
                 planner.gauss_newton.refinement_steps = v.parse().unwrap();
             }

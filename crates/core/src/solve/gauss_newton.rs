@@ -99,6 +99,16 @@ pub struct GaussNewtonOptions {
     /// cones' boundary (`examples/gn_trace.rs`, `CG=1`).
     pub refinement_steps: usize,
     pub conjugate_gradient: bool,
+    /// Stationary refinement's relaxation (`RiccatiKkt::relaxation`; the last step
+    /// of a solve is plain). 1.8 with 3 steps by measurement (`scripts/gn-variants.sh`
+    /// at time steps 0.016, 0.02, 0.025 and at 0.01, 0.03, 0.04: 48 plans): 1062
+    /// Newton steps and a lower geometric-mean objective (2.52e-2 and 2.49e-2 against
+    /// 2.60e-2 and 2.56e-2), against 1097 for plain refinement with 4 steps, with 8
+    /// instead of 10 sweeps per Newton step. Plain refinement with 3 steps took 1058
+    /// and higher objectives (2.70e-2, 2.73e-2); 1.8 with 4 steps 1005, 1.9 with 3
+    /// steps 1039. On the L = 0 plans a count moves by chance (their endgame), so the
+    /// sums, not single plans, decide.
+    pub relaxation: f64,
     /// Stationary refinement's residuals from the cross-knot pairs alone
     /// (`RiccatiKkt::coupling_residual`).
     pub coupling_residual: bool,
@@ -128,8 +138,9 @@ impl Default for GaussNewtonOptions {
             initial_multiplier: 1e-2,
             trace: false,
             linear_solver: LinearSolver::Riccati,
-            refinement_steps: 4,
+            refinement_steps: 3,
             conjugate_gradient: false,
+            relaxation: 1.8,
             coupling_residual: true,
             warm_margin: WARM_MARGIN,
         }
@@ -189,6 +200,7 @@ impl Planner {
                 k.max_refinement_steps = options.refinement_steps;
                 k.conjugate_gradient = options.conjugate_gradient;
                 k.coupling_residual = options.coupling_residual;
+                k.relaxation = options.relaxation;
                 Box::new(k) as Box<dyn NewtonSystem>
             }),
             LinearSolver::SparseLdl => {

@@ -392,6 +392,14 @@ pub struct RiccatiKkt {
     /// shipped scenarios but for fewer on the double wall run and the capture, costs
     /// within 0.003 %, about a fifth less CPU per Newton step.
     pub coupling_residual: bool,
+    /// Stationary refinement's relaxation: sol += relaxation * M^-1 r (1 is plain
+    /// iterative refinement). M^-1 K has the eigenvalue 1 on the constraint rows and
+    /// lambda in (0, 1] on their null space, since M majorises K there; the iteration
+    /// converges for relaxations in (0, 2), and (1 - lambda_min) per step becomes
+    /// max(|1 - w lambda_min|, w - 1). Late in a solve lambda_min is a few hundredths
+    /// (the residual falls 2 to 3 % per plain step, `examples/gn_trace.rs`), where
+    /// w = 1.8 takes about twice the plain step along the slow modes.
+    pub relaxation: f64,
     refinement_work: RefinementWork,
 }
 
@@ -1327,6 +1335,7 @@ impl RiccatiKkt {
             max_refinement_steps: REFINEMENT_STEPS,
             conjugate_gradient: false,
             coupling_residual: true,
+            relaxation: 1.0,
             refinement_work: RefinementWork::default(),
         })
     }
@@ -2064,18 +2073,29 @@ impl RiccatiKkt {
             if self.conjugate_gradient {
                 self.conjugate_gradient(&mut w.sol, &mut w.r, steps, scale);
             } else {
-                for _ in 0..steps {
+                for step in 0..steps {
                     let worst = w.r.iter().fold(0.0f64, |m, v| m.max(v.abs()));
                     if worst <= REFINEMENT_TOLERANCE * scale {
                         break;
                     }
                     self.solve_stagewise(&w.r, &mut w.d);
+                    // The last step is plain: it meets the constraint rows, whose
+                    // residual a relaxed step only scales by (1 - w).
+                    let omega = if step + 1 == steps {
+                        1.0
+                    } else {
+                        self.relaxation
+                    };
                     for (s, di) in w.sol.iter_mut().zip(&w.d) {
-                        *s += di;
+                        *s += omega * di;
                     }
                     self.stats.refinement_steps += 1;
                     if self.coupling_residual {
-                        self.coupling_product(&w.d, &mut w.r);
+                        // r - w K d = (1 - w) r + w (M - K) d, since M d = r.
+                        self.coupling_product(&w.d, &mut w.k);
+                        for (ri, ki) in w.r.iter_mut().zip(&w.k) {
+                            *ri = (1.0 - omega) * *ri + omega * ki;
+                        }
                     } else {
                         self.multiply_into(&w.sol, &mut w.k);
                         for ((ri, bi), ki) in w.r.iter_mut().zip(&w.b).zip(&w.k) {
