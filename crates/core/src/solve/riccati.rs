@@ -2221,13 +2221,14 @@ mod tests {
 
     /// Solves one KKT system and checks it against a dense LU and the dense matrix's
     /// product (which `multiply`, the refinement's product, must equal); returns the
-    /// numbers of aggregated and of fixed-size six-wrench knots.
+    /// numbers of aggregated and of fixed-size six-wrench knots, and the solution's
+    /// residual in the constraint rows.
     fn check_with(
         (plan, state): (ContactPlan, crate::model::CentroidalState),
         settings: PlannerSettings,
         tolerance: f64,
         mut configure: impl FnMut(&mut RiccatiKkt),
-    ) -> (usize, usize) {
+    ) -> (usize, usize, f64) {
         let problem = TranscribedProblem::new(&plan, &state, &settings).unwrap();
         let mut cost = AngularMomentumLinearization::new(
             &plan,
@@ -2261,15 +2262,16 @@ mod tests {
             err < tolerance,
             "relative error {err:.1e} against the dense LU"
         );
-        let residual =
-            (&k * DVector::from_column_slice(&sol) - DVector::from_column_slice(&rhs)).amax();
+        let residual_vec = &k * DVector::from_column_slice(&sol) - DVector::from_column_slice(&rhs);
+        let residual = residual_vec.amax();
         assert!(residual < tolerance * 1e3, "residual {residual:.1e}");
+        let rows = residual_vec.rows(n, problem.n_eq).amax();
         let product = DVector::from_vec(kkt.multiply(&rhs));
         let dense = &k * DVector::from_column_slice(&rhs);
         let err = (&product - &dense).amax() / dense.amax();
         assert!(err < 1e-13, "product off the dense matrix's by {err:.1e}");
         let direct6 = kkt.stages.iter().filter(|s| s.direct6.is_some()).count();
-        (kkt.aggregated_knots(), direct6)
+        (kkt.aggregated_knots(), direct6, rows)
     }
 
     #[test]
@@ -2333,6 +2335,36 @@ mod tests {
                 k.max_refinement_steps = 12;
             },
         );
+    }
+
+    #[test]
+    fn over_relaxed_refinement_reaches_the_wrench_rate_coupled_solution() {
+        let settings = PlannerSettings {
+            time_step: 0.05,
+            weight_wrench_rate: 1e-4,
+            ..PlannerSettings::default()
+        };
+        for coupling_residual in [true, false] {
+            let solve = |relaxation: f64| {
+                check_with(
+                    crate::test_plans::capture_double_support(),
+                    settings.clone(),
+                    1e-6,
+                    |k| {
+                        k.relaxation = relaxation;
+                        k.coupling_residual = coupling_residual;
+                    },
+                )
+                .2
+            };
+            // A relaxed step scales the constraint rows' residual by (1 - w); the last,
+            // plain step must bring it back to the plain refinement's rounding.
+            let (plain, relaxed) = (solve(1.0), solve(1.8));
+            assert!(
+                relaxed <= 10.0 * plain + 1e-11,
+                "constraint rows' residual {relaxed:.1e}, plain refinement {plain:.1e}"
+            );
+        }
     }
 
     #[test]
@@ -2401,9 +2433,10 @@ mod tests {
                 } else {
                     (1e-6, 0)
                 };
-                let (_, direct6) = check_with(single_support_first(), settings, tolerance, |k| {
-                    k.max_refinement_steps = steps
-                });
+                let (_, direct6, _) =
+                    check_with(single_support_first(), settings, tolerance, |k| {
+                        k.max_refinement_steps = steps
+                    });
                 // The six knots of the 0.3 s on one foot.
                 assert_eq!(direct6, 6, "{quadrature:?}, alpha_5 {weight_wrench_rate}");
             }
