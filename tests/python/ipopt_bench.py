@@ -5,9 +5,10 @@ the true non-convex problem (30), on the same scenario files.
     ipopt_bench.py [--centroidal BIN] [--repeats N] [--ipopt-tol TOL] [--set k=v ...] SCENARIO.yaml...
 
 For every scenario:
-  centroidal  `BIN plan SCENARIO --output tmp.json` run N times; the wall time of the whole
-              process (start, parsing, transcription, every QP, verification, writing the
-              JSON), median of N; status, iterations and angular_momentum_cost from the JSON.
+  centroidal  `BIN plan SCENARIO --output tmp.json` run max(N, 9) times; the wall time of
+              the whole process (start, parsing, transcription, every QP, verification,
+              writing the JSON), median of those runs; status, iterations and
+              angular_momentum_cost from the JSON.
   Ipopt       the model of ipopt_check.py (problem (30) on the scenario's knots, `exact`
               or `euler` dynamics, the cones written from the paper, per-unit-mass
               objective), solved from the cubic guess of eq. 31 with Ipopt's default
@@ -32,19 +33,26 @@ import time
 from common import Scenario, parse_overrides
 from ipopt_check import COST_FLOOR, Problem
 
+# The planner is run at least this many times (its median is quoted).
+PLANNER_RUNS = 9
+
 
 def run_planner(binary, scenario, overrides, repeats, workdir):
     output = os.path.join(workdir, "trajectory.json")
     args = [binary, "plan", scenario, "--output", output]
     for pair in overrides:
         args += ["--set", pair]
+    # The planner's runs take milliseconds, so a few more of them cost nothing and keep
+    # one slow run on this shared machine from setting the median. The child writes to
+    # /dev/null: no pipe for this process to drain while the clock runs.
     times = []
-    for _ in range(repeats):
+    for _ in range(max(repeats, PLANNER_RUNS)):
         start = time.perf_counter()
-        done = subprocess.run(args, capture_output=True, text=True)
+        done = subprocess.run(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         times.append(time.perf_counter() - start)
         if done.returncode != 0:
-            return {"error": f"exit {done.returncode}: {done.stderr.strip() or done.stdout.strip()}"}
+            again = subprocess.run(args, capture_output=True, text=True)
+            return {"error": f"exit {done.returncode}: {again.stderr.strip() or again.stdout.strip()}"}
     with open(output) as f:
         doc = json.load(f)
     names = {0: "CONVERGED", 1: "ITERATION_LIMIT", 2: "INFEASIBLE", 3: "INVALID_PLAN", 4: "SOLVER_ERROR"}
@@ -87,7 +95,7 @@ def main():
         f"{'scenario':<30} {'knots':>5} | {'centroidal':>10} {'it':>4} {'KKT':>5} {'cost':>12} {'status':<15} | "
         f"{'Ipopt':>9} {'its':>4} {'cost':>12} | {'ratio':>6} {'cost vs Ipopt':>13}"
     )
-    print(f"centroidal: whole `plan` process, median of {args.repeats}; "
+    print(f"centroidal: whole `plan` process, median of {max(args.repeats, PLANNER_RUNS)}; "
           f"Ipopt: solver call, tol {args.ipopt_tol:g}, median of {args.repeats}")
     print("it: the planner's iterations (QPs for `sequence`, Newton steps for `gauss_newton`); "
           "KKT: its KKT factorisations over the whole solve (newton_steps); its: Ipopt's iterations")
