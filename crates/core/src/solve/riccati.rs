@@ -2065,6 +2065,11 @@ impl RiccatiKkt {
         self.solve_stagewise(&w.b, &mut w.sol);
         self.stats.solves += 1;
         let steps = steps.min(self.max_refinement_steps);
+        debug_assert!(
+            self.relaxation > 0.0 && self.relaxation < 2.0,
+            "refinement diverges for relaxation {} outside (0, 2)",
+            self.relaxation
+        );
         if steps > 0 {
             self.multiply_into(&w.sol, &mut w.k);
             for ((ri, bi), ki) in w.r.iter_mut().zip(&w.b).zip(&w.k) {
