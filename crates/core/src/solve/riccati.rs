@@ -173,10 +173,9 @@ struct Stage {
     block: DMatrix<f64>,
     /// Dynamics of the interval j -> j+1 (not for the last knot).
     f: Transition,
+    /// G of the dynamics over the wrenches; for an aggregated knot B (9 x 6), with
+    /// G = B Gamma (products with the true matrix go through `Aggregate`).
     g: DMatrix<f64>,
-    /// G of the dynamics over the wrenches themselves (`g` is B for an aggregated knot),
-    /// for products with the true matrix.
-    g_full: DMatrix<f64>,
     /// Work: [x_j; u_j] of a vector, and the block's product with it.
     gather: DVector<f64>,
     scatter: DVector<f64>,
@@ -336,19 +335,30 @@ struct PushedRows {
     resp_nu: M6n,
 }
 
+/// A cross-knot entry of H (alpha_5's pairs): its index in H's values, its row and
+/// column in the decision vector, and the knots and local indices of both.
+struct CrossTerm {
+    k: usize,
+    row: usize,
+    col: usize,
+    row_stage: usize,
+    row_local: usize,
+    col_stage: usize,
+    col_local: usize,
+}
+
 pub struct RiccatiKkt {
     n: usize,
     n_eq: usize,
     stages: Vec<Stage>,
-    h_targets: Vec<Target>,
     /// Per entry of H within one knot: the knot and the entry's positions in its block's
     /// column-major storage, (r, c) and (c, r) (`NO_MIRROR` on the diagonal); cross-knot
     /// entries have `CROSS` as their knot (`cross_terms` has them).
     h_slots: Vec<(u32, u32, u32)>,
     h_values: Vec<f64>,
     h_scale: f64,
-    /// The cross-knot entries of H: (index in its values, row, column).
-    cross_terms: Vec<(usize, usize, usize)>,
+    /// The cross-knot entries of H.
+    cross_terms: Vec<CrossTerm>,
     ineq: Vec<InequalityRow>,
     ineq_entries: Vec<(usize, f64)>,
     /// The cone rows grouped per contact and knot (`ineq` keeps the others' entries).
@@ -861,6 +871,26 @@ impl Aggregate {
         ))
     }
 
+    /// zeta = Gamma u of the knot's wrenches `u`.
+    fn aggregate(&self, u: &[f64]) -> V6 {
+        let mut zeta = V6::zeros();
+        for (gc, &(off, dim)) in self.gamma.iter().zip(&self.blocks) {
+            for i in 0..dim {
+                zeta += gc.column(i) * u[off + i];
+            }
+        }
+        zeta
+    }
+
+    /// out[first + wrenches] += Gamma' v.
+    fn add_tr_product(&self, v: &V6, out: &mut DVector<f64>, first: usize) {
+        for (gc, &(off, dim)) in self.gamma.iter().zip(&self.blocks) {
+            for i in 0..dim {
+                out[first + off + i] += gc.column(i).dot(v);
+            }
+        }
+    }
+
     /// Factorises the contacts' blocks of the wrench block of `block` (the knot's
     /// block, the wrenches from row and column `first`) and returns R_zeta.
     fn factor(&mut self, block: &DMatrix<f64>, first: usize) -> Result<M6, String> {
@@ -945,7 +975,6 @@ impl RiccatiKkt {
                 block: DMatrix::zeros(NX + nu, NX + nu),
                 f: Transition::default(),
                 g: DMatrix::zeros(NX, nu),
-                g_full: DMatrix::zeros(0, 0),
                 gather: DVector::zeros(NX + nu),
                 scatter: DVector::zeros(NX + nu),
                 dyn_row: usize::MAX,
@@ -972,27 +1001,28 @@ impl RiccatiKkt {
                 resp6: M6n::zeros(0),
             });
         }
-        let h_targets: Vec<Target> = (0..h.n)
-            .flat_map(|col| (h.colptr[col]..h.colptr[col + 1]).map(move |k| (k, col)))
-            .map(|(k, col)| {
-                let (sr, r) = col_stage[h.rowval[k]];
-                let (sc, c) = col_stage[col];
-                if sr == sc {
-                    Target::Stage {
-                        stage: sr,
-                        row: r,
-                        col: c,
-                    }
-                } else {
-                    Target::Cross {
-                        row_stage: sr,
-                        row: r,
-                        col_stage: sc,
-                        col: c,
-                    }
+        // Where each entry of H goes (computed where needed, not stored: one entry per
+        // nonzero of H would be 40 bytes of first-touch memory each).
+        let h_entries =
+            || (0..h.n).flat_map(|col| (h.colptr[col]..h.colptr[col + 1]).map(move |k| (k, col)));
+        let target = |k: usize, col: usize| {
+            let (sr, r) = col_stage[h.rowval[k]];
+            let (sc, c) = col_stage[col];
+            if sr == sc {
+                Target::Stage {
+                    stage: sr,
+                    row: r,
+                    col: c,
                 }
-            })
-            .collect();
+            } else {
+                Target::Cross {
+                    row_stage: sr,
+                    row: r,
+                    col_stage: sc,
+                    col: c,
+                }
+            }
+        };
 
         // Rows of A by groups.
         let mut row_kind = vec![None; a.m];
@@ -1137,8 +1167,8 @@ impl RiccatiKkt {
         }
         let contact_of = |stage: usize, local: usize| col_contact[stages[stage].u_col + local - NX];
         let mut aggregatable = vec![true; knots];
-        for t in h_targets.iter() {
-            if let Target::Stage { stage, row, col } = *t {
+        for (k, col) in h_entries() {
+            if let Target::Stage { stage, row, col } = target(k, col) {
                 // A state-wrench entry, or one between two contacts' wrenches.
                 let state_wrench = (row < NX) != (col < NX);
                 if state_wrench || (row >= NX && contact_of(stage, row) != contact_of(stage, col)) {
@@ -1166,7 +1196,6 @@ impl RiccatiKkt {
                 st.alloc_input();
                 continue;
             }
-            st.g_full = st.g.clone();
             if st.nu > AGGREGATE_DIM && aggregatable[j] {
                 if let Some((agg, b_bar)) = Aggregate::new(plan, layout, j, &st.g) {
                     st.g = b_bar;
@@ -1289,14 +1318,10 @@ impl RiccatiKkt {
             b.a.extend_from_slice(&dense[..dim]);
             b.rows += 1;
         }
-        let cross_terms = (0..h.n)
-            .flat_map(|col| (h.colptr[col]..h.colptr[col + 1]).map(move |k| (k, col)))
-            .filter(|&(k, _)| matches!(h_targets[k], Target::Cross { .. }))
-            .map(|(k, col)| (k, h.rowval[k], col))
-            .collect();
-        let h_slots: Vec<(u32, u32, u32)> = h_targets
-            .iter()
-            .map(|t| match *t {
+        let mut cross_terms = Vec::new();
+        let mut h_slots: Vec<(u32, u32, u32)> = Vec::with_capacity(h.nzval.len());
+        for (k, col) in h_entries() {
+            match target(k, col) {
                 Target::Stage { stage, row, col } => {
                     let ld = NX + stages[stage].nu;
                     let mirror = if row == col {
@@ -1304,11 +1329,27 @@ impl RiccatiKkt {
                     } else {
                         (row * ld + col) as u32
                     };
-                    (stage as u32, (col * ld + row) as u32, mirror)
+                    h_slots.push((stage as u32, (col * ld + row) as u32, mirror));
                 }
-                Target::Cross { .. } => (CROSS, 0, 0),
-            })
-            .collect();
+                Target::Cross {
+                    row_stage,
+                    row: row_local,
+                    col_stage,
+                    col: col_local,
+                } => {
+                    h_slots.push((CROSS, 0, 0));
+                    cross_terms.push(CrossTerm {
+                        k,
+                        row: h.rowval[k],
+                        col,
+                        row_stage,
+                        row_local,
+                        col_stage,
+                        col_local,
+                    });
+                }
+            }
+        }
         Ok(RiccatiKkt {
             n,
             n_eq,
@@ -1317,7 +1358,6 @@ impl RiccatiKkt {
             cone_blocks,
             loose_rows,
             h_slots,
-            h_targets,
             h_values: vec![0.0; h.nzval.len()],
             h_scale: 1.0,
             ineq,
@@ -1371,19 +1411,10 @@ impl RiccatiKkt {
         }
         // [a b; b c] <= [a + |b| 0; 0 c + |b|]: a cross-knot term is majorised by its
         // diagonal.
-        for &(k, row, col) in &self.cross_terms {
-            let m = (h_scale * h_values[k]).abs();
-            let Target::Cross {
-                row_stage,
-                row: r,
-                col_stage,
-                col: c,
-            } = self.h_targets[k]
-            else {
-                unreachable!("cross_terms holds the cross-knot entries (row {row}, col {col})")
-            };
-            self.stages[row_stage].block[(r, r)] += m;
-            self.stages[col_stage].block[(c, c)] += m;
+        for t in &self.cross_terms {
+            let m = (h_scale * h_values[t.k]).abs();
+            self.stages[t.row_stage].block[(t.row_local, t.row_local)] += m;
+            self.stages[t.col_stage].block[(t.col_local, t.col_local)] += m;
         }
         for cb in &self.cone_blocks {
             let b = &mut self.stages[cb.stage].block;
@@ -1959,15 +1990,20 @@ impl RiccatiKkt {
                 for k in 0..NX {
                     st.scatter[k] += ftx[k];
                 }
-                if st.nu > 0 {
+                if let Some(agg) = st.agg.as_ref() {
+                    // G = B Gamma: G'y = Gamma' (B'y), a contact at a time.
+                    agg.add_tr_product(&(agg.b.transpose() * yj), &mut st.scatter, NX);
+                } else if st.nu > 0 {
                     let mut gu = st.scatter.rows_mut(NX, st.nu);
-                    gu.gemv_tr(1.0, &st.g_full, &yj, 1.0);
+                    gu.gemv_tr(1.0, &st.g, &yj, 1.0);
                 }
                 // Dynamics rows: x_j+1 + F x_j + G u_j.
                 let xj = V9::from_column_slice(&vx[x..x + NX]);
                 let mut row = st.f.mul(&xj);
-                if st.nu > 0 {
-                    row.gemv(1.0, &st.g_full, &st.gather.rows(NX, st.nu), 1.0);
+                if let Some(agg) = st.agg.as_ref() {
+                    row += agg.b * agg.aggregate(&st.gather.as_slice()[NX..]);
+                } else if st.nu > 0 {
+                    row.gemv(1.0, &st.g, &st.gather.rows(NX, st.nu), 1.0);
                 }
                 for k in 0..NX {
                     oy[st.dyn_row + k] = row[k];
@@ -2014,7 +2050,7 @@ impl RiccatiKkt {
         // The cross-knot terms: majorised by their diagonal in the blocks, which the
         // true matrix replaces by the pair itself.
         if self.exact_coupling {
-            for &(k, row, col) in &self.cross_terms {
+            for &CrossTerm { k, row, col, .. } in &self.cross_terms {
                 let a = self.h_scale * self.h_values[k];
                 ox[row] += a * vx[col] - a.abs() * vx[row];
                 ox[col] += a * vx[row] - a.abs() * vx[col];
@@ -2033,7 +2069,7 @@ impl RiccatiKkt {
     /// cross-knot pairs and their majorising diagonal only.
     fn coupling_product(&self, d: &[f64], r: &mut [f64]) {
         r.iter_mut().for_each(|v| *v = 0.0);
-        for &(k, row, col) in &self.cross_terms {
+        for &CrossTerm { k, row, col, .. } in &self.cross_terms {
             let a = self.h_scale * self.h_values[k];
             r[row] += a.abs() * d[row] - a * d[col];
             r[col] += a.abs() * d[col] - a * d[row];
