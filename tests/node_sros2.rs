@@ -767,7 +767,9 @@ fn secure_node_serves_fast_dds_peers(protection: &str, offset: u16) {
             (true, false, true),
         ),
     ];
-    let seconds = 10;
+    // Six secure handshakes at once on two cores: in a full CI run (2026-12-22) the
+    // no_trajectory probe had matched no endpoint after 10 s, so each gets 20.
+    let seconds = 20;
     let children: Vec<_> = probes
         .iter()
         .enumerate()
