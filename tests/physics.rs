@@ -274,6 +274,12 @@ fn simpson_quadrature_lowers_the_continuous_time_cost() {
     );
 }
 
+/// A replan 0.3 s into the plan from a slightly perturbed state, warm-started as the
+/// node does it (`centroidal_session::job`): from the previous trajectory and, for the
+/// default `gauss_newton`, its multipliers. From the trajectory alone the interior point
+/// saves nothing on average (`examples/gn_trace.rs`, `WARM=0.3`, the shipped scenarios
+/// at three time steps: 350 cold, 352 from the trajectory, 239 with the multipliers),
+/// and the L = 0 wall run's count moves by chance (16 to 39 steps either way).
 #[test]
 fn warm_started_replanning_converges_in_fewer_iterations() {
     let mut cold_total = 0;
@@ -301,6 +307,9 @@ fn warm_started_replanning_converges_in_fewer_iterations() {
         let mut planner =
             centroidal_core::solve::Planner::new(remaining, measured, settings).unwrap();
         planner.warm_start(previous, t);
+        if let Some(z) = first.multipliers.as_ref() {
+            planner.warm_start_multipliers(z);
+        }
         planner.keep = centroidal_core::solve::KeepIterates::All;
         let integrator = settings_integrator;
         let warm = planner.solve(|it| {

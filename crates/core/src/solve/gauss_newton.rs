@@ -59,11 +59,6 @@ const DUAL_TOLERANCE: f64 = 1e-6;
 /// See `p6::OBJECTIVE_CHANGE`: the objective change below this fraction of the
 /// objective (plus the floor) is no progress.
 const OBJECTIVE_CHANGE: f64 = 1e-5;
-/// Refinement steps of the predictor's solve. Measured: one step instead of the full
-/// refinement saves a fifth of the solve time but costs 3 to 12 more Newton steps on
-/// five of the eight shipped scenarios (the predictor sets the centring and the
-/// corrector's second-order term), so it gets the full refinement.
-const PREDICTOR_REFINEMENT: usize = usize::MAX;
 /// The settled test (stopping rule) only counts steps at least this long.
 const SETTLED_STEP: f64 = 0.9;
 /// See `p6::REFERENCE_SPEED`: the tolerance (m) times this speed is the momentum (per
@@ -346,7 +341,7 @@ impl Planner {
                 &it,
                 &w,
                 &corr,
-                PREDICTOR_REFINEMENT,
+                Direction::Predictor,
                 &mut work,
                 &mut rhs,
                 &mut dz,
@@ -378,7 +373,7 @@ impl Planner {
                 &it,
                 &w,
                 &corr,
-                usize::MAX,
+                Direction::Corrector,
                 &mut work,
                 &mut rhs,
                 &mut dz,
@@ -618,6 +613,18 @@ struct DirectionWork {
     adx: Vec<f64>,
 }
 
+/// Which of Mehrotra's two directions a solve is for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Direction {
+    /// Sets the centring and the corrector's second-order term:
+    /// `NewtonSystem::solve_predictor`. Measured: one refinement step instead of the
+    /// full refinement saves a fifth of the solve time but costs 3 to 12 more Newton
+    /// steps on five of the eight shipped scenarios, so it gets the full refinement.
+    Predictor,
+    /// The step taken.
+    Corrector,
+}
+
 /// Solves the Newton system for the complementarity right-hand side `corr` (r_c) and
 /// recovers dz, ds; dx and dy are `rhs[..n]` and `rhs[n..]` afterwards.
 #[allow(clippy::too_many_arguments)]
@@ -632,7 +639,7 @@ fn newton_direction(
     it: &State,
     w: &[f64],
     corr: &[f64],
-    refinement_steps: usize,
+    direction: Direction,
     work: &mut DirectionWork,
     rhs: &mut [f64],
     dz: &mut [f64],
@@ -649,7 +656,10 @@ fn newton_direction(
     for i in 0..n_eq {
         rhs[n + i] = -r_eq[i];
     }
-    kkt.solve(rhs, refinement_steps);
+    match direction {
+        Direction::Predictor => kkt.solve_predictor(rhs, usize::MAX),
+        Direction::Corrector => kkt.solve(rhs, usize::MAX),
+    }
     products.inequalities(&rhs[..n], &mut work.adx);
     for i in 0..m {
         let a_in_dx = work.adx[i];

@@ -49,6 +49,12 @@ pub trait NewtonSystem {
     /// Solves for the right-hand side [r_x; r_y] in place, with at most
     /// `refinement_steps` steps of iterative refinement.
     fn solve(&mut self, rhs: &mut [f64], refinement_steps: usize);
+    /// [`Self::solve`] for Mehrotra's predictor, whose direction only sets the
+    /// centring and the corrector's second-order term: a system may take a cheaper,
+    /// slightly less accurate solve for it.
+    fn solve_predictor(&mut self, rhs: &mut [f64], refinement_steps: usize) {
+        self.solve(rhs, refinement_steps)
+    }
     fn stats(&self) -> KktStats;
 }
 
@@ -70,6 +76,9 @@ impl NewtonSystem for super::riccati::RiccatiKkt {
     }
     fn solve(&mut self, rhs: &mut [f64], refinement_steps: usize) {
         super::riccati::RiccatiKkt::solve_refined(self, rhs, refinement_steps)
+    }
+    fn solve_predictor(&mut self, rhs: &mut [f64], refinement_steps: usize) {
+        super::riccati::RiccatiKkt::solve_estimate(self, rhs, refinement_steps)
     }
     fn stats(&self) -> KktStats {
         self.stats

@@ -2092,6 +2092,22 @@ impl RiccatiKkt {
     /// its rate is 1 - lambda_min(M^-1 K), and alpha_5's smooth modes, which the
     /// majorisation doubles, put lambda_min near 1/2 or below.
     pub fn solve_refined(&mut self, rhs: &mut [f64], steps: usize) {
+        self.refine(rhs, steps, true)
+    }
+
+    /// [`Self::solve_refined`] whose first residual is the cross-knot pairs' alone,
+    /// (M - K) x_0, as the later ones are: it leaves out b - M x_0, the wrench blocks'
+    /// regularisation and the recursion's rounding, and saves the full product with
+    /// the stage blocks. For Mehrotra's predictor, whose direction only sets the
+    /// centring and the second-order term; the corrector's solve, the step taken,
+    /// starts from the full residual. Measured (`scripts/gn-variants.sh`, 48 plans):
+    /// Newton steps 1062 -> 1029, objectives within 0.3 %, on the L != 0 plans and the
+    /// fixed-CoM quadruped the same steps; 3 % less CPU per Newton step.
+    pub fn solve_estimate(&mut self, rhs: &mut [f64], steps: usize) {
+        self.refine(rhs, steps, false)
+    }
+
+    fn refine(&mut self, rhs: &mut [f64], steps: usize, full_first_residual: bool) {
         // The work vectors live in `self` (allocated once); taken out for the calls
         // that borrow `self`.
         let mut w = std::mem::take(&mut self.refinement_work);
@@ -2107,9 +2123,13 @@ impl RiccatiKkt {
             self.relaxation
         );
         if steps > 0 {
-            self.multiply_into(&w.sol, &mut w.k);
-            for ((ri, bi), ki) in w.r.iter_mut().zip(&w.b).zip(&w.k) {
-                *ri = bi - ki;
+            if full_first_residual || !self.coupling_residual || self.conjugate_gradient {
+                self.multiply_into(&w.sol, &mut w.k);
+                for ((ri, bi), ki) in w.r.iter_mut().zip(&w.b).zip(&w.k) {
+                    *ri = bi - ki;
+                }
+            } else {
+                self.coupling_product(&w.sol, &mut w.r);
             }
             if self.conjugate_gradient {
                 self.conjugate_gradient(&mut w.sol, &mut w.r, steps, scale);
