@@ -4,7 +4,8 @@
 //! `TRACE=1` prints the interior point's line per Newton step; `WARM=0.3` also replans
 //! 0.3 s into each answer from a slightly perturbed state (`PERTURB` scales the
 //! perturbation), cold, warm-started from the trajectory, and from the trajectory and
-//! the multipliers (`WMARGIN` sets `GaussNewtonOptions::warm_margin`);
+//! the multipliers (`WMARGIN` sets `GaussNewtonOptions::warm_margin`, `SMARGIN`
+//! `warm_slack_margin`);
 //! `COUPLING=0` refines with the full product (`RiccatiKkt::coupling_residual`);
 //! `OMEGA` sets the refinement's relaxation, `REFINE` its steps per solve.
 use centroidal_core::model::Method;
@@ -96,6 +97,9 @@ fn main() {
                 }
                 if let Ok(v) = std::env::var("WMARGIN") {
                     dual.gauss_newton.warm_margin = v.parse().unwrap();
+                }
+                if let Ok(v) = std::env::var("SMARGIN") {
+                    dual.gauss_newton.warm_slack_margin = v.parse().unwrap();
                 }
                 let dual = dual.solve(|_| ControlFlow::Continue(()));
                 let cost = |r: &centroidal_core::solve::PlanResult| {

@@ -70,6 +70,8 @@ const STEP_TO_BOUNDARY: f64 = 0.995;
 
 /// See `GaussNewtonOptions::warm_margin`.
 const WARM_MARGIN: f64 = 1e-6;
+/// See `GaussNewtonOptions::warm_slack_margin`.
+const WARM_SLACK_MARGIN: f64 = 3e-5;
 
 /// Tunables of the interior point, exposed for the bench.
 #[derive(Debug, Clone, PartialEq)]
@@ -111,6 +113,16 @@ pub struct GaussNewtonOptions {
     /// kept at least this far from 0 (scaled units), so that the first steps, which
     /// absorb the new initial state, are not cut short by the boundary.
     pub warm_margin: f64,
+    /// The same for a warm start's slacks (the cone rows' margins at the previous
+    /// trajectory), kept apart from the multipliers' bound: a replan's first step
+    /// moves the state to the measured one, and a slack at 1e-6 cuts it short while a
+    /// multiplier raised that far starts the rows it should not have active as active.
+    /// Measured (`examples/gn_trace.rs WARM=0.3`, the shipped scenarios at three time
+    /// steps, Newton steps summed over PERTURB 0.1 / 1 / 3): 216 / 239 / 298 with both at
+    /// 1e-6, 224 / 238 / 307 with both at 1e-5, 203 / 227 / 266 with the slacks at 3e-5;
+    /// the node's closed loop (replans 1 us apart from slightly different states)
+    /// 8.1 -> 7.0 steps per replan.
+    pub warm_slack_margin: f64,
 }
 
 /// How the Newton system is factorised.
@@ -138,6 +150,7 @@ impl Default for GaussNewtonOptions {
             relaxation: 1.8,
             coupling_residual: true,
             warm_margin: WARM_MARGIN,
+            warm_slack_margin: WARM_SLACK_MARGIN,
         }
     }
 }
@@ -213,8 +226,8 @@ impl Planner {
 
         // Slacks at the start's margins, raised to `initial_slack` where it is closer to
         // (or beyond) the boundary; multipliers uniform. A warm start with multipliers
-        // keeps its margins and the previous multipliers instead, both at least
-        // `warm_margin`, on the rows it has multipliers for.
+        // keeps its margins and the previous multipliers instead, at least
+        // `warm_slack_margin` and `warm_margin`, on the rows it has multipliers for.
         let labels = inequality_labels(problem);
         let products = ConstraintProducts::new(a, n_eq);
         let mut ax = vec![0.0; n_eq + m];
@@ -234,7 +247,7 @@ impl Planner {
             });
             match previous {
                 Some(zi) if zi.is_finite() => {
-                    s0.push(margin.max(options.warm_margin));
+                    s0.push(margin.max(options.warm_slack_margin));
                     z0.push(zi.max(options.warm_margin));
                 }
                 _ => {

@@ -87,8 +87,9 @@ impl Planner {
 
     /// With [`Planner::warm_start`]: the interior point (`gauss_newton`) also starts
     /// from the previous solve's multipliers (`PlanResult::multipliers`), read at the
-    /// same offset, and from the warm start's own slacks, both kept at least
-    /// `GaussNewtonOptions::warm_margin` from the boundary. Rows the previous solve did
+    /// same offset, and from the warm start's own slacks, kept at least
+    /// `GaussNewtonOptions::warm_margin` and `warm_slack_margin` from the boundary.
+    /// Rows the previous solve did
     /// not have (a contact that was not active then) start as from the cubic.
     pub fn warm_start_multipliers(&mut self, multipliers: &ConeMultipliers) {
         if !multipliers.is_empty() {
