@@ -72,6 +72,10 @@ fn state(scenario: &Scenario, k: usize, base: f64) -> msg::CentroidalState {
     s
 }
 
+thread_local! {
+    static SOLVE_TIMES: std::cell::RefCell<Vec<f64>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
 fn main() {
     let measuring = !smoke::smoke();
     let count = if measuring { 1000 } else { 5 };
@@ -136,6 +140,8 @@ fn main() {
     // Over DDS, without and then with recording (the same node binary, the same
     // states): what recording costs on the state -> trajectory path.
     let (plain, plain_overhead) = over_dds(&scenario, count, period, None, &method);
+    let mut node_solve = SOLVE_TIMES.with(|v| std::mem::take(&mut *v.borrow_mut()));
+    node_solve.sort_by(f64::total_cmp);
     let bag = std::env::temp_dir().join(format!("centroidal-latency-{}.mcap", std::process::id()));
     let (recorded, _) = over_dds(&scenario, count, period, Some(&bag), &method);
     // At 10 Hz the solver is idle when each state arrives: what remains is transport and
@@ -192,6 +198,11 @@ fn main() {
         "over DDS, latency - node solve_time: p50 {:.2} ms, p99 {:.2} ms (transport, serialization, waiting for a busy solver)",
         ms(percentile(&plain_overhead, 0.5)),
         ms(percentile(&plain_overhead, 0.99))
+    );
+    println!(
+        "over DDS, the node's solve_time:   p50 {:.2} ms, p99 {:.2} ms (the in-process replans' own work, in the node)",
+        ms(percentile(&node_solve, 0.5)),
+        ms(percentile(&node_solve, 0.99))
     );
     println!(
         "  the same at 10 Hz ({slow_count} states, solver idle): p50 {:.2} ms, p99 {:.2} ms",
@@ -308,6 +319,7 @@ fn over_dds(
                 let latency = at.elapsed().as_secs_f64();
                 latencies.push(latency);
                 overheads.push(latency - t.solve_time);
+                SOLVE_TIMES.with(|v| v.borrow_mut().push(t.solve_time));
             }
         }
         if deadline.is_some_and(|d| Instant::now() > d) {
