@@ -89,8 +89,8 @@ impl Planner {
     /// from the previous solve's multipliers (`PlanResult::multipliers`), read at the
     /// same offset, and from the warm start's own slacks, kept at least
     /// `GaussNewtonOptions::warm_margin` and `warm_slack_margin` from the boundary.
-    /// Rows the previous solve did
-    /// not have (a contact that was not active then) start as from the cubic.
+    /// Rows the previous solve did not have (a contact that was not active then) start
+    /// as from the cubic.
     pub fn warm_start_multipliers(&mut self, multipliers: &ConeMultipliers) {
         if !multipliers.is_empty() {
             self.warm_multipliers = Some(multipliers.clone());

@@ -391,7 +391,8 @@ pub struct RiccatiKkt {
     /// stationary refinement.
     pub conjugate_gradient: bool,
     /// Stationary refinement's residuals after the first from the cross-knot pairs
-    /// alone. The first residual b - K x_0 is the full product's; after it, a
+    /// alone. The first residual b - K x_0 is the full product's (but for
+    /// [`Self::solve_estimate`]'s, which is the pairs' too); after it, a
     /// correction d = M^-1 r leaves the residual r - K d = (M - K) d, and M - K is the
     /// pairs and their majorising diagonal (a few entries per knot), so a further step
     /// costs one sweep and no product with the stage blocks. What that leaves out is
@@ -2285,10 +2286,23 @@ mod tests {
     /// numbers of aggregated and of fixed-size six-wrench knots, and the solution's
     /// residual in the constraint rows.
     fn check_with(
+        plan_state: (ContactPlan, crate::model::CentroidalState),
+        settings: PlannerSettings,
+        tolerance: f64,
+        configure: impl FnMut(&mut RiccatiKkt),
+    ) -> (usize, usize, f64) {
+        check_solve(plan_state, settings, tolerance, configure, |k, sol| {
+            k.solve(sol)
+        })
+    }
+
+    /// [`check_with`] through the given solve of the factorised system.
+    fn check_solve(
         (plan, state): (ContactPlan, crate::model::CentroidalState),
         settings: PlannerSettings,
         tolerance: f64,
         mut configure: impl FnMut(&mut RiccatiKkt),
+        solve: impl Fn(&mut RiccatiKkt, &mut [f64]),
     ) -> (usize, usize, f64) {
         let problem = TranscribedProblem::new(&plan, &state, &settings).unwrap();
         let mut cost = AngularMomentumLinearization::new(
@@ -2311,7 +2325,7 @@ mod tests {
         let dim = n + problem.n_eq;
         let rhs: Vec<f64> = (0..dim).map(|i| ((i as f64) * 0.91).cos()).collect();
         let mut sol = rhs.clone();
-        kkt.solve(&mut sol);
+        solve(&mut kkt, &mut sol);
         let k = dense_kkt(cost.p(), 0.7, &problem.a, problem.n_eq, &w);
         let reference = k
             .clone()
@@ -2378,6 +2392,25 @@ mod tests {
         check_with((plan, state), settings, 1e-6, |k| {
             k.coupling_residual = false;
         });
+    }
+
+    #[test]
+    fn the_predictors_estimate_reaches_the_wrench_rate_coupled_solution() {
+        // Its first residual is the cross-knot pairs' alone. Measured here: 8e-8 off
+        // the dense LU with the refinement, 8e-6 with none (the stage-wise solve of the
+        // majorised matrix), so this fails if the estimate skips the coupling.
+        let settings = PlannerSettings {
+            time_step: 0.05,
+            weight_wrench_rate: 1e-4,
+            ..PlannerSettings::default()
+        };
+        check_solve(
+            crate::test_plans::capture_double_support(),
+            settings,
+            1e-6,
+            |_| {},
+            |k, sol| k.solve_estimate(sol, REFINEMENT_STEPS),
+        );
     }
 
     #[test]
