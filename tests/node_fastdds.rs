@@ -405,19 +405,20 @@ fn in_lossy_namespace(inner: &str, loss_percent: u32, mtu: u32) {
     assert!(dropped > 0, "the loss rule dropped nothing:\n{text}");
 }
 
-// Out of the suite as a known failure until issue 16: a 10 kB sample that Cyclone got was
-// not repaired to Fast DDS within 120 s. The writer's SEDP locators named a port that Fast
-// DDS, started at the same moment, could hold, so Fast DDS's NACK_FRAGs went to its own
-// socket (vendor/rustdds-0.15.1-writer-locators.patch). Up to 200 kB, issue 16's bound.
+// Trajectories up to 200 kB (the documented bound) under 5 % loss at the loopback MTU and
+// at 1500. Once a known failure: a 10 kB sample that Cyclone got was not repaired to Fast
+// DDS within 120 s, because the writer's SEDP locators named a port that Fast DDS, started
+// at the same moment, could hold, so Fast DDS's NACK_FRAGs went to its own socket
+// (vendor/rustdds-0.15.1-writer-locators.patch).
 #[test]
 fn large_trajectories_survive_packet_loss() {
     in_lossy_namespace("lossy_delivery_inner", 5, 65536);
     in_lossy_namespace("lossy_delivery_inner", 5, 1500);
 }
 
-// 1 and 2 MB under the same loss, within the hang guard. Out of the suite as a known
-// failure until a 2 MB sample never reached Cyclone DDS (1 run in 10, then the first run
-// of two loops once rclpy was added): the Cyclone listener, busy with the sample before,
+// 1 and 2 MB under the same loss, within the hang guard. Once a known failure: a 2 MB
+// sample never reached Cyclone DDS (1 run in 10, then the first run of two loops once
+// rclpy was added): the Cyclone listener, busy with the sample before,
 // sent no SPDP past its lease, and RustDDS never matched it again when it came back
 // (vendor/rustdds-0.15.1-rediscovery-after-lease.patch; deterministically,
 // readers_back_after_their_lease_expired_get_the_next_sample).
