@@ -210,10 +210,10 @@ fn main() {
             Err(_) => panic!("the subscribers did not match within 60 s: {matched:?}"),
         }
     }
-    // Let discovery settle (the writer side of the match, the subscribers' ACKNACKs),
-    // then a small sample that all three must have (the topic is transient local, so a
-    // reader matched late still gets it).
-    std::thread::sleep(Duration::from_millis(1500));
+    // A small sample that every subscriber must have before the measured ones: the
+    // topic is reliable and transient local, so a subscriber whose reader matches the
+    // writer only now (its side of discovery) still gets it, and its arrival, not a
+    // sleep, says that each one is matched both ways.
     publisher
         .publish(trajectory("warmup", 1, CONTACTS))
         .unwrap();
