@@ -770,23 +770,49 @@ fn secure_node_serves_fast_dds_peers(protection: &str, offset: u16) {
     // Six secure handshakes at once on two cores: in a full CI run (2026-12-22) the
     // no_trajectory probe had matched no endpoint after 10 s, so each gets 20.
     let seconds = 20;
+    let probe = |i: usize, name: &str, enclave: Option<&Path>| {
+        let mut c = peers::fastdds(&["probe"], domain, enclave);
+        c.args([&plan, &state_file])
+            .arg(format!("fastdds_probe_{name}{suffix}"))
+            .arg(seconds.to_string())
+            .arg(format!("{}", 0.041 + 0.001 * i as f64));
+        c
+    };
     let children: Vec<_> = probes
         .iter()
         .enumerate()
         .map(|(i, (name, enclave, _))| {
-            let mut c = peers::fastdds(&["probe"], domain, enclave.as_deref());
-            c.args([&plan, &state_file])
-                .arg(format!("fastdds_probe_{name}{suffix}"))
-                .arg(seconds.to_string())
-                .arg(format!("{}", 0.041 + 0.001 * i as f64));
+            let c = probe(i, name, enclave.as_deref());
             std::thread::spawn(move || run_to_completion(c, Duration::from_secs(60)))
         })
         .collect();
-    let outputs: Vec<_> = children.into_iter().map(|c| c.join().unwrap()).collect();
+    let mut outputs: Vec<_> = children.into_iter().map(|c| c.join().unwrap()).collect();
+    // An authenticated probe that matched none of the node's endpoints never completed
+    // its handshake: twice in about twelve full CI runs (2026-12-22), always the
+    // no_trajectory probe, whose permissions make Fast DDS refuse one of its own
+    // readers while the six handshakes run. That stall is a defect of its own (issue 17,
+    // not yet found); this test is about what authenticated peers may do, so such a
+    // probe runs once more, alone, and the report says so. Its plan id and parameter
+    // value are the same: with nothing matched, the node received nothing of the first.
+    let mut retried = Vec::new();
+    for (i, (name, enclave, expected)) in probes.iter().enumerate() {
+        let unmatched = outputs[i]
+            .1
+            .lines()
+            .any(|l| l.starts_with("PROBE matched=0 "));
+        if (expected.0 || expected.2) && unmatched {
+            retried.push(format!(
+                "{protection} {name}: matched nothing of the node in {seconds} s with six handshakes at once; run again alone"
+            ));
+            outputs[i] =
+                run_to_completion(probe(i, name, enclave.as_deref()), Duration::from_secs(60));
+        }
+    }
     let log = node.terminate(Duration::from_secs(15));
     let mut report = vec![format!(
         "{protection} /robot_stack (Fast DDS): plan answered true, trajectory received true, parameter set true"
     )];
+    report.extend(retried);
     let mut wrong = Vec::new();
     for (i, ((name, _, expected), (status, out, err))) in probes.iter().zip(&outputs).enumerate() {
         let line = out
